@@ -1,0 +1,65 @@
+cmake_minimum_required(VERSION 3.18)
+project(sasc VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+# Inside `pip install .` (scikit-build-core sets SKBUILD) build the Python module only; a plain
+# `cmake -S . -B build` builds the core, the GoogleTest binary and the benchmark.
+if(DEFINED SKBUILD)
+  set(_sasc_standalone OFF)
+  set(_sasc_python ON)
+else()
+  set(_sasc_standalone ON)
+  set(_sasc_python OFF)
+endif()
+option(SASC_BUILD_PYTHON "Build the pybind11 module sasc._core" ${_sasc_python})
+option(SASC_BUILD_TESTS "Build the GoogleTest suite" ${_sasc_standalone})
+option(SASC_BUILD_BENCH "Build the benchmark binary" ${_sasc_standalone})
+
+find_package(Eigen3 3.4 NO_MODULE QUIET)
+if(NOT Eigen3_FOUND)
+  message(FATAL_ERROR "Eigen 3.4 was not found. Install the Debian package: apt-get install libeigen3-dev")
+endif()
+
+add_library(sasc_core STATIC
+  cpp/src/validate.cpp
+  cpp/src/cartpole.cpp
+  cpp/src/noise.cpp
+)
+target_include_directories(sasc_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include)
+target_link_libraries(sasc_core PUBLIC Eigen3::Eigen)
+set_target_properties(sasc_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_compile_options(sasc_core PRIVATE -Wall -Wextra)
+
+if(SASC_BUILD_PYTHON)
+  find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(_core
+    cpp/bindings/module.cpp
+    cpp/bindings/convert.cpp
+    cpp/bindings/bind_model.cpp
+  )
+  target_link_libraries(_core PRIVATE sasc_core)
+  install(TARGETS _core DESTINATION sasc)
+endif()
+
+if(SASC_BUILD_TESTS)
+  find_package(GTest QUIET)
+  if(NOT GTest_FOUND)
+    message(FATAL_ERROR "GoogleTest was not found. Install the Debian package: apt-get install libgtest-dev")
+  endif()
+  enable_testing()
+  add_executable(sasc_tests
+    tests/cpp/test_validate.cpp
+    tests/cpp/test_cartpole.cpp
+    tests/cpp/test_noise.cpp
+  )
+  target_link_libraries(sasc_tests PRIVATE sasc_core GTest::gtest GTest::gtest_main)
+  include(GoogleTest)
+  gtest_discover_tests(sasc_tests)
+endif()

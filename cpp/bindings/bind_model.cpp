@@ -1,0 +1,172 @@
+// Bindings for the cart-pole model and the stochastic simulation (cartpole.hpp, noise.hpp).
+
+#include <pybind11/stl.h>
+
+#include "convert.hpp"
+#include "sasc/cartpole.hpp"
+#include "sasc/noise.hpp"
+#include "sasc/validate.hpp"
+
+namespace sasc::bind {
+
+namespace {
+
+/// Reads x as one state (4,) or a batch (n, 4), and u as a scalar or (n,) to match.
+struct StateBatch {
+  Array x;
+  Array u;
+  bool single;
+  py::ssize_t n;
+};
+
+StateBatch read_batch(const py::object& x_obj, const py::object& u_obj) {
+  StateBatch b{as_array(x_obj, "x"), as_array(u_obj, "u"), true, 1};
+  if (b.x.ndim() == 1 && b.x.shape(0) == kNx) {
+    if (b.u.size() != 1 || b.u.ndim() > 1)
+      throw std::invalid_argument("u must be a scalar when x has shape (4,), got shape " + shape_str(b.u));
+    return b;
+  }
+  if (b.x.ndim() == 2 && b.x.shape(1) == kNx) {
+    b.single = false;
+    b.n = b.x.shape(0);
+    if (b.u.ndim() != 1 || b.u.shape(0) != b.n)
+      throw std::invalid_argument("u must have shape (" + std::to_string(b.n) + ",) to match x of shape " +
+                                  shape_str(b.x) + ", got " + shape_str(b.u));
+    return b;
+  }
+  throw std::invalid_argument("x must have shape (4,) or (n, 4), got " + shape_str(b.x));
+}
+
+State row(const Array& x, py::ssize_t i) { return Eigen::Map<const State>(x.data() + i * kNx); }
+
+template <class Fn>
+py::array_t<double> map_states(const StateBatch& b, Fn&& fn) {
+  py::array_t<double> out = b.single ? py::array_t<double>(kNx) : py::array_t<double>({b.n, py::ssize_t(kNx)});
+  double* o = out.mutable_data();
+  for (py::ssize_t i = 0; i < b.n; ++i) Eigen::Map<State>(o + i * kNx) = fn(row(b.x, i), b.u.data()[i]);
+  return out;
+}
+
+}  // namespace
+
+void bind_model(py::module_& m) {
+  py::class_<CartPole>(m, "CartPole", R"doc(
+Inverted pendulum on a cart, paper eqs. (1)-(20).
+
+State x = (theta, theta_dot, x_cart, x_cart_dot) [rad, rad/s, m, m/s], control u = force [N],
+output y = h(x) = (theta, x_cart). The discrete map is the paper's Euler step (eqs. 15-18) or,
+with integrator="rk4", one classical Runge-Kutta step of eq. (13).
+)doc")
+      .def(py::init([](double M, double m_, double l, double g, double tau, const std::string& integrator) {
+             return CartPole(CartPoleParams{M, m_, l, g, tau, parse_integrator(integrator)});
+           }),
+           py::kw_only(), py::arg("M") = 0.6, py::arg("m") = 0.3, py::arg("l") = 0.35, py::arg("g") = 9.81,
+           py::arg("tau") = 0.05, py::arg("integrator") = "euler")
+      .def_property_readonly("M", [](const CartPole& c) { return c.params().M; })
+      .def_property_readonly("m", [](const CartPole& c) { return c.params().m; })
+      .def_property_readonly("l", [](const CartPole& c) { return c.params().l; })
+      .def_property_readonly("g", [](const CartPole& c) { return c.params().g; })
+      .def_property_readonly("tau", [](const CartPole& c) { return c.params().tau; })
+      .def_property_readonly("integrator", [](const CartPole& c) { return std::string(integrator_name(c.params().integrator)); })
+      .def(
+          "step",
+          [](const CartPole& c, const py::object& x, const py::object& u) {
+            return map_states(read_batch(x, u), [&](const State& xi, double ui) { return c.step(xi, ui); });
+          },
+          py::arg("x"), py::arg("u"), "Discrete map f(x, u), eq. (14). x: (4,) or (n, 4); u: scalar or (n,).")
+      .def(
+          "continuous",
+          [](const CartPole& c, const py::object& x, const py::object& u) {
+            return map_states(read_batch(x, u), [&](const State& xi, double ui) { return c.continuous(xi, ui); });
+          },
+          py::arg("x"), py::arg("u"), "Right-hand side of eq. (13). x: (4,) or (n, 4); u: scalar or (n,).")
+      .def(
+          "jacobians",
+          [](const CartPole& c, const py::object& x, const py::object& u) {
+            const StateBatch b = read_batch(x, u);
+            py::array_t<double> A = b.single ? py::array_t<double>({4, 4}) : py::array_t<double>({b.n, py::ssize_t(4), py::ssize_t(4)});
+            py::array_t<double> B = b.single ? py::array_t<double>({4, 1}) : py::array_t<double>({b.n, py::ssize_t(4), py::ssize_t(1)});
+            State next, Bi;
+            MatXX Ai;
+            for (py::ssize_t i = 0; i < b.n; ++i) {
+              c.step_jacobians(row(b.x, i), b.u.data()[i], next, Ai, Bi);
+              Eigen::Map<Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(A.mutable_data() + 16 * i) = Ai;
+              Eigen::Map<State>(B.mutable_data() + 4 * i) = Bi;
+            }
+            return py::make_tuple(A, B);
+          },
+          py::arg("x"), py::arg("u"),
+          "Jacobians (A, B) of the discrete map: A = df/dx (4, 4), B = df/du (4, 1); batched (n, 4, 4), (n, 4, 1).")
+      .def(
+          "energy",
+          [](const CartPole& c, const py::object& x) {
+            Array a = as_array(x, "x");
+            if (a.ndim() == 1 && a.shape(0) == kNx) return py::cast(c.energy(row(a, 0)));
+            if (a.ndim() != 2 || a.shape(1) != kNx)
+              throw std::invalid_argument("x must have shape (4,) or (n, 4), got " + shape_str(a));
+            py::array_t<double> out(a.shape(0));
+            for (py::ssize_t i = 0; i < a.shape(0); ++i) out.mutable_data()[i] = c.energy(row(a, i));
+            return py::object(out);
+          },
+          py::arg("x"), "Total energy T + V [J], eqs. (4)-(5).")
+      .def_property_readonly_static(
+          "C", [](const py::object&) { return to_array(Eigen::MatrixXd(CartPole::output_jacobian())); },
+          "Output Jacobian C = dh/dx (2, 4), eq. (30).")
+      .def("__repr__", [](const CartPole& c) {
+        const auto& p = c.params();
+        return "CartPole(M=" + py::repr(py::float_(p.M)).cast<std::string>() + ", m=" +
+               py::repr(py::float_(p.m)).cast<std::string>() + ", l=" + py::repr(py::float_(p.l)).cast<std::string>() +
+               ", g=" + py::repr(py::float_(p.g)).cast<std::string>() + ", tau=" +
+               py::repr(py::float_(p.tau)).cast<std::string>() + ", integrator='" + integrator_name(p.integrator) + "')";
+      });
+
+  m.def(
+      "require_covariance",
+      [](const std::string& name, const py::object& a, Eigen::Index n, bool definite) {
+        Array arr = as_array(a, name);
+        if (arr.ndim() != 2) throw std::invalid_argument(name + " must have shape (" + std::to_string(n) + ", " +
+                                                         std::to_string(n) + "), got " + shape_str(arr));
+        require_covariance(name, as_matrix(a, name, arr.shape(0), arr.shape(1)), n, definite);
+      },
+      py::arg("name"), py::arg("a"), py::arg("n"), py::arg("definite"),
+      "Raise ValueError naming `name` unless `a` is an (n, n) finite symmetric positive (semi-)definite matrix.");
+
+  m.def(
+      "simulate",
+      [](const CartPole& model, const py::object& G, const py::object& Q_w, const py::object& R_eta,
+         const py::object& M0, const py::object& x0, const py::object& u, std::uint64_t seed, bool random_x0,
+         bool noise) {
+        const NoiseModel nm(NoiseParams{as_matrix(G, "G", 4, 4), as_matrix(Q_w, "Q_w", 4, 4),
+                                        as_matrix(R_eta, "R_eta", 2, 2), as_matrix(M0, "M0", 4, 4)});
+        const State x0bar = as_state(x0, "x0");
+        const Eigen::VectorXd uv = as_vector(u, "u", -1);
+        const int N = static_cast<int>(uv.size());
+        if (N < 1) throw std::invalid_argument("u must have at least one entry (N >= 1), got 0");
+        NoiseDraw draw;
+        draw.resize(N);
+        if (noise) {
+          Rng rng(seed);
+          draw.draw(nm, x0bar, random_x0, rng);
+        } else {
+          draw.clear(x0bar);
+        }
+        Trajectory<State> x;
+        Trajectory<Output> y;
+        {
+          py::gil_scoped_release release;
+          simulate(model, nm.params().G, draw, uv, x, y);
+        }
+        py::dict out;
+        out["x"] = to_array(x);
+        out["y"] = to_array(y);
+        out["w"] = to_array(draw.w);
+        out["eta"] = to_array(draw.eta);
+        return out;
+      },
+      py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"), py::arg("x0"), py::arg("u"),
+      py::arg("seed"), py::arg("random_x0"), py::arg("noise"),
+      "Simulate eqs. (21)-(22) under the control sequence u (N,); returns a dict of x (N+1, 4), y (N+1, 2), "
+      "w (N, 4), eta (N+1, 2).");
+}
+
+}  // namespace sasc::bind

@@ -1,0 +1,43 @@
+#pragma once
+// Conversions at the Python boundary: every array argument is converted here so that a wrong
+// dtype, shape or a non-finite entry becomes a ValueError that names the argument.
+
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <Eigen/Core>
+#include <string>
+
+#include "sasc/types.hpp"
+
+namespace sasc::bind {
+
+namespace py = pybind11;
+using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+/// Converts to a C-contiguous float64 array; ValueError naming `name` if it cannot.
+Array as_array(const py::object& obj, const std::string& name);
+/// A finite float64 array with exactly the given shape (use -1 for any length).
+Array as_shaped(const py::object& obj, const std::string& name, std::initializer_list<py::ssize_t> shape);
+/// Reads a finite (r, c) matrix.
+Eigen::MatrixXd as_matrix(const py::object& obj, const std::string& name, Eigen::Index rows, Eigen::Index cols);
+/// Reads a finite vector of length n (n = -1: any length >= 0).
+Eigen::VectorXd as_vector(const py::object& obj, const std::string& name, Eigen::Index n);
+State as_state(const py::object& obj, const std::string& name);
+/// A finite Python float (or 0-d / size-1 array).
+double as_scalar(const py::object& obj, const std::string& name);
+std::string shape_str(const py::array& a);
+
+/// Copies a trajectory of fixed-size vectors into a new (T, n) array.
+template <class Vec>
+py::array_t<double> to_array(const Trajectory<Vec>& traj) {
+  py::array_t<double> out({static_cast<py::ssize_t>(traj.size()), static_cast<py::ssize_t>(Vec::RowsAtCompileTime)});
+  auto v = out.mutable_unchecked<2>();
+  for (py::ssize_t t = 0; t < v.shape(0); ++t)
+    for (py::ssize_t i = 0; i < v.shape(1); ++i) v(t, i) = traj[t](i);
+  return out;
+}
+py::array_t<double> to_array(const Eigen::VectorXd& v);
+py::array_t<double> to_array(const Eigen::MatrixXd& m);
+
+}  // namespace sasc::bind

@@ -1,0 +1,26 @@
+#pragma once
+/// \file types.hpp
+/// Fixed-size Eigen aliases for the cart-pole's dimensions, used everywhere in the core.
+
+#include <Eigen/Core>
+#include <vector>
+
+namespace sasc {
+
+/// State dimension: x = (theta, theta_dot, x_cart, x_cart_dot), paper eq. (13).
+inline constexpr int kNx = 4;
+/// Output dimension: y = (theta, x_cart), paper eq. (20).
+inline constexpr int kNy = 2;
+
+using State = Eigen::Matrix<double, kNx, 1>;
+using Output = Eigen::Matrix<double, kNy, 1>;
+using MatXX = Eigen::Matrix<double, kNx, kNx>;
+using MatYY = Eigen::Matrix<double, kNy, kNy>;
+using MatYX = Eigen::Matrix<double, kNy, kNx>;
+using RowX = Eigen::Matrix<double, 1, kNx>;
+
+/// Aligned std::vector for fixed-size Eigen members (one entry per time step).
+template <class T>
+using Trajectory = std::vector<T, Eigen::aligned_allocator<T>>;
+
+}  // namespace sasc

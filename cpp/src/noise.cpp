@@ -1,0 +1,114 @@
+#include "sasc/noise.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <cmath>
+
+#include "sasc/validate.hpp"
+
+namespace sasc {
+
+namespace {
+std::uint64_t splitmix64(std::uint64_t& s) noexcept {
+  std::uint64_t z = (s += 0x9E3779B97F4A7C15ULL);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31);
+}
+std::uint64_t rotl(std::uint64_t x, int k) noexcept { return (x << k) | (x >> (64 - k)); }
+
+/// L with L L' = S for a symmetric positive semi-definite S (eigen-decomposition, so singular S works).
+template <int n>
+Eigen::Matrix<double, n, n> sqrt_factor(const Eigen::Matrix<double, n, n>& S) {
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, n, n>> es(0.5 * (S + S.transpose()));
+  return es.eigenvectors() * es.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal();
+}
+}  // namespace
+
+Rng::Rng(std::uint64_t seed) noexcept {
+  std::uint64_t s = seed;
+  for (auto& word : s_) word = splitmix64(s);
+}
+
+std::uint64_t Rng::next() noexcept {
+  const std::uint64_t result = rotl(s_[0] + s_[3], 23) + s_[0];
+  const std::uint64_t t = s_[1] << 17;
+  s_[2] ^= s_[0];
+  s_[3] ^= s_[1];
+  s_[1] ^= s_[2];
+  s_[0] ^= s_[3];
+  s_[2] ^= t;
+  s_[3] = rotl(s_[3], 45);
+  return result;
+}
+
+double Rng::uniform() noexcept { return (static_cast<double>(next() >> 11) + 0.5) * 0x1.0p-53; }
+
+double Rng::normal() noexcept {
+  if (has_spare_) {
+    has_spare_ = false;
+    return spare_;
+  }
+  const double r = std::sqrt(-2.0 * std::log(uniform()));
+  const double phi = 2.0 * M_PI * uniform();
+  spare_ = r * std::sin(phi);
+  has_spare_ = true;
+  return r * std::cos(phi);
+}
+
+NoiseModel::NoiseModel(const NoiseParams& params) : p_(params) {
+  require_finite("G", p_.G);
+  require_covariance("Q_w", p_.Q_w, kNx, false);
+  require_covariance("R_eta", p_.R_eta, kNy, true);
+  require_covariance("M0", p_.M0, kNx, true);
+  Lw_ = sqrt_factor<kNx>(p_.Q_w);
+  Leta_ = sqrt_factor<kNy>(p_.R_eta);
+  L0_ = sqrt_factor<kNx>(p_.M0);
+}
+
+State NoiseModel::sample_w(Rng& rng) const noexcept {
+  State z;
+  for (int i = 0; i < kNx; ++i) z(i) = rng.normal();
+  return Lw_ * z;
+}
+
+Output NoiseModel::sample_eta(Rng& rng) const noexcept {
+  Output z;
+  for (int i = 0; i < kNy; ++i) z(i) = rng.normal();
+  return Leta_ * z;
+}
+
+State NoiseModel::sample_x0(const State& x0bar, Rng& rng) const noexcept {
+  State z;
+  for (int i = 0; i < kNx; ++i) z(i) = rng.normal();
+  return x0bar + L0_ * z;
+}
+
+void NoiseDraw::draw(const NoiseModel& noise, const State& x0bar, bool random_x0, Rng& rng) {
+  x0 = random_x0 ? noise.sample_x0(x0bar, rng) : x0bar;
+  const int N = static_cast<int>(w.size());
+  for (int k = 0; k <= N; ++k) {
+    if (k < N) w[k] = noise.sample_w(rng);
+    eta[k] = noise.sample_eta(rng);
+  }
+}
+
+void NoiseDraw::clear(const State& x0bar) {
+  x0 = x0bar;
+  for (auto& wk : w) wk.setZero();
+  for (auto& ek : eta) ek.setZero();
+}
+
+void simulate(const CartPole& model, const MatXX& G, const NoiseDraw& draw, const Eigen::Ref<const Eigen::VectorXd>& u,
+              Trajectory<State>& x, Trajectory<Output>& y) {
+  const int N = static_cast<int>(draw.w.size());
+  x.resize(N + 1);
+  y.resize(N + 1);
+  x[0] = draw.x0;
+  for (int k = 0; k < N; ++k) {
+    y[k] = CartPole::output(x[k]) + draw.eta[k];
+    x[k + 1] = model.step(x[k], u(k)) + G * draw.w[k];  // eq. (21)
+  }
+  y[N] = CartPole::output(x[N]) + draw.eta[N];  // eq. (22)
+}
+
+}  // namespace sasc

@@ -1,0 +1,65 @@
+#include "sasc/validate.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+namespace sasc {
+
+namespace {
+[[noreturn]] void fail(const std::string& name, const std::string& what) {
+  throw std::invalid_argument(name + " " + what);
+}
+std::string show(double v) {
+  std::ostringstream s;
+  s.precision(17);
+  s << v;
+  return s.str();
+}
+}  // namespace
+
+void require_positive(const std::string& name, double value) {
+  if (!std::isfinite(value) || !(value > 0.0)) fail(name, "must be finite and > 0, got " + show(value));
+}
+
+void require_nonnegative(const std::string& name, double value) {
+  if (!std::isfinite(value) || value < 0.0) fail(name, "must be finite and >= 0, got " + show(value));
+}
+
+void require_finite(const std::string& name, double value) {
+  if (!std::isfinite(value)) fail(name, "must be finite, got " + show(value));
+}
+
+void require_finite(const std::string& name, const Eigen::Ref<const Eigen::MatrixXd>& a) {
+  for (Eigen::Index j = 0; j < a.cols(); ++j)
+    for (Eigen::Index i = 0; i < a.rows(); ++i)
+      if (!std::isfinite(a(i, j)))
+        fail(name, "must be finite, got " + show(a(i, j)) + " at index (" + std::to_string(i) + ", " +
+                       std::to_string(j) + ")");
+}
+
+void require_shape(const std::string& name, const Eigen::Ref<const Eigen::MatrixXd>& a, Eigen::Index rows,
+                   Eigen::Index cols) {
+  if (a.rows() != rows || a.cols() != cols)
+    fail(name, "has the wrong shape: expected (" + std::to_string(rows) + ", " + std::to_string(cols) + "), got (" +
+                   std::to_string(a.rows()) + ", " + std::to_string(a.cols()) + ")");
+}
+
+void require_covariance(const std::string& name, const Eigen::Ref<const Eigen::MatrixXd>& a, Eigen::Index n,
+                        bool definite) {
+  require_shape(name, a, n, n);
+  require_finite(name, a);
+  const double scale = a.cwiseAbs().maxCoeff();
+  if ((a - a.transpose()).cwiseAbs().maxCoeff() > 1e-10 * scale) fail(name, "must be symmetric");
+  const Eigen::MatrixXd sym = 0.5 * (a + a.transpose());
+  const Eigen::VectorXd ev = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(sym, Eigen::EigenvaluesOnly).eigenvalues();
+  const double tol = 1e-12 * scale;
+  if (definite) {
+    if (!(ev.minCoeff() > tol)) fail(name, "must be positive definite, smallest eigenvalue " + show(ev.minCoeff()));
+  } else if (ev.minCoeff() < -tol) {
+    fail(name, "must be positive semi-definite, smallest eigenvalue " + show(ev.minCoeff()));
+  }
+}
+
+}  // namespace sasc

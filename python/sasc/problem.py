@@ -1,0 +1,311 @@
+"""The problem definition: the paper's model, noise and cost parameters, and the solver settings.
+
+`Problem.paper()` gives Tables 1-2 of the article plus the choices the article leaves open, each
+stated in the field's comment and in the README.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import _core
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - exercised on 3.9/3.10 only
+    import tomli as tomllib
+
+VARIANTS = ("stabilized", "open_loop")
+STEP_RULES = ("newton", "adam", "gradient")
+GAINS = ("constant", "spall")
+INTEGRATORS = ("euler", "rk4")
+
+
+def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(repr(c) for c in choices)}, got {value!r}")
+    return value
+
+
+def _check_real(name: str, value: Any, *, positive: bool = False, nonnegative: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {v}")
+    if positive and not v > 0:
+        raise ValueError(f"{name} must be > 0, got {v}")
+    if nonnegative and not v >= 0:
+        raise ValueError(f"{name} must be >= 0, got {v}")
+    return v
+
+
+def _check_int(name: str, value: Any, *, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer, got {type(value).__name__}")
+    if value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    return int(value)
+
+
+def _check_array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be an array of real numbers with shape {shape}") from exc
+    if a.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite")
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How the SASC iteration is run (section 3.4). The article gives none of these values.
+
+    Attributes
+    ----------
+    variant : {"stabilized", "open_loop"}
+        "open_loop" optimises the force sequence u(k) as the paper writes it (eq. 46). "stabilized"
+        (default) writes u(k) = v(k) - K xhat(k) with K the infinite-horizon LQR gain at the upright
+        equilibrium and takes the SA steps on v; see the README for why.
+    step_rule : {"newton", "adam", "gradient"}
+        "gradient" is the paper's plain step (eqs. 31, 46). "newton" (default) scales the estimator
+        step by the inverse Hessian of J_sse and the control step by the inverse curvature of the
+        Hamiltonian in u, 1 / (2R + B'PB). "adam" uses Adam moments on both.
+    gain : {"constant", "spall"}
+        Gain sequence: a_i = a, or Spall's a_i = a / (i + 1 + A)^alpha.
+    a1, a2 : float
+        Gain scale of the estimator (eq. 31) and of the control update (eq. 46).
+    spall_A, spall_alpha : float
+        Stability constant A and decay exponent alpha of the Spall sequence.
+    eps : float
+        Tolerance: stop when max_k |xhat(k) change| < eps and max_k |u(k) change| < eps.
+    max_iter : int
+        Iteration cap.
+    """
+
+    variant: str = "stabilized"
+    step_rule: str = "newton"
+    gain: str = "constant"
+    a1: float = 1.0
+    a2: float = 1.0
+    spall_A: float = 10.0
+    spall_alpha: float = 0.602
+    eps: float = 1e-8
+    max_iter: int = 500
+
+    def __post_init__(self) -> None:
+        _check_choice("variant", self.variant, VARIANTS)
+        _check_choice("step_rule", self.step_rule, STEP_RULES)
+        _check_choice("gain", self.gain, GAINS)
+        for name in ("a1", "a2", "eps"):
+            object.__setattr__(self, name, _check_real(name, getattr(self, name), positive=True))
+        object.__setattr__(self, "spall_A", _check_real("spall_A", self.spall_A, nonnegative=True))
+        object.__setattr__(self, "spall_alpha", _check_real("spall_alpha", self.spall_alpha, positive=True))
+        object.__setattr__(self, "max_iter", _check_int("max_iter", self.max_iter, minimum=1))
+
+
+_ARRAY_SHAPES = {
+    "x0": (4,),
+    "M0": (4, 4),
+    "G": (4, 4),
+    "Q_w": (4, 4),
+    "R_eta": (2, 2),
+    "Q": (4, 4),
+    "S": (4, 4),
+}
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """The stochastic optimal control problem (P) of the paper, eqs. (21)-(25) and (41)-(42).
+
+    Defaults are the paper's Tables 1-2; `G`, `S` and the solver settings are our choices.
+
+    Attributes
+    ----------
+    M, m, l, g : float
+        Cart mass [kg], pendulum mass [kg], rod length [m], gravity [m/s^2] (Table 1).
+    tau : float
+        Sampling time [s] (Table 2).
+    N : int
+        Final time step (Table 2): controls u(0..N-1), states x(0..N).
+    x0 : (4,) array
+        Mean initial state x0_bar = (theta, theta_dot, x_cart, x_cart_dot) (Table 2).
+    M0 : (4, 4) array
+        Initial-state covariance (Table 2), positive definite.
+    G : (4, 4) array
+        Process-noise input matrix of eq. (21). Not given in the paper; we take the identity, so
+        each state receives noise of covariance Q_w per step.
+    Q_w : (4, 4) array
+        Process-noise covariance (Table 2), positive semi-definite.
+    R_eta : (2, 2) array
+        Measurement-noise covariance (Table 2), positive definite.
+    Q : (4, 4) array
+        State weight of L, eq. (42), positive semi-definite.
+    R : float
+        Control weight of L, eq. (42): L = 0.5 x'Qx + u'Ru (no 1/2 on the control term).
+    S : (4, 4) array
+        Terminal weight S(N) of eq. (41). Not given in the paper; we take Q.
+    integrator : {"euler", "rk4"}
+        The paper's Euler step (eqs. 15-18) or RK4.
+    settings : Settings
+        How the SASC iteration is run.
+    """
+
+    M: float = 0.6
+    m: float = 0.3
+    l: float = 0.35
+    g: float = 9.81
+    tau: float = 0.05
+    N: int = 100
+    x0: np.ndarray = field(default_factory=lambda: np.array([0.01, 0.0, -1.0, 0.0]))
+    M0: np.ndarray = field(default_factory=lambda: 0.2 * np.eye(4))
+    G: np.ndarray = field(default_factory=lambda: np.eye(4))
+    Q_w: np.ndarray = field(default_factory=lambda: 1e-5 * np.eye(4))
+    R_eta: np.ndarray = field(default_factory=lambda: 1e-5 * np.eye(2))
+    Q: np.ndarray = field(default_factory=lambda: np.diag([10.0, 1.0, 100.0, 1.0]))
+    R: float = 0.1
+    S: np.ndarray = field(default_factory=lambda: np.diag([10.0, 1.0, 100.0, 1.0]))
+    integrator: str = "euler"
+    settings: Settings = field(default_factory=Settings)
+
+    def __post_init__(self) -> None:
+        for name in ("M", "m", "l", "g", "tau", "R"):
+            object.__setattr__(self, name, _check_real(name, getattr(self, name), positive=True))
+        object.__setattr__(self, "N", _check_int("N", self.N, minimum=1))
+        for name, shape in _ARRAY_SHAPES.items():
+            object.__setattr__(self, name, _check_array(name, getattr(self, name), shape))
+        _core.require_covariance("M0", self.M0, 4, True)
+        _core.require_covariance("Q_w", self.Q_w, 4, False)
+        _core.require_covariance("R_eta", self.R_eta, 2, True)
+        _core.require_covariance("Q", self.Q, 4, False)
+        _core.require_covariance("S", self.S, 4, False)
+        _check_choice("integrator", self.integrator, INTEGRATORS)
+        if not isinstance(self.settings, Settings):
+            raise TypeError(f"settings must be a sasc.Settings, got {type(self.settings).__name__}")
+
+    @classmethod
+    def paper(cls) -> "Problem":
+        """The article's example: Table 1 (model) and Table 2 (estimation and control)."""
+        return cls()
+
+    def model(self) -> _core.CartPole:
+        """The C++ cart-pole model with this problem's parameters."""
+        return _core.CartPole(M=self.M, m=self.m, l=self.l, g=self.g, tau=self.tau, integrator=self.integrator)
+
+    def replace(self, **changes: Any) -> "Problem":
+        """`dataclasses.replace`, with unknown names in `changes` routed to `settings`."""
+        own = {f.name for f in dataclasses.fields(self)}
+        setting_names = {f.name for f in dataclasses.fields(Settings)}
+        unknown = set(changes) - own - setting_names
+        if unknown:
+            raise ValueError(f"unknown problem or settings field(s): {', '.join(sorted(unknown))}")
+        settings = {k: changes.pop(k) for k in list(changes) if k not in own}
+        if settings:
+            changes["settings"] = dataclasses.replace(changes.get("settings", self.settings), **settings)
+        return dataclasses.replace(self, **changes)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Problem):
+            return NotImplemented
+        return all(np.array_equal(getattr(self, f.name), getattr(other, f.name)) if f.name in _ARRAY_SHAPES
+                   else getattr(self, f.name) == getattr(other, f.name) for f in dataclasses.fields(self))
+
+    __hash__ = None  # type: ignore[assignment]
+
+    # --- TOML ---------------------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain Python values (lists for arrays), with the settings as a nested table."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if f.name == "settings":
+                out["settings"] = dataclasses.asdict(v)
+            elif isinstance(v, np.ndarray):
+                out[f.name] = v.tolist()
+            else:
+                out[f.name] = v
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], *, source: str = "configuration") -> "Problem":
+        """Build from `to_dict` output. Unknown keys and wrong types raise ValueError naming the key."""
+        if not isinstance(data, dict):
+            raise ValueError(f"{source}: expected a table of problem fields")
+        own = {f.name: f for f in dataclasses.fields(cls)}
+        unknown = set(data) - set(own)
+        if unknown:
+            raise ValueError(f"{source}: unknown key(s): {', '.join(sorted(unknown))}")
+        kwargs = dict(data)
+        if "settings" in kwargs:
+            table = kwargs["settings"]
+            if not isinstance(table, dict):
+                raise ValueError(f"{source}: key 'settings' must be a table")
+            names = {f.name for f in dataclasses.fields(Settings)}
+            bad = set(table) - names
+            if bad:
+                raise ValueError(f"{source}: unknown key(s) in [settings]: {', '.join(sorted(bad))}")
+            try:
+                kwargs["settings"] = Settings(**table)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"{source}: [settings] {exc}") from exc
+        try:
+            return cls(**kwargs)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{source}: {exc}") from exc
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike[str]) -> "Problem":
+        """Read a problem written by `to_toml` (missing keys take the paper's defaults)."""
+        path = os.fspath(path)
+        try:
+            with open(path, "rb") as fh:
+                data = tomllib.load(fh)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"{path}: not valid TOML: {exc}") from exc
+        return cls.from_dict(data, source=path)
+
+    def to_toml(self, path: str | os.PathLike[str]) -> None:
+        """Write every field, atomically (a temporary file renamed into place)."""
+        from ._io import atomic_write_text
+
+        atomic_write_text(path, _dump_toml(self.to_dict()))
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, numbers.Integral):
+        return str(int(v))
+    if isinstance(v, numbers.Real):
+        return repr(float(v))
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def _dump_toml(data: dict[str, Any]) -> str:
+    lines = ["# sasc problem: the paper's names (see sasc.Problem)"]
+    tables = {k: v for k, v in data.items() if isinstance(v, dict)}
+    for k, v in data.items():
+        if k not in tables:
+            lines.append(f"{k} = {_toml_value(v)}")
+    for name, table in tables.items():
+        lines.append("")
+        lines.append(f"[{name}]")
+        lines.extend(f"{k} = {_toml_value(v)}" for k, v in table.items())
+    return "\n".join(lines) + "\n"

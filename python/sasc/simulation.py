@@ -1,0 +1,63 @@
+"""Simulation of the stochastic cart-pole, paper eqs. (21)-(24)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _core
+from ._rng import seed_from
+from .problem import Problem
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """One realisation of eqs. (21)-(22).
+
+    Attributes
+    ----------
+    x : (N+1, 4) array
+        States x(0..N).
+    y : (N+1, 2) array
+        Measured outputs y(k) = h(x(k)) + eta(k).
+    w : (N, 4) array
+        Process noise w(k) (it enters the state as G w(k)).
+    eta : (N+1, 2) array
+        Measurement noise eta(k).
+    u : (N,) array
+        The control sequence applied [N].
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    w: np.ndarray
+    eta: np.ndarray
+    u: np.ndarray
+
+
+def simulate(problem: Problem, u: np.ndarray | None = None, *, rng: int | np.random.Generator = 0,
+             random_x0: bool = False, noise: bool = True) -> Simulation:
+    """Simulate the stochastic system under an open-loop control sequence.
+
+    Parameters
+    ----------
+    problem : Problem
+        Model, noise covariances, G, N and x0_bar.
+    u : (N,) array, optional
+        Force sequence [N]; zeros when omitted.
+    rng : int or numpy.random.Generator
+        Seed of the C++ generator; the same seed gives the same realisation bit for bit.
+    random_x0 : bool
+        Draw x(0) from N(x0_bar, M0) (eq. 24) instead of taking the mean.
+    noise : bool
+        False gives the noise-free trajectory (w = 0, eta = 0, x(0) = x0_bar).
+    """
+    if not isinstance(problem, Problem):
+        raise TypeError(f"problem must be a sasc.Problem, got {type(problem).__name__}")
+    u_arr = np.zeros(problem.N) if u is None else u
+    out = _core.simulate(problem.model(), problem.G, problem.Q_w, problem.R_eta, problem.M0, problem.x0, u_arr,
+                         seed_from(rng), bool(random_x0), bool(noise))
+    if out["x"].shape[0] != problem.N + 1:
+        raise ValueError(f"u must have shape ({problem.N},) for N = {problem.N}, got ({out['x'].shape[0] - 1},)")
+    return Simulation(u=np.array(u_arr, dtype=float), **out)
