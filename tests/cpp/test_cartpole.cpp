@@ -1,0 +1,130 @@
+#include <gtest/gtest.h>
+
+#include <Eigen/Eigenvalues>
+#include <cmath>
+#include <random>
+#include <stdexcept>
+
+#include "sasc/cartpole.hpp"
+#include "test_util.hpp"
+
+namespace sasc {
+namespace {
+
+class JacobianTest : public ::testing::TestWithParam<Integrator> {};
+
+TEST_P(JacobianTest, MatchesCentralDifferencesAt1000RandomPoints) {
+  CartPoleParams p;
+  p.integrator = GetParam();
+  const CartPole model(p);
+  std::mt19937_64 gen(42);
+  std::uniform_real_distribution<double> force(-20.0, 20.0);
+  double worst = 0.0;
+  for (int trial = 0; trial < 1000; ++trial) {
+    const State x = test::random_state(gen);
+    const double u = force(gen);
+    State next, B, Bfd;
+    MatXX A, Afd;
+    model.step_jacobians(x, u, next, A, B);
+    test::fd_jacobians(model, x, u, 1e-5, Afd, Bfd);
+    EXPECT_EQ(next, model.step(x, u));
+    worst = std::max({worst, test::rel_err(A, Afd), test::rel_err(B, Bfd)});
+  }
+  EXPECT_LT(worst, 1e-6);
+}
+
+INSTANTIATE_TEST_SUITE_P(Integrators, JacobianTest, ::testing::Values(Integrator::kEuler, Integrator::kRk4),
+                         [](const auto& info) { return std::string(integrator_name(info.param)); });
+
+TEST(CartPole, ContinuousJacobianMatchesFiniteDifferences) {
+  const CartPole model{CartPoleParams{}};
+  std::mt19937_64 gen(7);
+  for (int trial = 0; trial < 200; ++trial) {
+    const State x = test::random_state(gen);
+    const double u = 3.0;
+    MatXX J, Jfd;
+    State Ju, Jufd;
+    model.continuous_jacobians(x, u, J, Ju);
+    for (int j = 0; j < kNx; ++j) {
+      State e = State::Zero();
+      e(j) = 1e-6;
+      Jfd.col(j) = (model.continuous(x + e, u) - model.continuous(x - e, u)) / 2e-6;
+    }
+    Jufd = (model.continuous(x, u + 1e-6) - model.continuous(x, u - 1e-6)) / 2e-6;
+    EXPECT_LT(test::rel_err(J, Jfd), 1e-6);
+    EXPECT_LT(test::rel_err(Ju, Jufd), 1e-6);
+  }
+}
+
+TEST(CartPole, UprightPoleIsSqrtOfGTimesTotalMassOverCartMassTimesLength) {
+  const CartPoleParams p;
+  const CartPole model(p);
+  MatXX J;
+  State Ju;
+  model.continuous_jacobians(State::Zero(), 0.0, J, Ju);
+  const Eigen::Vector4cd ev = J.eigenvalues();
+  double largest = -1e9;
+  for (int i = 0; i < 4; ++i) largest = std::max(largest, ev(i).real());
+  EXPECT_NEAR(largest, std::sqrt(p.g * (p.M + p.m) / (p.M * p.l)), 1e-10);
+}
+
+TEST(CartPole, Rk4ConservesEnergyWithoutForce) {
+  CartPoleParams p;
+  p.integrator = Integrator::kRk4;
+  p.tau = 1e-3;
+  const CartPole model(p);
+  State x(0.5, 0.0, 0.0, 0.0);
+  const double e0 = model.energy(x);
+  double drift = 0.0;
+  for (int k = 0; k < 5000; ++k) {  // 5 s
+    x = model.step(x, 0.0);
+    drift = std::max(drift, std::abs(model.energy(x) - e0));
+  }
+  EXPECT_LT(drift / std::abs(e0), 1e-9);
+  // The pendulum really moved: from 0.5 rad it falls through the bottom.
+  EXPECT_GT(std::abs(x(0) - 0.5), 0.1);
+}
+
+TEST(CartPole, EulerMatchesPaperEquations15To18) {
+  const CartPoleParams p;
+  const CartPole model(p);
+  const State x(0.3, -0.7, 0.2, 1.1);
+  const double u = 2.5, s = std::sin(x(0)), c = std::cos(x(0));
+  const double M = p.M, m = p.m, l = p.l, g = p.g, tau = p.tau;
+  State f;
+  f(0) = x(0) + tau * x(1);
+  f(1) = x(1) + tau * (u * c - (M + m) * g * s + m * l * c * s * x(1) * x(1)) / (m * l * c * c - (M + m) * l);
+  f(2) = x(2) + tau * x(3);
+  f(3) = x(3) + tau * (u + m * l * s * x(1) * x(1) - m * g * c * s) / (M + m - m * c * c);
+  EXPECT_LT((model.step(x, u) - f).cwiseAbs().maxCoeff(), 1e-15);
+}
+
+TEST(CartPole, RejectsNonPositiveOrNonFiniteParameters) {
+  const auto expect_named = [](CartPoleParams p, const std::string& name) {
+    try {
+      CartPole model(p);
+      FAIL() << "no exception for " << name;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_EQ(std::string(e.what()).rfind(name + " ", 0), 0u) << e.what();
+    }
+  };
+  CartPoleParams p;
+  p.M = 0.0;
+  expect_named(p, "M");
+  p = {};
+  p.m = -1.0;
+  expect_named(p, "m");
+  p = {};
+  p.l = NAN;
+  expect_named(p, "l");
+  p = {};
+  p.g = INFINITY;
+  expect_named(p, "g");
+  p = {};
+  p.tau = -0.05;
+  expect_named(p, "tau");
+  EXPECT_THROW(parse_integrator("midpoint"), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace sasc

@@ -1,0 +1,49 @@
+#include <gtest/gtest.h>
+
+#include <functional>
+#include <stdexcept>
+
+#include "sasc/validate.hpp"
+
+namespace sasc {
+namespace {
+
+std::string message_of(const std::function<void()>& fn) {
+  try {
+    fn();
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Validate, CovarianceChecks) {
+  Eigen::MatrixXd I = Eigen::MatrixXd::Identity(3, 3);
+  EXPECT_EQ(message_of([&] { require_covariance("P", I, 3, true); }), "");
+  EXPECT_NE(message_of([&] { require_covariance("P", I, 4, true); }).find("P has the wrong shape: expected (4, 4), got (3, 3)"),
+            std::string::npos);
+  Eigen::MatrixXd asym = I;
+  asym(0, 1) = 0.5;
+  EXPECT_NE(message_of([&] { require_covariance("P", asym, 3, false); }).find("P must be symmetric"), std::string::npos);
+  Eigen::MatrixXd singular = I;
+  singular(2, 2) = 0.0;
+  EXPECT_EQ(message_of([&] { require_covariance("P", singular, 3, false); }), "");
+  EXPECT_NE(message_of([&] { require_covariance("P", singular, 3, true); }).find("positive definite"), std::string::npos);
+  Eigen::MatrixXd indefinite = I;
+  indefinite(1, 1) = -1e-3;
+  EXPECT_NE(message_of([&] { require_covariance("P", indefinite, 3, false); }).find("positive semi-definite"),
+            std::string::npos);
+  Eigen::MatrixXd nan = I;
+  nan(0, 0) = NAN;
+  EXPECT_NE(message_of([&] { require_covariance("P", nan, 3, false); }).find("P must be finite"), std::string::npos);
+}
+
+TEST(Validate, Scalars) {
+  EXPECT_NE(message_of([] { require_positive("tau", 0.0); }).find("tau must be finite and > 0"), std::string::npos);
+  EXPECT_NE(message_of([] { require_nonnegative("A", -1.0); }).find("A must be finite and >= 0"), std::string::npos);
+  EXPECT_EQ(message_of([] { require_nonnegative("A", 0.0); }), "");
+  EXPECT_NE(message_of([] { require_finite("u", INFINITY); }).find("u must be finite"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace sasc

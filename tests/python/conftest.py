@@ -1,0 +1,22 @@
+import numpy as np
+import pytest
+
+import sasc
+
+
+@pytest.fixture
+def paper():
+    return sasc.Problem.paper()
+
+
+def paper_step(x, u, M=0.6, m=0.3, l=0.35, g=9.81, tau=0.05):
+    """Transcription of the paper's eqs. (15)-(18), independent of the C++ core."""
+    x = np.asarray(x, dtype=float)
+    s, c = np.sin(x[..., 0]), np.cos(x[..., 0])
+    w2 = x[..., 1] ** 2
+    f = x.copy()
+    f[..., 0] = x[..., 0] + tau * x[..., 1]
+    f[..., 1] = x[..., 1] + tau * (u * c - (M + m) * g * s + m * l * c * s * w2) / (m * l * c**2 - (M + m) * l)
+    f[..., 2] = x[..., 2] + tau * x[..., 3]
+    f[..., 3] = x[..., 3] + tau * (u + m * l * s * w2 - m * g * c * s) / (M + m - m * c**2)
+    return f
