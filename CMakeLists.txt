@@ -30,6 +30,11 @@ add_library(sasc_core STATIC
   cpp/src/validate.cpp
   cpp/src/cartpole.cpp
   cpp/src/noise.cpp
+  cpp/src/step_rule.cpp
+  cpp/src/estimator.cpp
+  cpp/src/lqr.cpp
+  cpp/src/sasc.cpp
+  cpp/src/ilqr.cpp
 )
 target_include_directories(sasc_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include)
 target_link_libraries(sasc_core PUBLIC Eigen3::Eigen)
@@ -43,6 +48,7 @@ if(SASC_BUILD_PYTHON)
     cpp/bindings/module.cpp
     cpp/bindings/convert.cpp
     cpp/bindings/bind_model.cpp
+    cpp/bindings/bind_solvers.cpp
   )
   target_link_libraries(_core PRIVATE sasc_core)
   install(TARGETS _core DESTINATION sasc)

@@ -9,7 +9,10 @@ The paper's cart-pole example in three lines::
 
 from ._core import CartPole
 from .problem import Problem, Settings
+from .result import History, Result
 from .simulation import Simulation, simulate
+from .solvers import Estimate, IlqrResult, cost_and_gradient, estimate, ilqr, solve
 
-__all__ = ["CartPole", "Problem", "Settings", "Simulation", "simulate"]
+__all__ = ["CartPole", "Estimate", "History", "IlqrResult", "Problem", "Result", "Settings", "Simulation",
+           "cost_and_gradient", "estimate", "ilqr", "simulate", "solve"]
 __version__ = "0.1.0"

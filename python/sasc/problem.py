@@ -79,35 +79,45 @@ class Settings:
         (default) writes u(k) = v(k) - K xhat(k) with K the infinite-horizon LQR gain at the upright
         equilibrium and takes the SA steps on v; see the README for why.
     step_rule : {"newton", "adam", "gradient"}
-        "gradient" is the paper's plain step (eqs. 31, 46). "newton" (default) scales the estimator
-        step by the inverse Hessian of J_sse and the control step by the inverse curvature of the
-        Hamiltonian in u, 1 / (2R + B'PB). "adam" uses Adam moments on both.
-    gain : {"constant", "spall"}
-        Gain sequence: a_i = a, or Spall's a_i = a / (i + 1 + A)^alpha.
+        Control update (eq. 46). "gradient" is the paper's plain step v <- v - a2 dJ/dv. "newton"
+        (default) divides each component by the curvature of the cost-to-go in u(k),
+        2R + B(k)' P B(k), with P the Riccati solution. "adam" uses Adam moment estimates.
+    estimator_step : {"newton", "adam", "gradient"}
+        State-estimate update (eq. 31). "newton" (default) scales the gradient (30) by the inverse
+        Hessian of J_sse, (M0^-1 + C'R_eta^-1 C)^-1: J_sse is quadratic, so a1 = 1 lands on its
+        minimiser. "gradient" is the paper's plain step, stable only for a1 < 2 / (1/0.2 + 1/1e-5).
+    gain, estimator_gain : {"constant", "spall"}
+        Gain sequence of a2 and of a1: a_i = a, or Spall's a_i = a / (i + 1 + A)^alpha.
     a1, a2 : float
-        Gain scale of the estimator (eq. 31) and of the control update (eq. 46).
+        Gain scale of the estimator (eq. 31) and of the control update (eq. 46). The defaults suit
+        the Newton rules; with "gradient" or "adam" pass gains of your own (see the README's table).
     spall_A, spall_alpha : float
         Stability constant A and decay exponent alpha of the Spall sequence.
     eps : float
-        Tolerance: stop when max_k |xhat(k) change| < eps and max_k |u(k) change| < eps.
+        Tolerance: stop when max_k |change of xhat(k)|, max_k |change of the applied u(k)| and
+        max_k |step on v(k)| are all below eps.
     max_iter : int
         Iteration cap.
     """
 
     variant: str = "stabilized"
     step_rule: str = "newton"
+    estimator_step: str = "newton"
     gain: str = "constant"
+    estimator_gain: str = "constant"
     a1: float = 1.0
-    a2: float = 1.0
+    a2: float = 0.5
     spall_A: float = 10.0
     spall_alpha: float = 0.602
     eps: float = 1e-8
-    max_iter: int = 500
+    max_iter: int = 1000
 
     def __post_init__(self) -> None:
         _check_choice("variant", self.variant, VARIANTS)
         _check_choice("step_rule", self.step_rule, STEP_RULES)
+        _check_choice("estimator_step", self.estimator_step, STEP_RULES)
         _check_choice("gain", self.gain, GAINS)
+        _check_choice("estimator_gain", self.estimator_gain, GAINS)
         for name in ("a1", "a2", "eps"):
             object.__setattr__(self, name, _check_real(name, getattr(self, name), positive=True))
         object.__setattr__(self, "spall_A", _check_real("spall_A", self.spall_A, nonnegative=True))
@@ -155,8 +165,11 @@ class Problem:
         State weight of L, eq. (42), positive semi-definite.
     R : float
         Control weight of L, eq. (42): L = 0.5 x'Qx + u'Ru (no 1/2 on the control term).
-    S : (4, 4) array
-        Terminal weight S(N) of eq. (41). Not given in the paper; we take Q.
+    S : (4, 4) array or None
+        Terminal weight S(N) of eq. (41). Not given in the paper. None (default) takes the solution
+        P of the discrete algebraic Riccati equation at the upright equilibrium (with Q and 2R), so
+        the terminal cost is the LQR cost-to-go and the horizon cut-off does not distort the
+        problem; `terminal_weight()` returns the matrix used.
     integrator : {"euler", "rk4"}
         The paper's Euler step (eqs. 15-18) or RK4.
     settings : Settings
@@ -176,7 +189,7 @@ class Problem:
     R_eta: np.ndarray = field(default_factory=lambda: 1e-5 * np.eye(2))
     Q: np.ndarray = field(default_factory=lambda: np.diag([10.0, 1.0, 100.0, 1.0]))
     R: float = 0.1
-    S: np.ndarray = field(default_factory=lambda: np.diag([10.0, 1.0, 100.0, 1.0]))
+    S: np.ndarray | None = None
     integrator: str = "euler"
     settings: Settings = field(default_factory=Settings)
 
@@ -185,12 +198,15 @@ class Problem:
             object.__setattr__(self, name, _check_real(name, getattr(self, name), positive=True))
         object.__setattr__(self, "N", _check_int("N", self.N, minimum=1))
         for name, shape in _ARRAY_SHAPES.items():
+            if name == "S" and self.S is None:
+                continue
             object.__setattr__(self, name, _check_array(name, getattr(self, name), shape))
         _core.require_covariance("M0", self.M0, 4, True)
         _core.require_covariance("Q_w", self.Q_w, 4, False)
         _core.require_covariance("R_eta", self.R_eta, 2, True)
         _core.require_covariance("Q", self.Q, 4, False)
-        _core.require_covariance("S", self.S, 4, False)
+        if self.S is not None:
+            _core.require_covariance("S", self.S, 4, False)
         _check_choice("integrator", self.integrator, INTEGRATORS)
         if not isinstance(self.settings, Settings):
             raise TypeError(f"settings must be a sasc.Settings, got {type(self.settings).__name__}")
@@ -203,6 +219,18 @@ class Problem:
     def model(self) -> _core.CartPole:
         """The C++ cart-pole model with this problem's parameters."""
         return _core.CartPole(M=self.M, m=self.m, l=self.l, g=self.g, tau=self.tau, integrator=self.integrator)
+
+    def lqr(self) -> dict[str, Any]:
+        """DARE at the upright equilibrium of the discrete map, stage cost 0.5 x'Qx + R u^2.
+
+        Returns a dict with P (4, 4), K (4,) for u = -K x, iterations and converged.
+        """
+        A, B = self.model().jacobians(np.zeros(4), 0.0)
+        return _core.solve_dare(A, B, self.Q, 2.0 * self.R)
+
+    def terminal_weight(self) -> np.ndarray:
+        """S(N) as used: `S`, or the Riccati solution P when `S` is None."""
+        return self.lqr()["P"] if self.S is None else self.S
 
     def replace(self, **changes: Any) -> "Problem":
         """`dataclasses.replace`, with unknown names in `changes` routed to `settings`."""
@@ -219,8 +247,12 @@ class Problem:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Problem):
             return NotImplemented
-        return all(np.array_equal(getattr(self, f.name), getattr(other, f.name)) if f.name in _ARRAY_SHAPES
-                   else getattr(self, f.name) == getattr(other, f.name) for f in dataclasses.fields(self))
+        def same(a: Any, b: Any) -> bool:
+            if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+                return a is not None and b is not None and np.array_equal(a, b)
+            return a == b
+
+        return all(same(getattr(self, f.name), getattr(other, f.name)) for f in dataclasses.fields(self))
 
     __hash__ = None  # type: ignore[assignment]
 
@@ -233,6 +265,8 @@ class Problem:
             v = getattr(self, f.name)
             if f.name == "settings":
                 out["settings"] = dataclasses.asdict(v)
+            elif v is None:
+                continue  # TOML has no null: an absent key means the default
             elif isinstance(v, np.ndarray):
                 out[f.name] = v.tolist()
             else:

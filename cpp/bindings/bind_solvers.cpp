@@ -1,0 +1,212 @@
+// Bindings for the solvers: SASC (sasc.hpp), iLQR (ilqr.hpp), the DARE (lqr.hpp) and the
+// estimator alone (estimator.hpp). The Python layer (sasc.solve, sasc.estimate) builds results from these.
+
+#include <pybind11/stl.h>
+
+#include "convert.hpp"
+#include "sasc/estimator.hpp"
+#include "sasc/ilqr.hpp"
+#include "sasc/lqr.hpp"
+#include "sasc/sasc.hpp"
+
+namespace sasc::bind {
+
+namespace {
+
+SascProblem read_problem(const CartPole& model, const py::object& G, const py::object& Q_w, const py::object& R_eta,
+                         const py::object& M0, const py::object& x0, int N, const py::object& Q, double R,
+                         const py::object& S) {
+  SascProblem p;
+  p.model = model.params();
+  p.noise = NoiseParams{as_matrix(G, "G", 4, 4), as_matrix(Q_w, "Q_w", 4, 4), as_matrix(R_eta, "R_eta", 2, 2),
+                        as_matrix(M0, "M0", 4, 4)};
+  p.x0bar = as_state(x0, "x0");
+  p.N = N;
+  p.Q = as_matrix(Q, "Q", 4, 4);
+  p.R = R;
+  p.S = as_matrix(S, "S", 4, 4);
+  return p;
+}
+
+GainSequence gain(const std::string& schedule, double a, double A, double alpha) {
+  return GainSequence{parse_gain_schedule(schedule), a, A, alpha};
+}
+
+py::dict history_dict(const std::vector<IterationRecord>& h) {
+  const auto n = static_cast<py::ssize_t>(h.size());
+  py::array_t<double> cost(n), grad(n), dx(n), du(n), dv(n), a1(n), a2(n), mse(n);
+  for (py::ssize_t i = 0; i < n; ++i) {
+    cost.mutable_data()[i] = h[i].cost;
+    grad.mutable_data()[i] = h[i].grad_norm;
+    dx.mutable_data()[i] = h[i].dx;
+    du.mutable_data()[i] = h[i].du;
+    dv.mutable_data()[i] = h[i].dv;
+    a1.mutable_data()[i] = h[i].a1;
+    a2.mutable_data()[i] = h[i].a2;
+    mse.mutable_data()[i] = h[i].mse;
+  }
+  py::dict d;
+  d["cost"] = cost;
+  d["grad_norm"] = grad;
+  d["dx"] = dx;
+  d["du"] = du;
+  d["dv"] = dv;
+  d["a1"] = a1;
+  d["a2"] = a2;
+  d["mse"] = mse;
+  return d;
+}
+
+py::array_t<double> rows_to_array(const Trajectory<RowX>& rows) {
+  py::array_t<double> out({static_cast<py::ssize_t>(rows.size()), py::ssize_t(kNx)});
+  for (std::size_t k = 0; k < rows.size(); ++k)
+    for (int j = 0; j < kNx; ++j) out.mutable_data()[k * kNx + j] = rows[k](j);
+  return out;
+}
+
+}  // namespace
+
+void bind_solvers(py::module_& m) {
+  py::class_<SascSolver>(m, "SascSolver", "The SASC iteration of paper section 3.4 (use sasc.solve).")
+      .def(py::init([](const CartPole& model, const py::object& G, const py::object& Q_w, const py::object& R_eta,
+                       const py::object& M0, const py::object& x0, int N, const py::object& Q, double R,
+                       const py::object& S, const std::string& variant, const std::string& step_rule,
+                       const std::string& estimator_step, const std::string& gain_schedule,
+                       const std::string& estimator_gain, double a1, double a2, double spall_A, double spall_alpha,
+                       double eps, int max_iter, const std::string& noise, bool random_x0, std::uint64_t seed) {
+             SascSettings s;
+             s.variant = parse_variant(variant);
+             s.step_rule = parse_step_rule(step_rule);
+             s.estimator_rule = parse_step_rule(estimator_step);
+             s.a1 = gain(estimator_gain, a1, spall_A, spall_alpha);
+             s.a2 = gain(gain_schedule, a2, spall_A, spall_alpha);
+             s.eps = eps;
+             s.max_iter = max_iter;
+             s.noise = parse_noise_mode(noise);
+             s.random_x0 = random_x0;
+             s.seed = seed;
+             return SascSolver(read_problem(model, G, Q_w, R_eta, M0, x0, N, Q, R, S), s);
+           }),
+           py::kw_only(), py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"),
+           py::arg("x0"), py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg("variant"),
+           py::arg("step_rule"), py::arg("estimator_step"), py::arg("gain"), py::arg("estimator_gain"), py::arg("a1"), py::arg("a2"), py::arg("spall_A"),
+           py::arg("spall_alpha"), py::arg("eps"), py::arg("max_iter"), py::arg("noise"), py::arg("random_x0"),
+           py::arg("seed"))
+      .def("solve", [](SascSolver& s) { return std::string(status_name(s.solve())); },
+           py::call_guard<py::gil_scoped_release>())
+      .def(
+          "cost_and_gradient",
+          [](SascSolver& s, const py::object& v) {
+            Eigen::VectorXd grad;
+            const double J = s.cost_and_gradient(as_vector(v, "v", -1), grad);
+            return py::make_tuple(J, to_array(grad));
+          },
+          py::arg("v"), "Noise-free J(v) and its costate gradient dJ/dv (estimator at its fixed point).")
+      .def_property_readonly("x_true", [](const SascSolver& s) { return to_array(s.pass().x_true); })
+      .def_property_readonly("x_hat", [](const SascSolver& s) { return to_array(s.pass().x_hat); })
+      .def_property_readonly("x_bar", [](const SascSolver& s) { return to_array(s.pass().x_bar); })
+      .def_property_readonly("costate", [](const SascSolver& s) { return to_array(s.pass().p); })
+      .def_property_readonly("y", [](const SascSolver& s) { return to_array(s.pass().y); })
+      .def_property_readonly("y_hat", [](const SascSolver& s) { return to_array(s.pass().y_hat); })
+      .def_property_readonly("u", [](const SascSolver& s) { return to_array(s.pass().u); })
+      .def_property_readonly("dH_du", [](const SascSolver& s) { return to_array(s.pass().grad); })
+      .def_property_readonly("v", [](const SascSolver& s) { return to_array(s.v()); })
+      .def_property_readonly("cost", [](const SascSolver& s) { return s.pass().cost; })
+      .def_property_readonly("K", [](const SascSolver& s) { return to_array(Eigen::VectorXd(s.K().transpose())); })
+      .def_property_readonly("P", [](const SascSolver& s) { return to_array(Eigen::MatrixXd(s.lqr().P)); })
+      .def_property_readonly("mse_measured", &SascSolver::mse_measured)
+      .def_property_readonly("mse_true", &SascSolver::mse_true)
+      .def_property_readonly("cost_mean", &SascSolver::cost_mean)
+      .def_property_readonly("cost_std", &SascSolver::cost_std)
+      .def_property_readonly("iterations", &SascSolver::iterations)
+      .def_property_readonly("elapsed_s", &SascSolver::elapsed_s)
+      .def_property_readonly("status", [](const SascSolver& s) { return std::string(status_name(s.status())); })
+      .def_property_readonly("message", &SascSolver::message)
+      .def_property_readonly("history", [](const SascSolver& s) { return history_dict(s.history()); });
+
+  py::class_<IlqrSolver>(m, "IlqrSolver", "iLQR (Gauss-Newton DDP) on the noise-free problem.")
+      .def(py::init([](const CartPole& model, const py::object& x0, int N, const py::object& Q, double R,
+                       const py::object& S, int max_iter, double tol) {
+             SascProblem p;
+             p.model = model.params();
+             p.x0bar = as_state(x0, "x0");
+             p.N = N;
+             p.Q = as_matrix(Q, "Q", 4, 4);
+             p.R = R;
+             p.S = as_matrix(S, "S", 4, 4);
+             IlqrSettings s;
+             s.max_iter = max_iter;
+             s.tol = tol;
+             return IlqrSolver(p, s);
+           }),
+           py::kw_only(), py::arg("model"), py::arg("x0"), py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"),
+           py::arg("max_iter") = 200, py::arg("tol") = 1e-10)
+      .def(
+          "solve",
+          [](IlqrSolver& s, const py::object& u_init) {
+            Eigen::VectorXd u;
+            if (!u_init.is_none()) u = as_vector(u_init, "u_init", -1);
+            py::gil_scoped_release release;
+            return std::string(status_name(s.solve(u_init.is_none() ? nullptr : &u)));
+          },
+          py::arg("u_init") = py::none())
+      .def_property_readonly("x", [](const IlqrSolver& s) { return to_array(s.x()); })
+      .def_property_readonly("u", [](const IlqrSolver& s) { return to_array(s.u()); })
+      .def_property_readonly("K", [](const IlqrSolver& s) { return rows_to_array(s.K()); })
+      .def_property_readonly("cost", &IlqrSolver::cost)
+      .def_property_readonly("cost_history", &IlqrSolver::cost_history)
+      .def_property_readonly("iterations", &IlqrSolver::iterations)
+      .def_property_readonly("elapsed_s", &IlqrSolver::elapsed_s)
+      .def_property_readonly("status", [](const IlqrSolver& s) { return std::string(status_name(s.status())); })
+      .def_property_readonly("message", &IlqrSolver::message);
+
+  m.def(
+      "solve_dare",
+      [](const py::object& A, const py::object& B, const py::object& Q, double r) {
+        const LqrSolution sol = solve_dare(as_matrix(A, "A", 4, 4), as_matrix(B, "B", 4, 1), as_matrix(Q, "Q", 4, 4), r);
+        py::dict d;
+        d["P"] = to_array(Eigen::MatrixXd(sol.P));
+        d["K"] = to_array(Eigen::VectorXd(sol.K.transpose()));
+        d["iterations"] = sol.iterations;
+        d["converged"] = sol.converged;
+        return d;
+      },
+      py::arg("A"), py::arg("B"), py::arg("Q"), py::arg("r"),
+      "DARE for x+ = Ax + Bu with stage cost 0.5 x'Qx + 0.5 r u^2: dict of P (4, 4), K (4,) (u = -K x), "
+      "iterations, converged.");
+
+  m.def(
+      "estimate",
+      [](const CartPole& model, const py::object& M0, const py::object& R_eta, const py::object& x0,
+         const py::object& y, const py::object& u, const std::string& step_rule, const std::string& gain_schedule,
+         double a1, double spall_A, double spall_alpha, double eps, int max_iter) {
+        const Eigen::VectorXd uv = as_vector(u, "u", -1);
+        const auto N = static_cast<py::ssize_t>(uv.size());
+        if (N < 1) throw std::invalid_argument("u must have at least one entry (N >= 1), got 0");
+        Array ya = as_shaped(y, "y", {N + 1, 2});
+        Trajectory<Output> yt(N + 1);
+        for (py::ssize_t k = 0; k <= N; ++k) yt[k] = Output(ya.at(k, 0), ya.at(k, 1));
+        Estimator est(as_matrix(M0, "M0", 4, 4), as_matrix(R_eta, "R_eta", 2, 2), static_cast<int>(N),
+                      parse_step_rule(step_rule));
+        const GainSequence g = gain(gain_schedule, a1, spall_A, spall_alpha);
+        const State x0bar = as_state(x0, "x0");
+        EstimateRun run;
+        {
+          py::gil_scoped_release release;
+          run = run_estimator(model, est, x0bar, yt, uv, g, eps, max_iter);
+        }
+        py::dict d;
+        d["x_hat"] = to_array(run.x_hat);
+        d["x_bar"] = to_array(run.x_bar);
+        d["dx"] = run.dx;
+        d["iterations"] = run.iterations;
+        d["status"] = run.diverged ? "diverged" : (run.converged ? "converged" : "max_iterations");
+        d["message"] = run.message;
+        return d;
+      },
+      py::kw_only(), py::arg("model"), py::arg("M0"), py::arg("R_eta"), py::arg("x0"), py::arg("y"), py::arg("u"),
+      py::arg("step_rule"), py::arg("gain"), py::arg("a1"), py::arg("spall_A"), py::arg("spall_alpha"),
+      py::arg("eps"), py::arg("max_iter"));
+}
+
+}  // namespace sasc::bind

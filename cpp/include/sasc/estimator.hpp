@@ -1,0 +1,57 @@
+#pragma once
+/// \file estimator.hpp
+/// SA state estimation, paper eqs. (29)-(32): per time step, gradient steps on the weighted
+/// least-squares loss J_sse between the prior xbar(k) and the measurement y(k).
+
+#include <string>
+#include <vector>
+
+#include "sasc/cartpole.hpp"
+#include "sasc/step_rule.hpp"
+#include "sasc/types.hpp"
+
+namespace sasc {
+
+/// The loss of eq. (29), its gradient (30) and one SA step (31) with a chosen step rule.
+/// Holds Adam moments for N + 1 time steps; otherwise stateless.
+class Estimator {
+ public:
+  /// M0 and R_eta must be symmetric positive definite (both are inverted); throws std::invalid_argument.
+  Estimator(const MatXX& M0, const MatYY& R_eta, int N, StepRule rule, const AdamParams& adam = {});
+
+  /// J_sse(xhat) of eq. (29).
+  double loss(const State& xhat, const State& xbar, const Output& y) const noexcept;
+  /// Gradient of J_sse, eq. (30).
+  State gradient(const State& xhat, const State& xbar, const Output& y) const noexcept;
+  /// One step of eq. (31) at time k and iteration i (i >= 0): returns the new estimate.
+  State step(int k, int i, const State& xhat, const State& xbar, const Output& y, double a1) noexcept;
+  /// The minimiser of J_sse (exact: h is linear, so J_sse is quadratic in xhat).
+  State map_estimate(const State& xbar, const Output& y) const noexcept;
+  /// Forgets the Adam moments.
+  void reset() noexcept;
+  /// (M0^-1 + C' R^-1 C)^-1: the inverse Hessian of J_sse, the Newton preconditioner.
+  const MatXX& inverse_hessian() const noexcept { return Hinv_; }
+
+ private:
+  MatXX M0inv_, Hinv_;
+  MatYY Rinv_;
+  StepRule rule_;
+  AdamParams adam_;
+  Trajectory<State> m_, s_;
+};
+
+/// Estimation alone for given outputs y(0..N) and controls u(0..N-1): the loop of section 3.4
+/// restricted to steps 1-4, with the prior xbar(k) = f(xhat(k-1), u(k-1)) (eq. 37), xbar(0) = x0bar.
+struct EstimateRun {
+  Trajectory<State> x_hat, x_bar;
+  std::vector<double> dx;  ///< max_k |xhat change| per iteration
+  int iterations = 0;
+  bool converged = false;
+  bool diverged = false;
+  std::string message;
+};
+EstimateRun run_estimator(const CartPole& model, Estimator& estimator, const State& x0bar,
+                          const Trajectory<Output>& y, const Eigen::VectorXd& u, const GainSequence& a1, double eps,
+                          int max_iter);
+
+}  // namespace sasc

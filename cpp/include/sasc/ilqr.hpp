@@ -1,0 +1,65 @@
+#pragma once
+/// \file ilqr.hpp
+/// Iterative LQR (Gauss-Newton DDP) for the noise-free problem: an independent solver for the same
+/// cost as SASC, with Levenberg regularisation and a backtracking line search.
+
+#include <string>
+#include <vector>
+
+#include "sasc/cartpole.hpp"
+#include "sasc/sasc.hpp"
+#include "sasc/types.hpp"
+
+namespace sasc {
+
+struct IlqrSettings {
+  int max_iter = 200;
+  double tol = 1e-10;      ///< stop when max_k |feedforward step| < tol
+  double mu_init = 1e-6;   ///< initial regularisation added to Q_uu
+  double mu_max = 1e10;    ///< give up when the regularisation exceeds this
+  int line_search_steps = 20;  ///< step lengths 1, 1/2, ..., 2^-(steps-1)
+};
+
+/// iLQR on x(k+1) = f(x(k), u(k)) from x0bar with J = 0.5 x_N'S x_N + sum 0.5 x'Qx + R u^2.
+class IlqrSolver {
+ public:
+  /// Uses the model, x0bar, N, Q, R and S of `problem` (the noise fields are not used).
+  IlqrSolver(const SascProblem& problem, const IlqrSettings& settings = {});
+
+  /// Starts from u_init (size N) or, when null, from the rollout of the upright LQR policy u = -K x.
+  SascStatus solve(const Eigen::VectorXd* u_init = nullptr);
+
+  const Trajectory<State>& x() const noexcept { return x_; }
+  const Eigen::VectorXd& u() const noexcept { return u_; }
+  /// Time-varying feedback gains: u = u(k) + K(k) (x - x(k)); row k of an N x 4 matrix.
+  const Trajectory<RowX>& K() const noexcept { return Kfb_; }
+  double cost() const noexcept { return cost_; }
+  int iterations() const noexcept { return iterations_; }
+  const std::vector<double>& cost_history() const noexcept { return history_; }
+  SascStatus status() const noexcept { return status_; }
+  const std::string& message() const noexcept { return message_; }
+  double elapsed_s() const noexcept { return elapsed_s_; }
+
+ private:
+  double rollout(const Eigen::VectorXd& u, Trajectory<State>& x) const;
+  bool backward(double mu);
+
+  SascProblem problem_;
+  IlqrSettings settings_;
+  CartPole model_;
+  RowX K_lqr_;
+  Trajectory<State> x_, x_new_;
+  Trajectory<MatXX> A_;
+  Trajectory<State> B_;
+  Trajectory<RowX> Kfb_;
+  Eigen::VectorXd u_, u_new_, kff_;
+  double dV1_ = 0.0, dV2_ = 0.0;
+  double cost_ = 0.0;
+  int iterations_ = 0;
+  double elapsed_s_ = 0.0;
+  std::vector<double> history_;
+  SascStatus status_ = SascStatus::kMaxIterations;
+  std::string message_;
+};
+
+}  // namespace sasc

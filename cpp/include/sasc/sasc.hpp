@@ -1,0 +1,145 @@
+#pragma once
+/// \file sasc.hpp
+/// The SASC algorithm of paper section 3.4: SA state estimation (eqs. 29-32), the state sweep
+/// forward (37), the costate sweep backward (38), the stationary condition (45) and SA steps on
+/// the control (46), iterated until the state estimate and the control stop moving.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "sasc/cartpole.hpp"
+#include "sasc/estimator.hpp"
+#include "sasc/lqr.hpp"
+#include "sasc/noise.hpp"
+#include "sasc/step_rule.hpp"
+#include "sasc/types.hpp"
+
+namespace sasc {
+
+/// Problem (P): model, noise, horizon, initial mean and the quadratic cost of eqs. (41)-(42).
+struct SascProblem {
+  CartPoleParams model;
+  NoiseParams noise;
+  State x0bar = State(0.01, 0.0, -1.0, 0.0);
+  int N = 100;
+  MatXX Q = Eigen::Vector4d(10.0, 1.0, 100.0, 1.0).asDiagonal();
+  double R = 0.1;
+  MatXX S = Eigen::Vector4d(10.0, 1.0, 100.0, 1.0).asDiagonal();
+};
+
+enum class Variant {
+  kStabilized,  ///< u(k) = v(k) - K xhat(k), K the DARE gain at the upright equilibrium; SA steps on v
+  kOpenLoop,    ///< the paper's form: SA steps on the force sequence u(k) itself
+};
+Variant parse_variant(const std::string& name);
+
+/// Where the "real" output data y comes from in each iteration.
+enum class NoiseMode {
+  kNone,    ///< noise-free plant: w = 0, eta = 0, x(0) = x0bar
+  kCommon,  ///< one seeded realisation reused in every iteration (common random numbers)
+  kFresh,   ///< a new realisation each iteration: SA on the expected cost of eq. (25)
+};
+NoiseMode parse_noise_mode(const std::string& name);
+
+struct SascSettings {
+  Variant variant = Variant::kStabilized;
+  StepRule step_rule = StepRule::kNewton;       ///< control update (46)
+  StepRule estimator_rule = StepRule::kNewton;  ///< state-estimate update (31)
+  GainSequence a1;  ///< estimator gain, eq. (31)
+  GainSequence a2;  ///< control gain, eq. (46)
+  AdamParams adam;
+  double eps = 1e-8;
+  int max_iter = 500;
+  NoiseMode noise = NoiseMode::kCommon;
+  bool random_x0 = false;  ///< draw x(0) from N(x0bar, M0) (eq. 24) instead of the mean
+  std::uint64_t seed = 0;
+  /// A state, costate, control or gradient entry beyond this magnitude counts as diverged.
+  double explode = 1e10;
+};
+
+enum class SascStatus { kConverged, kMaxIterations, kDiverged };
+const char* status_name(SascStatus s);
+
+/// One iteration's numbers.
+struct IterationRecord {
+  double cost;       ///< J of eq. (33)
+  double grad_norm;  ///< max_k |dJ/dv(k)| (open loop: |dH/du(k)|)
+  double dx;         ///< max_k |xhat(k)^(i+1) - xhat(k)^(i)|
+  double du;         ///< max_k |u(k)^(i) - u(k)^(i-1)| of the applied control
+  double dv;         ///< max_k |step taken on v(k)| (open loop: on u(k))
+  double a1, a2;     ///< gains used
+  double mse;        ///< mean squared error of y_hat against the measured y
+};
+
+/// The buffers of one forward/backward pass, sized once.
+struct SascPass {
+  Trajectory<State> x_true, x_hat, x_bar, p;
+  Trajectory<Output> y, y_hat;
+  Trajectory<MatXX> A;
+  Trajectory<State> B;
+  Eigen::VectorXd u, grad;
+  double cost = 0.0;
+  void resize(int N);
+};
+
+class SascSolver {
+ public:
+  /// Validates everything (model, covariances, Q, S PSD, R > 0, N >= 1, gains, eps, max_iter);
+  /// throws std::invalid_argument naming the parameter. Solves the DARE for K and P.
+  SascSolver(const SascProblem& problem, const SascSettings& settings);
+
+  /// Runs the iteration from v = 0 and xhat(k) = x0bar; returns the status.
+  SascStatus solve();
+
+  /// Noise-free cost J(v) and its costate gradient dJ/dv for a given control parameter sequence,
+  /// with the estimator at its fixed point (xhat = x); for checking the sweep against differences.
+  double cost_and_gradient(const Eigen::VectorXd& v, Eigen::VectorXd& grad);
+
+  const SascPass& pass() const noexcept { return last(); }
+  const Eigen::VectorXd& v() const noexcept { return v_; }
+  const std::vector<IterationRecord>& history() const noexcept { return history_; }
+  const LqrSolution& lqr() const noexcept { return lqr_; }
+  RowX K() const noexcept { return K_; }
+  int iterations() const noexcept { return iterations_; }
+  double elapsed_s() const noexcept { return elapsed_s_; }
+  SascStatus status() const noexcept { return status_; }
+  const std::string& message() const noexcept { return message_; }
+  /// Mean squared error of y_hat against the measured y and against the noise-free output h(x_true).
+  double mse_measured() const noexcept;
+  double mse_true() const noexcept;
+  /// Noise mode "fresh": mean and standard deviation of J over the second half of the iterations.
+  double cost_mean() const noexcept { return cost_mean_; }
+  double cost_std() const noexcept { return cost_std_; }
+
+ private:
+  /// xhat_prev == nullptr: each estimate is the exact minimiser of J_sse (used by cost_and_gradient).
+  void forward(const Trajectory<State>* xhat_prev, int iter, double a1, SascPass& out);
+  void backward(SascPass& out) const;
+  double control_step(const SascPass& pass, int iter, double a2);
+  /// Empty when every entry is finite and within `explode`, otherwise what went wrong.
+  std::string check(const SascPass& pass) const;
+
+  SascProblem problem_;
+  SascSettings settings_;
+  CartPole model_;
+  NoiseModel noise_;
+  Estimator estimator_;
+  LqrSolution lqr_;
+  RowX K_;
+  NoiseDraw draw_;
+  SascPass passes_[2];
+  int last_ = 0;  ///< index of the pass holding the latest accepted iterate; the other is the workspace
+  SascPass& last() noexcept { return passes_[last_]; }
+  const SascPass& last() const noexcept { return passes_[last_]; }
+  SascPass& work() noexcept { return passes_[1 - last_]; }
+  Eigen::VectorXd v_, adam_m_, adam_s_;
+  std::vector<IterationRecord> history_;
+  int iterations_ = 0;
+  double elapsed_s_ = 0.0;
+  double cost_mean_ = 0.0, cost_std_ = 0.0;
+  SascStatus status_ = SascStatus::kMaxIterations;
+  std::string message_;
+};
+
+}  // namespace sasc

@@ -1,0 +1,161 @@
+#include "sasc/ilqr.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include "sasc/lqr.hpp"
+#include "sasc/validate.hpp"
+
+namespace sasc {
+
+IlqrSolver::IlqrSolver(const SascProblem& problem, const IlqrSettings& settings)
+    : problem_(problem), settings_(settings), model_(problem.model) {
+  if (problem_.N < 1) throw std::invalid_argument("N must be >= 1, got " + std::to_string(problem_.N));
+  require_finite("x0", problem_.x0bar);
+  require_positive("R", problem_.R);
+  require_covariance("Q", problem_.Q, kNx, false);
+  require_covariance("S", problem_.S, kNx, false);
+  if (settings_.max_iter < 1) throw std::invalid_argument("max_iter must be >= 1");
+  require_positive("tol", settings_.tol);
+  require_positive("mu_init", settings_.mu_init);
+  require_positive("mu_max", settings_.mu_max);
+  if (settings_.line_search_steps < 1) throw std::invalid_argument("line_search_steps must be >= 1");
+  State next, B;
+  MatXX A;
+  model_.step_jacobians(State::Zero(), 0.0, next, A, B);
+  K_lqr_ = solve_dare(A, B, problem_.Q, 2.0 * problem_.R).K;
+  const int N = problem_.N;
+  x_.assign(N + 1, State::Zero());
+  x_new_.assign(N + 1, State::Zero());
+  A_.assign(N, MatXX::Zero());
+  B_.assign(N, State::Zero());
+  Kfb_.assign(N, RowX::Zero());
+  u_ = u_new_ = kff_ = Eigen::VectorXd::Zero(N);
+  history_.reserve(settings_.max_iter + 1);
+}
+
+double IlqrSolver::rollout(const Eigen::VectorXd& u, Trajectory<State>& x) const {
+  double J = 0.0;
+  x[0] = problem_.x0bar;
+  for (int k = 0; k < problem_.N; ++k) {
+    J += 0.5 * x[k].dot(problem_.Q * x[k]) + problem_.R * u(k) * u(k);
+    x[k + 1] = model_.step(x[k], u(k));
+  }
+  return J + 0.5 * x[problem_.N].dot(problem_.S * x[problem_.N]);
+}
+
+bool IlqrSolver::backward(double mu) {
+  const int N = problem_.N;
+  const MatXX& Q = problem_.Q;
+  const double r2 = 2.0 * problem_.R;
+  State Vx = problem_.S * x_[N];
+  MatXX Vxx = problem_.S;
+  dV1_ = dV2_ = 0.0;
+  for (int k = N - 1; k >= 0; --k) {
+    const MatXX& A = A_[k];
+    const State& B = B_[k];
+    const State Qx = Q * x_[k] + A.transpose() * Vx;
+    const double Qu = r2 * u_(k) + B.dot(Vx);
+    const State VB = Vxx * B;
+    const MatXX Qxx = Q + A.transpose() * Vxx * A;
+    const double Quu = r2 + B.dot(VB);
+    const RowX Qux = VB.transpose() * A;
+    const double Quu_reg = Quu + mu;
+    if (!(Quu_reg > 0.0) || !std::isfinite(Quu_reg)) return false;
+    const double kff = -Qu / Quu_reg;
+    const RowX Kfb = -Qux / Quu_reg;
+    kff_(k) = kff;
+    Kfb_[k] = Kfb;
+    Vx = Qx + Kfb.transpose() * (Quu * kff + Qu) + Qux.transpose() * kff;
+    Vxx = Qxx + Kfb.transpose() * (Quu * Kfb + Qux) + Qux.transpose() * Kfb;
+    Vxx = 0.5 * (Vxx + Vxx.transpose()).eval();
+    dV1_ += kff * Qu;
+    dV2_ += 0.5 * kff * kff * Quu;
+  }
+  return Vx.allFinite() && Vxx.allFinite();
+}
+
+SascStatus IlqrSolver::solve(const Eigen::VectorXd* u_init) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const int N = problem_.N;
+  history_.clear();
+  message_.clear();
+  status_ = SascStatus::kMaxIterations;
+  iterations_ = 0;
+  if (u_init) {
+    if (u_init->size() != N)
+      throw std::invalid_argument("u_init must have shape (" + std::to_string(N) + ",), got (" +
+                                  std::to_string(u_init->size()) + ",)");
+    require_finite("u_init", *u_init);
+    u_ = *u_init;
+  } else {
+    State x = problem_.x0bar;
+    for (int k = 0; k < N; ++k) {
+      u_(k) = -K_lqr_.dot(x);
+      x = model_.step(x, u_(k));
+    }
+  }
+  cost_ = rollout(u_, x_);
+  history_.push_back(cost_);
+  double mu = settings_.mu_init;
+  if (!std::isfinite(cost_)) {
+    status_ = SascStatus::kDiverged;
+    message_ = "the initial rollout is non-finite";
+  }
+  while (status_ == SascStatus::kMaxIterations && iterations_ < settings_.max_iter) {
+    State next;
+    for (int k = 0; k < N; ++k) model_.step_jacobians(x_[k], u_(k), next, A_[k], B_[k]);
+    if (!backward(mu)) {
+      mu *= 10.0;
+      if (mu > settings_.mu_max) {
+        status_ = SascStatus::kDiverged;
+        message_ = "the backward pass failed even with regularisation mu = " + std::to_string(mu);
+      }
+      continue;
+    }
+    ++iterations_;
+    bool accepted = false;
+    double alpha = 1.0;
+    for (int ls = 0; ls < settings_.line_search_steps; ++ls, alpha *= 0.5) {
+      x_new_[0] = problem_.x0bar;
+      double J = 0.0;
+      for (int k = 0; k < N; ++k) {
+        u_new_(k) = u_(k) + alpha * kff_(k) + Kfb_[k].dot(x_new_[k] - x_[k]);
+        J += 0.5 * x_new_[k].dot(problem_.Q * x_new_[k]) + problem_.R * u_new_(k) * u_new_(k);
+        x_new_[k + 1] = model_.step(x_new_[k], u_new_(k));
+      }
+      J += 0.5 * x_new_[N].dot(problem_.S * x_new_[N]);
+      const double expected = -(alpha * dV1_ + alpha * alpha * dV2_);
+      if (std::isfinite(J) && J <= cost_ && cost_ - J >= 1e-4 * expected) {
+        cost_ = J;
+        accepted = true;
+        break;
+      }
+    }
+    const double step = alpha * kff_.cwiseAbs().maxCoeff();
+    if (accepted) {
+      std::swap(x_, x_new_);
+      std::swap(u_, u_new_);
+      history_.push_back(cost_);
+      mu = std::max(settings_.mu_init, mu / 10.0);
+      if (step < settings_.tol) status_ = SascStatus::kConverged;
+    } else if (kff_.cwiseAbs().maxCoeff() < settings_.tol) {
+      status_ = SascStatus::kConverged;  // no descent left to find at this precision
+    } else {
+      mu *= 10.0;
+      if (mu > settings_.mu_max) {
+        status_ = SascStatus::kDiverged;
+        message_ = "the line search found no decrease even with regularisation mu = " + std::to_string(mu);
+      }
+    }
+  }
+  if (status_ == SascStatus::kConverged)
+    message_ = "converged in " + std::to_string(iterations_) + " iterations";
+  else if (status_ == SascStatus::kMaxIterations)
+    message_ = "stopped at max_iter = " + std::to_string(settings_.max_iter);
+  elapsed_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return status_;
+}
+
+}  // namespace sasc

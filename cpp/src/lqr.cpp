@@ -1,0 +1,37 @@
+#include "sasc/lqr.hpp"
+
+#include <cmath>
+
+#include "sasc/validate.hpp"
+
+namespace sasc {
+
+LqrSolution solve_dare(const MatXX& A, const State& B, const MatXX& Q, double r, double tol, int max_iter) {
+  require_positive("r", r);
+  require_covariance("Q", Q, kNx, false);
+  require_finite("A", A);
+  require_finite("B", B);
+  LqrSolution sol;
+  MatXX P = Q;
+  for (int it = 1; it <= max_iter; ++it) {
+    const State PB = P * B;
+    const double s = r + B.dot(PB);
+    const RowX K = (PB.transpose() * A) / s;
+    MatXX Pn = Q + A.transpose() * P * A - (A.transpose() * PB) * K;
+    Pn = 0.5 * (Pn + Pn.transpose());
+    if (!Pn.allFinite()) break;
+    const double change = (Pn - P).cwiseAbs().maxCoeff();
+    P = Pn;
+    sol.iterations = it;
+    if (change <= tol * std::max(1.0, P.cwiseAbs().maxCoeff())) {
+      sol.converged = true;
+      break;
+    }
+  }
+  sol.P = P;
+  const State PB = P * B;
+  sol.K = (PB.transpose() * A) / (r + B.dot(PB));
+  return sol;
+}
+
+}  // namespace sasc

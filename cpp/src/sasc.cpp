@@ -1,0 +1,280 @@
+#include "sasc/sasc.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+#include <utility>
+
+#include "sasc/validate.hpp"
+
+namespace sasc {
+
+Variant parse_variant(const std::string& name) {
+  if (name == "stabilized") return Variant::kStabilized;
+  if (name == "open_loop") return Variant::kOpenLoop;
+  throw std::invalid_argument("variant must be 'stabilized' or 'open_loop', got '" + name + "'");
+}
+
+NoiseMode parse_noise_mode(const std::string& name) {
+  if (name == "none") return NoiseMode::kNone;
+  if (name == "common") return NoiseMode::kCommon;
+  if (name == "fresh") return NoiseMode::kFresh;
+  throw std::invalid_argument("noise must be 'none', 'common' or 'fresh', got '" + name + "'");
+}
+
+const char* status_name(SascStatus s) {
+  switch (s) {
+    case SascStatus::kConverged: return "converged";
+    case SascStatus::kDiverged: return "diverged";
+    default: return "max_iterations";
+  }
+}
+
+void SascPass::resize(int N) {
+  x_true.assign(N + 1, State::Zero());
+  x_hat.assign(N + 1, State::Zero());
+  x_bar.assign(N + 1, State::Zero());
+  p.assign(N + 1, State::Zero());
+  y.assign(N + 1, Output::Zero());
+  y_hat.assign(N + 1, Output::Zero());
+  A.assign(N, MatXX::Zero());
+  B.assign(N, State::Zero());
+  u = Eigen::VectorXd::Zero(N);
+  grad = Eigen::VectorXd::Zero(N);
+  cost = 0.0;
+}
+
+namespace {
+int checked_horizon(int N) {
+  if (N < 1) throw std::invalid_argument("N must be >= 1, got " + std::to_string(N));
+  return N;
+}
+void check_gain(const std::string& name, const GainSequence& g) {
+  require_positive(name, g.a);
+  require_nonnegative(name + " stability constant A", g.A);
+  require_positive(name + " decay exponent alpha", g.alpha);
+}
+LqrSolution upright_lqr(const CartPole& model, const MatXX& Q, double R) {
+  State next, B;
+  MatXX A;
+  model.step_jacobians(State::Zero(), 0.0, next, A, B);
+  LqrSolution sol = solve_dare(A, B, Q, 2.0 * R);
+  if (!sol.converged)
+    throw std::invalid_argument("Q, R: the Riccati equation at the upright equilibrium did not converge");
+  return sol;
+}
+}  // namespace
+
+SascSolver::SascSolver(const SascProblem& problem, const SascSettings& settings)
+    : problem_(problem),
+      settings_(settings),
+      model_(problem.model),
+      noise_(problem.noise),
+      estimator_(problem.noise.M0, problem.noise.R_eta, checked_horizon(problem.N), settings.estimator_rule,
+                 settings.adam),
+      lqr_(upright_lqr(model_, problem.Q, problem.R)) {
+  require_finite("x0", problem_.x0bar);
+  require_positive("R", problem_.R);
+  require_covariance("S", problem_.S, kNx, false);
+  check_gain("a1", settings_.a1);
+  check_gain("a2", settings_.a2);
+  require_positive("eps", settings_.eps);
+  require_positive("explode", settings_.explode);
+  if (settings_.max_iter < 1)
+    throw std::invalid_argument("max_iter must be >= 1, got " + std::to_string(settings_.max_iter));
+  require_positive("adam beta1", 1.0 - settings_.adam.beta1);
+  require_positive("adam beta2", 1.0 - settings_.adam.beta2);
+  require_positive("adam epsilon", settings_.adam.epsilon);
+  K_ = settings_.variant == Variant::kStabilized ? lqr_.K : RowX::Zero();
+  const int N = problem_.N;
+  draw_.resize(N);
+  passes_[0].resize(N);
+  passes_[1].resize(N);
+  v_ = Eigen::VectorXd::Zero(N);
+  adam_m_ = Eigen::VectorXd::Zero(N);
+  adam_s_ = Eigen::VectorXd::Zero(N);
+  history_.reserve(settings_.max_iter);
+}
+
+void SascSolver::forward(const Trajectory<State>* xhat_prev, int iter, double a1, SascPass& out) {
+  const int N = problem_.N;
+  const MatXX& G = problem_.noise.G;
+  const MatXX& Q = problem_.Q;
+  State x = draw_.x0;
+  State prediction = problem_.x0bar;  // xbar(0) = x0bar, eq. (40)
+  double cost = 0.0;
+  for (int k = 0; k <= N; ++k) {
+    out.x_true[k] = x;
+    out.y[k] = CartPole::output(x) + draw_.eta[k];  // eq. (22)
+    out.x_bar[k] = prediction;
+    out.x_hat[k] = xhat_prev ? estimator_.step(k, iter, (*xhat_prev)[k], prediction, out.y[k], a1)  // eq. (31)
+                             : estimator_.map_estimate(prediction, out.y[k]);
+    out.y_hat[k] = CartPole::output(out.x_hat[k]);  // eq. (32)
+    if (k == N) break;
+    const double u = v_(k) - K_.dot(out.x_hat[k]);
+    out.u(k) = u;
+    model_.step_jacobians(out.x_hat[k], u, prediction, out.A[k], out.B[k]);  // eq. (37)
+    cost += 0.5 * out.x_bar[k].dot(Q * out.x_bar[k]) + problem_.R * u * u;  // eq. (42)
+    x = model_.step(x, u) + G * draw_.w[k];                                  // eq. (21)
+  }
+  out.cost = cost + 0.5 * out.x_bar[N].dot(problem_.S * out.x_bar[N]);  // eqs. (33), (41)
+}
+
+void SascSolver::backward(SascPass& out) const {
+  const int N = problem_.N;
+  out.p[N].noalias() = problem_.S * out.x_bar[N];  // eq. (40)
+  for (int k = N - 1; k >= 0; --k) {
+    // Stationary condition (45); with u = v - K xhat the same expression is dJ/dv.
+    const double g = 2.0 * problem_.R * out.u(k) + out.B[k].dot(out.p[k + 1]);
+    out.grad(k) = g;
+    // Costate (38), on the closed-loop Jacobian A - BK and with dL/dx gaining -2R u K'.
+    out.p[k].noalias() = problem_.Q * out.x_bar[k];
+    out.p[k].noalias() += out.A[k].transpose() * out.p[k + 1];
+    out.p[k] -= g * K_.transpose();
+  }
+}
+
+double SascSolver::control_step(const SascPass& pass, int iter, double a2) {
+  double dv = 0.0;
+  const double r2 = 2.0 * problem_.R;
+  for (int k = 0; k < problem_.N; ++k) {
+    const double g = pass.grad(k);
+    double d = g;
+    if (settings_.step_rule == StepRule::kNewton) {
+      d = g / (r2 + pass.B[k].dot(lqr_.P * pass.B[k]));
+    } else if (settings_.step_rule == StepRule::kAdam) {
+      d = adam_direction(g, adam_m_(k), adam_s_(k), iter + 1, settings_.adam);
+    }
+    const double step = a2 * d;
+    v_(k) -= step;  // eq. (46)
+    dv = std::max(dv, std::abs(step));
+  }
+  return dv;
+}
+
+namespace {
+std::string format_value(double v) {
+  std::ostringstream s;
+  s.precision(3);
+  s << v;
+  return s.str();
+}
+template <class Seq>
+std::string scan(const char* name, const Seq& seq, int n, double limit) {
+  for (int k = 0; k < n; ++k) {
+    const double a = seq(k);
+    if (!std::isfinite(a)) return std::string(name) + " became non-finite at k = " + std::to_string(k);
+    if (a > limit)
+      return std::string(name) + " exploded at k = " + std::to_string(k) + " (" + format_value(a) + " > " +
+             format_value(limit) + ")";
+  }
+  return "";
+}
+}  // namespace
+
+std::string SascSolver::check(const SascPass& pass) const {
+  const int N = problem_.N;
+  const double lim = settings_.explode;
+  std::string m;
+  auto inf_norm = [](const State& s) { return s.allFinite() ? s.cwiseAbs().maxCoeff() : NAN; };
+  if (!(m = scan("the true state x_true", [&](int k) { return inf_norm(pass.x_true[k]); }, N + 1, lim)).empty()) return m;
+  if (!(m = scan("the state estimate x_hat", [&](int k) { return inf_norm(pass.x_hat[k]); }, N + 1, lim)).empty()) return m;
+  if (!(m = scan("the predicted state x_bar", [&](int k) { return inf_norm(pass.x_bar[k]); }, N + 1, lim)).empty()) return m;
+  if (!(m = scan("the control u", [&](int k) { return std::abs(pass.u(k)); }, N, lim)).empty()) return m;
+  if (!(m = scan("the costate p", [&](int k) { return inf_norm(pass.p[k]); }, N + 1, lim * lim)).empty()) return m;
+  if (!(m = scan("the gradient dH/du", [&](int k) { return std::abs(pass.grad(k)); }, N, lim * lim)).empty()) return m;
+  if (!std::isfinite(pass.cost)) return "the cost J became non-finite";
+  return "";
+}
+
+SascStatus SascSolver::solve() {
+  const auto t0 = std::chrono::steady_clock::now();
+  const int N = problem_.N;
+  v_.setZero();
+  adam_m_.setZero();
+  adam_s_.setZero();
+  estimator_.reset();
+  history_.clear();
+  Rng rng(settings_.seed);
+  if (settings_.noise == NoiseMode::kNone)
+    draw_.clear(problem_.x0bar);
+  else
+    draw_.draw(noise_, problem_.x0bar, settings_.random_x0, rng);
+  for (auto& x : last().x_hat) x = problem_.x0bar;  // xhat(k)^(0) = x0bar, u^(0) = 0
+  last().u.setZero();
+  status_ = SascStatus::kMaxIterations;
+  message_.clear();
+  iterations_ = 0;
+  for (int i = 0; i < settings_.max_iter; ++i) {
+    if (settings_.noise == NoiseMode::kFresh && i > 0) draw_.draw(noise_, problem_.x0bar, settings_.random_x0, rng);
+    const double a1 = settings_.a1.at(i), a2 = settings_.a2.at(i);
+    forward(&last().x_hat, i, a1, work());
+    backward(work());
+    const std::string problem = check(work());
+    if (!problem.empty()) {
+      status_ = SascStatus::kDiverged;
+      message_ = "diverged at iteration " + std::to_string(i + 1) + ": " + problem +
+                 (i == 0 ? "; no finite iterate to report" : "; the result is the last finite iterate");
+      break;
+    }
+    double dx = 0.0;
+    for (int k = 0; k <= N; ++k) dx = std::max(dx, (work().x_hat[k] - last().x_hat[k]).cwiseAbs().maxCoeff());
+    const double du = i == 0 ? std::numeric_limits<double>::infinity() : (work().u - last().u).cwiseAbs().maxCoeff();
+    const double grad_norm = work().grad.cwiseAbs().maxCoeff();
+    const double dv = control_step(work(), i, a2);
+    last_ = 1 - last_;
+    iterations_ = i + 1;
+    history_.push_back(IterationRecord{last().cost, grad_norm, dx, du, dv, a1, a2, mse_measured()});
+    if (settings_.noise != NoiseMode::kFresh && dx < settings_.eps && du < settings_.eps && dv < settings_.eps) {
+      status_ = SascStatus::kConverged;
+      break;
+    }
+  }
+  if (status_ == SascStatus::kMaxIterations)
+    message_ = settings_.noise == NoiseMode::kFresh
+                   ? "ran " + std::to_string(iterations_) + " iterations on fresh noise (no fixed point to converge to)"
+                   : "stopped at max_iter = " + std::to_string(settings_.max_iter) + " before the tolerance eps was met";
+  else if (status_ == SascStatus::kConverged)
+    message_ = "converged in " + std::to_string(iterations_) + " iterations";
+  // Cost statistics over the second half of the iterations (the SA estimate of eq. 25 in fresh mode).
+  cost_mean_ = cost_std_ = 0.0;
+  const std::size_t n = history_.size(), first = n / 2;
+  if (n > 0) {
+    for (std::size_t i = first; i < n; ++i) cost_mean_ += history_[i].cost;
+    cost_mean_ /= double(n - first);
+    for (std::size_t i = first; i < n; ++i) cost_std_ += std::pow(history_[i].cost - cost_mean_, 2);
+    cost_std_ = n - first > 1 ? std::sqrt(cost_std_ / double(n - first - 1)) : 0.0;
+  }
+  elapsed_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return status_;
+}
+
+double SascSolver::cost_and_gradient(const Eigen::VectorXd& v, Eigen::VectorXd& grad) {
+  if (v.size() != problem_.N)
+    throw std::invalid_argument("v must have shape (" + std::to_string(problem_.N) + ",), got (" +
+                                std::to_string(v.size()) + ",)");
+  require_finite("v", v);
+  v_ = v;
+  draw_.clear(problem_.x0bar);
+  forward(nullptr, 0, 1.0, work());
+  backward(work());
+  grad = work().grad;
+  return work().cost;
+}
+
+double SascSolver::mse_measured() const noexcept {
+  double s = 0.0;
+  for (std::size_t k = 0; k < last().y.size(); ++k) s += (last().y[k] - last().y_hat[k]).squaredNorm();
+  return s / double(kNy * last().y.size());
+}
+
+double SascSolver::mse_true() const noexcept {
+  double s = 0.0;
+  for (std::size_t k = 0; k < last().y.size(); ++k)
+    s += (CartPole::output(last().x_true[k]) - last().y_hat[k]).squaredNorm();
+  return s / double(kNy * last().y.size());
+}
+
+}  // namespace sasc

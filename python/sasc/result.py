@@ -1,0 +1,173 @@
+"""Results: dataclasses of numpy arrays, time-major, with a status that says whether to trust them."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ._io import atomic_write
+
+#: The paper's Table 3, for comparison only (never used by the solver).
+PAPER_TABLE3 = {"cost": 700.6111, "mse": 2.8634e-6, "iterations": 45, "elapsed_s": 1.439}
+
+
+@dataclass(frozen=True)
+class History:
+    """Per-iteration numbers of a SASC run, each an (iterations,) array.
+
+    Attributes
+    ----------
+    cost : J of eq. (33) after each iteration's forward pass.
+    grad_norm : max_k |dJ/dv(k)| (open loop: max_k |dH/du(k)|).
+    dx : max_k |xhat(k)^(i+1) - xhat(k)^(i)|.
+    du : max_k |u(k)^(i) - u(k)^(i-1)| of the applied control (inf at the first iteration).
+    dv : max_k |step on v(k)| (open loop: on u(k)).
+    a1, a2 : gains used.
+    mse : mean squared error of y_hat against the measured y.
+    """
+
+    cost: np.ndarray
+    grad_norm: np.ndarray
+    dx: np.ndarray
+    du: np.ndarray
+    dv: np.ndarray
+    a1: np.ndarray
+    a2: np.ndarray
+    mse: np.ndarray
+
+
+@dataclass(frozen=True)
+class Result:
+    """A SASC solve of the paper's problem (P).
+
+    Trajectories are time-major: row k is time step k, time k * tau seconds.
+
+    Attributes
+    ----------
+    x_true : (N+1, 4) array
+        The "real" system's states (simulated with eqs. 21-22).
+    x_hat : (N+1, 4) array
+        State estimate, eq. (31).
+    x_bar : (N+1, 4) array
+        State sweep forward, eq. (37): xbar(k+1) = f(xhat(k), u(k)), xbar(0) = x0_bar.
+    y : (N+1, 2) array
+        Measured output y(k) = h(x_true(k)) + eta(k).
+    y_hat : (N+1, 2) array
+        Output estimate h(xhat(k)), eq. (32).
+    u : (N,) array
+        Applied force [N]: v(k) - K xhat(k) (stabilized) or the optimised u(k) (open loop).
+    v : (N,) array
+        The optimised control parameters (open loop: equal to u).
+    dH_du : (N,) array
+        Stationary condition, eq. (45): dJ/dv(k) (open loop: dH/du(k)).
+    costate : (N+1, 4) array
+        Costate p(k), eq. (38).
+    K : (4,) array
+        Feedback gain of the stabilized variant (zeros for open loop).
+    history : History
+    cost : float
+        J of eq. (33) at the returned iterate.
+    mse : float
+        Mean squared error of y_hat against the measured y (what the paper's Table 3 calls MSE).
+    mse_true : float
+        Mean squared error of y_hat against the noise-free output h(x_true).
+    cost_mean, cost_std : float
+        Mean and standard deviation of J over the second half of the iterations: with
+        noise="fresh", the SA estimate of the expected cost (25) and its spread.
+    iterations : int
+    elapsed_s : float
+        Wall time of the C++ solve [s].
+    status : str
+        "converged", "max_iterations" or "diverged".
+    message : str
+        What happened, in words (for "diverged": the iteration and the quantity).
+    variant, step_rule, noise : str
+    seed : int
+    """
+
+    x_true: np.ndarray
+    x_hat: np.ndarray
+    x_bar: np.ndarray
+    y: np.ndarray
+    y_hat: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    dH_du: np.ndarray
+    costate: np.ndarray
+    K: np.ndarray
+    history: History
+    cost: float
+    mse: float
+    mse_true: float
+    cost_mean: float
+    cost_std: float
+    iterations: int
+    elapsed_s: float
+    status: str
+    message: str
+    variant: str
+    step_rule: str
+    noise: str
+    seed: int
+    tau: float
+
+    @property
+    def converged(self) -> bool:
+        """True when the tolerance was met: the only status whose numbers are a solution."""
+        return self.status == "converged"
+
+    @property
+    def t(self) -> np.ndarray:
+        """Time of each state row, k * tau [s]."""
+        return np.arange(self.x_hat.shape[0]) * self.tau
+
+    def table(self) -> str:
+        """Table 3 of the paper beside this run's numbers."""
+        rows = [
+            ("SASC, paper (Table 3)", f"{PAPER_TABLE3['cost']:.4f}", f"{PAPER_TABLE3['mse']:.4e}", "-",
+             str(PAPER_TABLE3["iterations"]), f"{PAPER_TABLE3['elapsed_s']:.3f}", "-"),
+            (f"SASC, sasc ({self.variant}, {self.step_rule})", f"{self.cost:.4f}", f"{self.mse:.4e}",
+             f"{self.mse_true:.4e}", str(self.iterations), f"{self.elapsed_s:.6f}", self.status),
+        ]
+        head = ("Algorithm", "Optimal cost", "MSE (y)", "MSE (h(x))", "Iterations", "Elapsed time (s)", "Status")
+        widths = [max(len(r[i]) for r in (head, *rows)) for i in range(len(head))]
+        fmt = "  ".join("{:<%d}" % w for w in widths)
+        lines = [fmt.format(*head), fmt.format(*("-" * w for w in widths))] + [fmt.format(*r) for r in rows]
+        lines.append(f"noise: {self.noise}, seed {self.seed}; {self.message}.")
+        lines.append("MSE (y): y_hat against the measured output; MSE (h(x)): against the noise-free output.")
+        if self.noise == "fresh":
+            lines.append(f"expected cost (eq. 25), SA estimate over the last half: {self.cost_mean:.4f} "
+                         f"+- {self.cost_std:.4f} (std)")
+        return "\n".join(lines)
+
+    def summary(self) -> dict[str, Any]:
+        """The scalar fields, JSON-ready."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                if not isinstance(getattr(self, f.name), (np.ndarray, History))}
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write every array and scalar to one .npz file, atomically."""
+        arrays = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                  if isinstance(getattr(self, f.name), np.ndarray)}
+        arrays.update({f"history_{k}": v for k, v in dataclasses.asdict(self.history).items()})
+        summary = json.dumps(self.summary())
+
+        def write(tmp: str) -> None:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, summary=np.array(summary), **arrays)
+
+        atomic_write(path, write)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> "Result":
+        """Read a file written by `save`."""
+        with np.load(path) as data:
+            summary = json.loads(str(data["summary"]))
+            history = History(**{f.name: data[f"history_{f.name}"] for f in dataclasses.fields(History)})
+            arrays = {k: data[k] for k in data.files if k != "summary" and not k.startswith("history_")}
+        return cls(history=history, **arrays, **summary)

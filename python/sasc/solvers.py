@@ -1,0 +1,184 @@
+"""Entry points: `solve` (SASC, section 3.4), `estimate` (eqs. 29-32 alone) and `ilqr` (a second solver)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import _core
+from ._rng import seed_from
+from .problem import Problem
+from .result import History, Result
+
+NOISE_MODES = ("common", "fresh", "none")
+
+
+def _noise_mode(noise: Any) -> str:
+    if noise is True:
+        return "common"
+    if noise is False or noise is None:
+        return "none"
+    if isinstance(noise, str) and noise in NOISE_MODES:
+        return noise
+    raise ValueError(f"noise must be True, False or one of {', '.join(map(repr, NOISE_MODES))}, got {noise!r}")
+
+
+def _check_problem(problem: Any) -> Problem:
+    if not isinstance(problem, Problem):
+        raise TypeError(f"problem must be a sasc.Problem, got {type(problem).__name__}")
+    return problem
+
+
+def _sasc_solver(problem: Problem, *, noise: str, random_x0: bool, seed: int) -> _core.SascSolver:
+    s = problem.settings
+    solver = _core.SascSolver(
+        model=problem.model(), G=problem.G, Q_w=problem.Q_w, R_eta=problem.R_eta, M0=problem.M0, x0=problem.x0,
+        N=problem.N, Q=problem.Q, R=problem.R, S=problem.terminal_weight(), variant=s.variant,
+        step_rule=s.step_rule, estimator_step=s.estimator_step, gain=s.gain, estimator_gain=s.estimator_gain,
+        a1=s.a1, a2=s.a2, spall_A=s.spall_A, spall_alpha=s.spall_alpha, eps=s.eps, max_iter=s.max_iter,
+        noise=noise, random_x0=random_x0, seed=seed)
+    return solver
+
+
+def solve(problem: Problem, rng: int | np.random.Generator = 0, *, noise: bool | str = True,
+          random_x0: bool = False, **settings: Any) -> Result:
+    """Run the SASC algorithm (paper section 3.4) on `problem`.
+
+    Parameters
+    ----------
+    problem : Problem
+        Model, noise, cost and solver settings; `Problem.paper()` is the article's example.
+    rng : int or numpy.random.Generator
+        Seed of the "real" system's noise; the same seed gives the same result bit for bit.
+    noise : bool or {"common", "fresh", "none"}
+        True / "common" (default): one realisation of w, eta reused in every iteration (common
+        random numbers, so the iteration has a fixed point). "fresh": a new realisation each
+        iteration, SA on the expected cost of eq. (25); use a decaying gain (gain="spall").
+        False / "none": noise-free plant; the estimator keeps its weights M0, R_eta.
+    random_x0 : bool
+        Draw the real x(0) from N(x0_bar, M0) (eq. 24) instead of taking the mean.
+    **settings
+        Overrides of `problem.settings` by name: variant, step_rule, a2, eps, max_iter, ...
+
+    Returns
+    -------
+    Result
+        Check `result.status`: only "converged" met the tolerance; "diverged" says where in
+        `result.message` and carries the last finite iterate.
+    """
+    problem = _check_problem(problem)
+    if settings:
+        problem = problem.replace(**settings)
+    s = problem.settings
+    mode = _noise_mode(noise)
+    seed = seed_from(rng)
+    solver = _sasc_solver(problem, noise=mode, random_x0=bool(random_x0), seed=seed)
+    solver.solve()
+    return Result(
+        x_true=solver.x_true, x_hat=solver.x_hat, x_bar=solver.x_bar, y=solver.y, y_hat=solver.y_hat, u=solver.u,
+        v=solver.v, dH_du=solver.dH_du, costate=solver.costate, K=solver.K, history=History(**solver.history),
+        cost=solver.cost, mse=solver.mse_measured, mse_true=solver.mse_true, cost_mean=solver.cost_mean,
+        cost_std=solver.cost_std, iterations=solver.iterations, elapsed_s=solver.elapsed_s, status=solver.status,
+        message=solver.message, variant=s.variant, step_rule=s.step_rule, noise=mode, seed=seed, tau=problem.tau)
+
+
+def cost_and_gradient(problem: Problem, v: np.ndarray) -> tuple[float, np.ndarray]:
+    """Noise-free J(v) (eq. 33) and its costate gradient dJ/dv (eqs. 38, 45) for control parameters v (N,).
+
+    For variant="stabilized", u(k) = v(k) - K x(k); for "open_loop", v is u. The estimator sits at
+    its fixed point (xhat = x), so J is the cost of the model rollout.
+    """
+    problem = _check_problem(problem)
+    solver = _sasc_solver(problem, noise="none", random_x0=False, seed=0)
+    return solver.cost_and_gradient(v)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """SA state estimation alone (eqs. 29-32) on given outputs and controls.
+
+    Attributes
+    ----------
+    x_hat : (N+1, 4) array
+        State estimate.
+    x_bar : (N+1, 4) array
+        Prior of each step: xbar(k) = f(xhat(k-1), u(k-1)), xbar(0) = x0_bar.
+    y_hat : (N+1, 2) array
+        h(x_hat).
+    mse : float
+        Mean squared error of y_hat against the given y.
+    dx : (iterations,) array
+        max_k |change of xhat(k)| per iteration.
+    iterations : int
+    status : str
+        "converged", "max_iterations" or "diverged".
+    message : str
+    """
+
+    x_hat: np.ndarray
+    x_bar: np.ndarray
+    y_hat: np.ndarray
+    mse: float
+    dx: np.ndarray
+    iterations: int
+    status: str
+    message: str
+
+
+def estimate(problem: Problem, y: np.ndarray, u: np.ndarray) -> Estimate:
+    """Estimate the states from measured outputs y (N+1, 2) under controls u (N,), with
+    `problem`'s model, M0, R_eta, x0_bar and estimator settings (estimator_step, a1, eps, max_iter)."""
+    problem = _check_problem(problem)
+    s = problem.settings
+    out = _core.estimate(model=problem.model(), M0=problem.M0, R_eta=problem.R_eta, x0=problem.x0, y=y, u=u,
+                         step_rule=s.estimator_step, gain=s.estimator_gain, a1=s.a1, spall_A=s.spall_A,
+                         spall_alpha=s.spall_alpha, eps=s.eps, max_iter=s.max_iter)
+    y_hat = out["x_hat"][:, [0, 2]]
+    return Estimate(x_hat=out["x_hat"], x_bar=out["x_bar"], y_hat=y_hat, mse=float(np.mean((np.asarray(y) - y_hat) ** 2)),
+                    dx=np.asarray(out["dx"]), iterations=out["iterations"], status=out["status"],
+                    message=out["message"])
+
+
+@dataclass(frozen=True)
+class IlqrResult:
+    """iLQR on the noise-free problem.
+
+    Attributes
+    ----------
+    x : (N+1, 4) array
+    u : (N,) array
+    K : (N, 4) array
+        Feedback gains: u = u(k) + K(k) (x - x(k)).
+    cost : float
+    cost_history : (iterations + 1,) array
+    iterations : int
+    elapsed_s : float
+    status, message : str
+    """
+
+    x: np.ndarray
+    u: np.ndarray
+    K: np.ndarray
+    cost: float
+    cost_history: np.ndarray
+    iterations: int
+    elapsed_s: float
+    status: str
+    message: str
+
+    @property
+    def converged(self) -> bool:
+        return self.status == "converged"
+
+
+def ilqr(problem: Problem, u_init: np.ndarray | None = None, *, max_iter: int = 200, tol: float = 1e-10) -> IlqrResult:
+    """Solve the noise-free problem by iLQR, from `u_init` or from the upright LQR policy's rollout."""
+    problem = _check_problem(problem)
+    solver = _core.IlqrSolver(model=problem.model(), x0=problem.x0, N=problem.N, Q=problem.Q, R=problem.R,
+                              S=problem.terminal_weight(), max_iter=max_iter, tol=tol)
+    solver.solve(u_init)
+    return IlqrResult(x=solver.x, u=solver.u, K=solver.K, cost=solver.cost,
+                      cost_history=np.asarray(solver.cost_history), iterations=solver.iterations,
+                      elapsed_s=solver.elapsed_s, status=solver.status, message=solver.message)
