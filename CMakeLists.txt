@@ -64,6 +64,7 @@ if(SASC_BUILD_TESTS)
     tests/cpp/test_validate.cpp
     tests/cpp/test_cartpole.cpp
     tests/cpp/test_noise.cpp
+    tests/cpp/test_sasc.cpp
   )
   target_link_libraries(sasc_tests PRIVATE sasc_core GTest::gtest GTest::gtest_main)
   include(GoogleTest)

@@ -1,0 +1,61 @@
+"""Command line: `sasc run` solves the paper's example (or a configuration file) and writes the
+Table 3 comparison, Figures 2-5 and the saved result."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from .problem import VARIANTS, Problem
+from .solvers import NOISE_MODES, solve
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="sasc", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="solve the paper's example and write the table and Figures 2-5")
+    run.add_argument("--config", metavar="FILE", help="problem as TOML (see sasc.Problem.to_toml); default: the paper")
+    run.add_argument("--seed", type=int, default=0, help="seed of the real system's noise (default 0)")
+    run.add_argument("--variant", choices=VARIANTS, help="override the configuration's variant")
+    run.add_argument("--noise", choices=NOISE_MODES, default="common",
+                     help="noise of the real system: common (default), fresh or none")
+    run.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
+    run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    problem = Problem.from_toml(args.config) if args.config else Problem.paper()
+    if args.variant:
+        problem = problem.replace(variant=args.variant)
+    result = solve(problem, rng=args.seed, noise=args.noise)
+    print(result.table())
+    os.makedirs(args.out, exist_ok=True)
+    problem.to_toml(os.path.join(args.out, "problem.toml"))
+    result.save(os.path.join(args.out, "result.npz"))
+    written = [os.path.join(args.out, "problem.toml"), os.path.join(args.out, "result.npz")]
+    if not args.no_figures:
+        from .plot import save_figures
+
+        written += save_figures(result, args.out)
+    print("wrote " + ", ".join(written))
+    return 0 if result.status != "diverged" else 3
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "run":
+            return run(args)
+    except (ValueError, TypeError, OSError) as exc:
+        print(f"sasc: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("sasc: interrupted", file=sys.stderr)
+        return 130
+    return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,96 @@
+"""Figures 2-5 of the paper, from a Result. The time axis is k * tau in seconds (the paper's
+figures label time steps as seconds; ours are true seconds, 5 s for N = 100 at tau = 0.05)."""
+
+from __future__ import annotations
+
+import os
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ._io import atomic_write
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from .result import Result
+
+FIGURES = {
+    "fig2_output.png": "Figure 2: final output trajectory and real output trajectory",
+    "fig3_states.png": "Figure 3: final state trajectories and original state trajectories",
+    "fig4_control.png": "Figure 4: final control trajectory",
+    "fig5_stationary.png": "Figure 5: stationary condition",
+}
+
+
+def _figure(rows: int, cols: int, title: str) -> "Figure":
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(5.0 * cols, 2.6 * rows + 0.6), layout="constrained")
+    fig.suptitle(title)
+    return fig
+
+
+def figure_output(result: "Result") -> "Figure":
+    """Figure 2: y_hat (output estimate) against the measured output y."""
+    fig = _figure(2, 1, FIGURES["fig2_output.png"])
+    t = result.t
+    for i, (ax, name) in enumerate(zip(fig.subplots(2, 1, sharex=True), ("y1 = theta [rad]", "y2 = x [m]"))):
+        ax.plot(t, result.y[:, i], ".", ms=3, color="0.5", label="real output y (measured)")
+        ax.plot(t, result.y_hat[:, i], "-", lw=1.5, label="final output estimate y_hat")
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+    ax.set_xlabel("time k * tau [s]")
+    fig.axes[0].legend(loc="best", fontsize=8)
+    return fig
+
+
+def figure_states(result: "Result") -> "Figure":
+    """Figure 3: x_hat against the real system's states."""
+    fig = _figure(2, 2, FIGURES["fig3_states.png"])
+    t = result.t
+    names = ("x1 = theta [rad]", "x2 = theta_dot [rad/s]", "x3 = x [m]", "x4 = x_dot [m/s]")
+    for i, ax in enumerate(fig.subplots(2, 2, sharex=True).ravel()):
+        ax.plot(t, result.x_true[:, i], "-", color="0.5", lw=2.5, alpha=0.6, label="original state x")
+        ax.plot(t, result.x_hat[:, i], "-", lw=1.2, label="final state estimate x_hat")
+        ax.set_ylabel(names[i])
+        ax.grid(alpha=0.3)
+        if i >= 2:
+            ax.set_xlabel("time k * tau [s]")
+    fig.axes[0].legend(loc="best", fontsize=8)
+    return fig
+
+
+def _series(result: "Result", values: np.ndarray, title: str, label: str) -> "Figure":
+    fig = _figure(1, 1, title)
+    ax = fig.subplots()
+    ax.step(result.t[:-1], values, where="post", lw=1.5)
+    ax.axhline(0.0, color="0.6", lw=0.8)
+    ax.set_xlabel("time k * tau [s]")
+    ax.set_ylabel(label)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def figure_control(result: "Result") -> "Figure":
+    """Figure 4: the applied force u(k)."""
+    return _series(result, result.u, FIGURES["fig4_control.png"], "u [N]")
+
+
+def figure_stationary(result: "Result") -> "Figure":
+    """Figure 5: the stationary condition dH/du(k), eq. (45) (dJ/dv for the stabilized variant)."""
+    return _series(result, result.dH_du, FIGURES["fig5_stationary.png"], "dH/du")
+
+
+def save_figures(result: "Result", folder: str | os.PathLike[str], *, dpi: int = 120) -> list[str]:
+    """Write Figures 2-5 as PNG into `folder` (atomically); returns the paths."""
+    folder = os.fspath(folder)
+    os.makedirs(folder, exist_ok=True)
+    makers = (figure_output, figure_states, figure_control, figure_stationary)
+    paths = []
+    for name, make in zip(FIGURES, makers):
+        fig = make(result)
+        path = os.path.join(folder, name)
+        atomic_write(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))
+        paths.append(path)
+    return paths

@@ -1,0 +1,189 @@
+import numpy as np
+import pytest
+
+import sasc
+
+
+def rel_gradient_error(problem, v, h=1e-6):
+    J, g = sasc.cost_and_gradient(problem, v)
+    fd = np.array([(sasc.cost_and_gradient(problem, v + h * e)[0] - sasc.cost_and_gradient(problem, v - h * e)[0])
+                   / (2 * h) for e in np.eye(len(v))])
+    return np.max(np.abs(fd - g)) / np.max(np.abs(g))
+
+
+@pytest.mark.parametrize("variant, N", [("stabilized", 100), ("open_loop", 100), ("open_loop", 30)])
+def test_costate_gradient_matches_finite_differences(paper, variant, N):
+    problem = paper.replace(variant=variant, N=N)
+    v = np.random.default_rng(0).normal(0.0, 1.0, N)
+    assert rel_gradient_error(problem, v) < 1e-5
+
+
+def test_gradient_with_rk4_and_user_terminal_weight(paper):
+    problem = paper.replace(integrator="rk4", S=np.diag([1.0, 2.0, 3.0, 4.0]), N=40)
+    assert rel_gradient_error(problem, np.linspace(-2, 2, 40)) < 1e-5
+
+
+def test_cost_is_equation_33_on_the_rollout(paper):
+    # Independent evaluation of J (eqs. 33, 41, 42) by a numpy rollout of the closed-loop model.
+    v = np.random.default_rng(1).normal(0.0, 0.5, paper.N)
+    J, _ = sasc.cost_and_gradient(paper, v)
+    K = paper.lqr()["K"]
+    S = paper.terminal_weight()
+    model = paper.model()
+    x, total = paper.x0.copy(), 0.0
+    for k in range(paper.N):
+        u = v[k] - K @ x
+        total += 0.5 * x @ paper.Q @ x + paper.R * u * u
+        x = model.step(x, u)
+    total += 0.5 * x @ S @ x
+    assert J == pytest.approx(total, rel=1e-12)
+
+
+def test_noise_free_sasc_reaches_the_ilqr_optimum(paper):
+    result = sasc.solve(paper, noise=False)
+    reference = sasc.ilqr(paper)
+    assert result.converged and reference.converged
+    assert result.cost == pytest.approx(reference.cost, rel=1e-6)
+    np.testing.assert_allclose(result.u, reference.u, atol=1e-5)
+    np.testing.assert_allclose(result.x_hat, reference.x, atol=1e-6)
+    # The stationary condition holds at the optimum.
+    assert np.max(np.abs(result.dH_du)) < 1e-6
+
+
+def test_noise_free_optimum_from_scipy(paper):
+    # A third, independent solver: L-BFGS-B on J(v) with the costate gradient.
+    from scipy.optimize import minimize
+
+    res = minimize(lambda v: sasc.cost_and_gradient(paper, v), np.zeros(paper.N), jac=True, method="L-BFGS-B",
+                   options={"maxiter": 2000, "ftol": 1e-15, "gtol": 1e-10})
+    assert sasc.solve(paper, noise=False).cost == pytest.approx(res.fun, rel=1e-6)
+
+
+@pytest.mark.parametrize("step_rule, a2", [("adam", 0.1), ("gradient", 0.05)])
+def test_other_step_rules_reach_the_same_optimum(paper, step_rule, a2):
+    newton = sasc.solve(paper, noise=False)
+    other = sasc.solve(paper, noise=False, step_rule=step_rule, a2=a2, max_iter=3000)
+    assert other.converged
+    assert other.iterations > newton.iterations
+    assert other.cost == pytest.approx(newton.cost, rel=1e-8)
+
+
+def test_paper_noise_estimator_error_is_of_order_R_eta(paper):
+    result = sasc.solve(paper, rng=0)
+    assert result.converged, result.message
+    r_eta = paper.R_eta[0, 0]
+    assert result.mse_true < 3 * r_eta
+    assert result.mse <= result.mse_true
+    # The estimate tracks the real states (Figure 3): velocities are not measured but inferred.
+    assert np.max(np.abs(result.x_hat - result.x_true)) < 0.2
+    # Every array is finite and has the documented time-major shape.
+    N = paper.N
+    shapes = {"x_true": (N + 1, 4), "x_hat": (N + 1, 4), "x_bar": (N + 1, 4), "y": (N + 1, 2), "y_hat": (N + 1, 2),
+              "u": (N,), "v": (N,), "dH_du": (N,), "costate": (N + 1, 4)}
+    for name, shape in shapes.items():
+        a = getattr(result, name)
+        assert a.shape == shape, name
+        assert np.all(np.isfinite(a)), name
+
+
+def test_same_seed_same_result_different_seed_different(paper):
+    a, b, c = sasc.solve(paper, rng=5), sasc.solve(paper, rng=5), sasc.solve(paper, rng=6)
+    assert a.cost == b.cost and a.mse == b.mse and a.iterations == b.iterations
+    np.testing.assert_array_equal(a.u, b.u)
+    np.testing.assert_array_equal(a.history.cost, b.history.cost)
+    assert a.cost != c.cost
+    g1, g2 = np.random.default_rng(3), np.random.default_rng(3)
+    assert sasc.solve(paper, rng=g1).cost == sasc.solve(paper, rng=g2).cost
+
+
+def test_real_system_is_the_stochastic_model_under_the_applied_control(paper):
+    result = sasc.solve(paper, rng=2)
+    sim = sasc.simulate(paper, result.u, rng=result.seed)
+    np.testing.assert_allclose(sim.x, result.x_true, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sim.y, result.y, rtol=0, atol=1e-12)
+
+
+def test_open_loop_diverges_and_says_so(paper):
+    result = sasc.solve(paper, variant="open_loop", a2=1.0)
+    assert result.status == "diverged"
+    assert not result.converged
+    assert "diverged at iteration" in result.message and ("exploded" in result.message or "non-finite" in result.message)
+    for name in ("x_true", "x_hat", "u", "dH_du", "costate"):
+        assert np.all(np.isfinite(getattr(result, name))), name
+    assert np.isfinite(result.cost)
+
+
+def test_max_iterations_is_reported(paper):
+    result = sasc.solve(paper, max_iter=3)
+    assert result.status == "max_iterations" and result.iterations == 3
+    assert "max_iter" in result.message
+
+
+def test_fresh_noise_estimates_the_expected_cost(paper):
+    result = sasc.solve(paper, rng=1, noise="fresh", gain="spall", a2=4.0, max_iter=200)
+    assert result.status == "max_iterations" and result.iterations == 200
+    assert np.isfinite(result.cost_mean) and result.cost_std > 0
+    # With fresh noise each iteration's cost differs; the noise-free optimum lies within a few spreads.
+    clean = sasc.solve(paper, noise=False).cost
+    assert abs(result.cost_mean - clean) < 5 * result.cost_std + 0.05 * clean
+    assert "expected cost" in result.table()
+
+
+def test_estimate_alone_is_the_fixed_gain_filter(paper):
+    # On simulated data, estimation alone equals the closed-form minimiser of eq. (29) at each step,
+    # with the prior propagated from the previous estimate (eq. 37), computed here in numpy.
+    u = np.sin(np.arange(paper.N) * 0.1)
+    sim = sasc.simulate(paper, u, rng=4)
+    est = sasc.estimate(paper, sim.y, u)
+    assert est.status == "converged" and est.iterations <= 3
+    model = paper.model()
+    C = sasc.CartPole.C
+    M0inv, Rinv = np.linalg.inv(paper.M0), np.linalg.inv(paper.R_eta)
+    H = M0inv + C.T @ Rinv @ C
+    xbar = paper.x0.copy()
+    for k in range(paper.N + 1):
+        xhat = np.linalg.solve(H, M0inv @ xbar + C.T @ Rinv @ sim.y[k])
+        np.testing.assert_allclose(est.x_hat[k], xhat, rtol=1e-9, atol=1e-12)
+        if k < paper.N:
+            xbar = model.step(xhat, u[k])
+    assert est.mse < paper.R_eta[0, 0]
+
+
+def test_estimate_with_plain_gradient_steps_reports_no_convergence(paper):
+    u = np.zeros(paper.N)
+    sim = sasc.simulate(paper, u, rng=4)
+    est = sasc.estimate(paper.replace(estimator_step="gradient", a1=1e-5, max_iter=50), sim.y, u)
+    assert est.status == "max_iterations"
+
+
+def test_estimate_rejects_bad_data(paper):
+    with pytest.raises(ValueError, match=r"y must have shape \(101, 2\)"):
+        sasc.estimate(paper, np.zeros((100, 2)), np.zeros(100))
+    with pytest.raises(ValueError, match="y must be finite"):
+        sasc.estimate(paper, np.full((101, 2), np.nan), np.zeros(100))
+
+
+def test_dare_matches_scipy(paper):
+    from scipy.linalg import solve_discrete_are
+
+    A, B = paper.model().jacobians(np.zeros(4), 0.0)
+    r = 2 * paper.R
+    P = solve_discrete_are(A, B, paper.Q, np.array([[r]]))
+    K = np.linalg.solve(r + B.T @ P @ B, B.T @ P @ A).ravel()
+    lqr = paper.lqr()
+    assert lqr["converged"]
+    np.testing.assert_allclose(lqr["P"], P, rtol=1e-8)
+    np.testing.assert_allclose(lqr["K"], K, rtol=1e-8)
+
+
+def test_bad_solve_arguments(paper):
+    with pytest.raises(ValueError, match="noise must be"):
+        sasc.solve(paper, noise="sometimes")
+    with pytest.raises(ValueError, match="unknown problem or settings field"):
+        sasc.solve(paper, stepsize=1.0)
+    with pytest.raises(ValueError, match="a2 must be > 0"):
+        sasc.solve(paper, a2=-1.0)
+    with pytest.raises(ValueError, match="variant must be one of"):
+        sasc.solve(paper, variant="closed")
+    with pytest.raises(TypeError, match="problem must be a sasc.Problem"):
+        sasc.solve({"N": 100})
