@@ -26,7 +26,7 @@ if(NOT Eigen3_FOUND)
   message(FATAL_ERROR "Eigen 3.4 was not found. Install the Debian package: apt-get install libeigen3-dev")
 endif()
 
-add_library(sasc_core STATIC
+set(SASC_CORE_SOURCES
   cpp/src/validate.cpp
   cpp/src/cartpole.cpp
   cpp/src/noise.cpp
@@ -36,10 +36,14 @@ add_library(sasc_core STATIC
   cpp/src/sasc.cpp
   cpp/src/ilqr.cpp
 )
-target_include_directories(sasc_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include)
-target_link_libraries(sasc_core PUBLIC Eigen3::Eigen)
-set_target_properties(sasc_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
-target_compile_options(sasc_core PRIVATE -Wall -Wextra)
+function(sasc_add_core name)
+  add_library(${name} STATIC ${SASC_CORE_SOURCES})
+  target_include_directories(${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include)
+  target_link_libraries(${name} PUBLIC Eigen3::Eigen)
+  set_target_properties(${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  target_compile_options(${name} PRIVATE -Wall -Wextra)
+endfunction()
+sasc_add_core(sasc_core)
 
 if(SASC_BUILD_PYTHON)
   find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
@@ -69,4 +73,13 @@ if(SASC_BUILD_TESTS)
   target_link_libraries(sasc_tests PRIVATE sasc_core GTest::gtest GTest::gtest_main)
   include(GoogleTest)
   gtest_discover_tests(sasc_tests)
+
+  # Allocation checks: a second build of the core with Eigen's run-time malloc check on
+  # (EIGEN_RUNTIME_NO_MALLOC, assertions enabled), and a test binary that also counts operator new.
+  sasc_add_core(sasc_core_malloc_checked)
+  target_compile_definitions(sasc_core_malloc_checked PUBLIC EIGEN_RUNTIME_NO_MALLOC)
+  target_compile_options(sasc_core_malloc_checked PUBLIC -UNDEBUG)
+  add_executable(sasc_no_alloc_tests tests/cpp/test_no_alloc.cpp)
+  target_link_libraries(sasc_no_alloc_tests PRIVATE sasc_core_malloc_checked GTest::gtest GTest::gtest_main)
+  gtest_discover_tests(sasc_no_alloc_tests)
 endif()

@@ -1,0 +1,87 @@
+// Proves the solver iterations allocate nothing, two ways: a counting global operator new (solves
+// whose iteration counts differ by a factor of ten must allocate the same number of times; the few
+// left are the status message written once at the end), and Eigen's run-time malloc check, which
+// aborts on any Eigen heap allocation inside solve() (this binary is built with
+// EIGEN_RUNTIME_NO_MALLOC and assertions on).
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <functional>
+#include <cstdlib>
+#include <new>
+
+#include "sasc/ilqr.hpp"
+#include "sasc/sasc.hpp"
+
+namespace {
+std::atomic<long> g_allocations{0};
+}
+
+void* operator new(std::size_t n) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+namespace sasc {
+namespace {
+
+long allocations_during(const std::function<void()>& fn) {
+  const long before = g_allocations.load();
+#ifdef EIGEN_RUNTIME_NO_MALLOC
+  Eigen::internal::set_is_malloc_allowed(false);
+#endif
+  fn();
+#ifdef EIGEN_RUNTIME_NO_MALLOC
+  Eigen::internal::set_is_malloc_allowed(true);
+#endif
+  return g_allocations.load() - before;
+}
+
+#ifdef EIGEN_RUNTIME_NO_MALLOC
+TEST(NoAllocation, EigenMallocCheckIsActive) {
+  Eigen::internal::set_is_malloc_allowed(false);
+  EXPECT_DEATH({ Eigen::VectorXd v(100); v.setZero(); }, "");
+  Eigen::internal::set_is_malloc_allowed(true);
+}
+#endif
+
+TEST(NoAllocation, SascIterationsDoNotAllocate) {
+  SascProblem p;
+  for (NoiseMode mode : {NoiseMode::kNone, NoiseMode::kCommon, NoiseMode::kFresh}) {
+    for (StepRule rule : {StepRule::kNewton, StepRule::kAdam, StepRule::kGradient}) {
+      SascSettings few, many;
+      few.noise = many.noise = mode;
+      few.step_rule = many.step_rule = rule;
+      few.a2.a = many.a2.a = 0.01;
+      few.max_iter = 5;
+      many.max_iter = 50;
+      SascSolver a(p, few), b(p, many);
+      const long n_few = allocations_during([&] { a.solve(); });
+      const long n_many = allocations_during([&] { b.solve(); });
+      ASSERT_EQ(a.iterations(), 5);
+      ASSERT_EQ(b.iterations(), 50);
+      EXPECT_EQ(n_few, n_many) << "noise mode " << int(mode) << ", rule " << step_rule_name(rule);
+      EXPECT_LE(n_many, 4);
+    }
+  }
+}
+
+TEST(NoAllocation, IlqrIterationsDoNotAllocate) {
+  SascProblem p;
+  IlqrSettings few, many;
+  few.max_iter = 2;
+  many.max_iter = 15;
+  few.tol = many.tol = 1e-300;  // run to the cap
+  IlqrSolver a(p, few), b(p, many);
+  const long n_few = allocations_during([&] { a.solve(); });
+  const long n_many = allocations_during([&] { b.solve(); });
+  ASSERT_GT(b.iterations(), a.iterations());
+  EXPECT_EQ(n_few, n_many);
+}
+
+}  // namespace
+}  // namespace sasc
