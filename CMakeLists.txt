@@ -35,11 +35,16 @@ set(SASC_CORE_SOURCES
   cpp/src/lqr.cpp
   cpp/src/sasc.cpp
   cpp/src/ilqr.cpp
+  cpp/src/linear_model.cpp
+  cpp/src/ekf.cpp
+  cpp/src/policy.cpp
+  cpp/src/monte_carlo.cpp
 )
 function(sasc_add_core name)
   add_library(${name} STATIC ${SASC_CORE_SOURCES})
   target_include_directories(${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include)
-  target_link_libraries(${name} PUBLIC Eigen3::Eigen)
+  find_package(Threads REQUIRED)
+  target_link_libraries(${name} PUBLIC Eigen3::Eigen Threads::Threads)
   set_target_properties(${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
   target_compile_options(${name} PRIVATE -Wall -Wextra)
 endfunction()
@@ -53,6 +58,7 @@ if(SASC_BUILD_PYTHON)
     cpp/bindings/convert.cpp
     cpp/bindings/bind_model.cpp
     cpp/bindings/bind_solvers.cpp
+    cpp/bindings/bind_monte_carlo.cpp
   )
   target_link_libraries(_core PRIVATE sasc_core)
   install(TARGETS _core DESTINATION sasc)
@@ -69,6 +75,7 @@ if(SASC_BUILD_TESTS)
     tests/cpp/test_cartpole.cpp
     tests/cpp/test_noise.cpp
     tests/cpp/test_sasc.cpp
+    tests/cpp/test_monte_carlo.cpp
   )
   target_link_libraries(sasc_tests PRIVATE sasc_core GTest::gtest GTest::gtest_main)
   include(GoogleTest)

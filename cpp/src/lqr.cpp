@@ -1,6 +1,8 @@
 #include "sasc/lqr.hpp"
 
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 #include "sasc/validate.hpp"
 
@@ -32,6 +34,29 @@ LqrSolution solve_dare(const MatXX& A, const State& B, const MatXX& Q, double r,
   const State PB = P * B;
   sol.K = (PB.transpose() * A) / (r + B.dot(PB));
   return sol;
+}
+
+FiniteHorizonLqr solve_finite_horizon(const MatXX& A, const State& B, const MatXX& Q, double r, const MatXX& S,
+                                      int N) {
+  if (N < 1) throw std::invalid_argument("N must be >= 1, got " + std::to_string(N));
+  require_positive("r", r);
+  require_covariance("Q", Q, kNx, false);
+  require_covariance("S", S, kNx, false);
+  require_finite("A", A);
+  require_finite("B", B);
+  FiniteHorizonLqr out;
+  out.K.assign(N, RowX::Zero());
+  out.P.assign(N + 1, MatXX::Zero());
+  out.P[N] = S;
+  for (int k = N - 1; k >= 0; --k) {
+    const MatXX& P = out.P[k + 1];
+    const State PB = P * B;
+    const RowX K = (PB.transpose() * A) / (r + B.dot(PB));
+    const MatXX Acl = A - B * K;
+    out.K[k] = K;
+    out.P[k] = Q + r * K.transpose() * K + Acl.transpose() * P * Acl;  // Joseph form
+  }
+  return out;
 }
 
 }  // namespace sasc

@@ -92,7 +92,7 @@ SascSolver::SascSolver(const SascProblem& problem, const SascSettings& settings)
   draw_.resize(N);
   passes_[0].resize(N);
   passes_[1].resize(N);
-  v_ = Eigen::VectorXd::Zero(N);
+  v_ = v_pass_ = Eigen::VectorXd::Zero(N);
   adam_m_ = Eigen::VectorXd::Zero(N);
   adam_s_ = Eigen::VectorXd::Zero(N);
   history_.reserve(settings_.max_iter);
@@ -193,6 +193,7 @@ SascStatus SascSolver::solve() {
   const auto t0 = std::chrono::steady_clock::now();
   const int N = problem_.N;
   v_.setZero();
+  v_pass_.setZero();
   adam_m_.setZero();
   adam_s_.setZero();
   estimator_.reset();
@@ -223,6 +224,7 @@ SascStatus SascSolver::solve() {
     for (int k = 0; k <= N; ++k) dx = std::max(dx, (work().x_hat[k] - last().x_hat[k]).cwiseAbs().maxCoeff());
     const double du = i == 0 ? std::numeric_limits<double>::infinity() : (work().u - last().u).cwiseAbs().maxCoeff();
     const double grad_norm = work().grad.cwiseAbs().maxCoeff();
+    v_pass_ = v_;  // the v that produced this pass: reported with it
     const double dv = control_step(work(), i, a2);
     last_ = 1 - last_;
     iterations_ = i + 1;

@@ -7,12 +7,15 @@ The paper's cart-pole example in three lines::
     print(result.table())
 """
 
-from ._core import CartPole
+from ._core import CartPole, LinearModel
+from .monte_carlo import MonteCarloResult, monte_carlo
+from .policy import Lqr, Policy, lqr
 from .problem import Problem, Settings
 from .result import History, Result
 from .simulation import Simulation, simulate
-from .solvers import Estimate, IlqrResult, cost_and_gradient, estimate, ilqr, solve
+from .solvers import Estimate, IlqrResult, cost_and_gradient, ekf, estimate, ilqr, solve
 
-__all__ = ["CartPole", "Estimate", "History", "IlqrResult", "Problem", "Result", "Settings", "Simulation",
-           "cost_and_gradient", "estimate", "ilqr", "simulate", "solve"]
+__all__ = ["CartPole", "Estimate", "History", "IlqrResult", "LinearModel", "Lqr", "MonteCarloResult", "Policy",
+           "Problem", "Result", "Settings", "Simulation", "cost_and_gradient", "ekf", "estimate", "ilqr", "lqr",
+           "monte_carlo", "simulate", "solve"]
 __version__ = "0.1.0"

@@ -22,6 +22,13 @@ def _parser() -> argparse.ArgumentParser:
                      help="noise of the real system: common (default), fresh or none")
     run.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    cmp = sub.add_parser("compare", help="SASC beside LQR and iLQR: noise-free and expected cost, fall rate, ...")
+    cmp.add_argument("--config", metavar="FILE", help="problem as TOML; default: the paper")
+    cmp.add_argument("--episodes", type=int, default=10_000, help="Monte Carlo episodes per method (default 10000)")
+    cmp.add_argument("--seed", type=int, default=0, help="seed of the noise (default 0)")
+    cmp.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
+    cmp.add_argument("--random-x0", action="store_true", help="draw x(0) from N(x0_bar, M0) (eq. 24)")
+    cmp.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
     return parser
 
 
@@ -43,11 +50,31 @@ def run(args: argparse.Namespace) -> int:
     return 0 if result.status != "diverged" else 3
 
 
+def compare_command(args: argparse.Namespace) -> int:
+    from .compare import compare
+    from .plot import save_comparison_figures
+
+    problem = Problem.from_toml(args.config) if args.config else Problem.paper()
+    comparison = compare(problem, episodes=args.episodes, rng=args.seed, threads=args.threads,
+                         random_x0=args.random_x0)
+    table = comparison.table()
+    print(table)
+    os.makedirs(args.out, exist_ok=True)
+    from ._io import atomic_write_text
+
+    atomic_write_text(os.path.join(args.out, "compare.txt"), table + "\n")
+    written = [os.path.join(args.out, "compare.txt")] + save_comparison_figures(comparison, args.out, problem.tau)
+    print("wrote " + ", ".join(written))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         if args.command == "run":
             return run(args)
+        if args.command == "compare":
+            return compare_command(args)
     except (ValueError, TypeError, OSError) as exc:
         print(f"sasc: error: {exc}", file=sys.stderr)
         return 2

@@ -94,3 +94,75 @@ def save_figures(result: "Result", folder: str | os.PathLike[str], *, dpi: int =
         atomic_write(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))
         paths.append(path)
     return paths
+
+
+def _on_scale(comparison) -> tuple[list, list]:
+    """Rows to draw and rows left out: a method that mostly fell or costs over ten times the best
+    would squash the others onto one bin, so it is named in the title instead."""
+    finite = [r for r in comparison.rows if r.mc.finite.any()]
+    best = min((r.mc.mean for r in finite), default=np.inf)
+    shown = [r for r in finite if r.mc.fall_rate <= 0.5 and r.mc.mean <= 10 * best]
+    return shown, [r for r in comparison.rows if r not in shown]
+
+
+def _note_left_out(ax, rows) -> None:
+    if rows:
+        ax.set_title("off scale, not drawn: " + "; ".join(
+            f"{r.name} (mean cost {r.mc.mean:.3g}, fall rate {r.mc.fall_rate:.2f})" for r in rows), fontsize=8)
+
+
+def figure_cost_distributions(comparison) -> "Figure":
+    """Histograms of the per-episode cost of each method (finite episodes, SA estimator in the loop)."""
+    shown, left = _on_scale(comparison)
+    fig = _figure(1, 1, "Cost over Monte Carlo episodes (SA estimator in the loop)")
+    fig.set_figwidth(8.0)
+    ax = fig.subplots()
+    _note_left_out(ax, left)
+    costs = [r.mc.cost[r.mc.finite] for r in shown]
+    if costs:
+        lo, hi = min(c.min() for c in costs), max(c.max() for c in costs)
+        bins = np.linspace(lo, hi, 60) if hi > lo else 10
+        for row, c in zip(shown, costs):
+            ax.hist(c, bins=bins, histtype="step", lw=1.5,
+                    label=f"{row.name}: mean {row.mc.mean:.2f} [{row.mc.ci95[0]:.2f}, {row.mc.ci95[1]:.2f}]")
+        ax.legend(fontsize=8)
+    ax.set_xlabel("episode cost J (eq. 25 integrand on the true state)")
+    ax.set_ylabel("episodes")
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def figure_mean_trajectories(comparison, tau: float) -> "Figure":
+    """Mean +- one standard deviation of theta and x_cart over the episodes, per method."""
+    shown, left = _on_scale(comparison)
+    fig = _figure(2, 1, "Mean trajectories over Monte Carlo episodes (band: +- 1 std)")
+    fig.set_figwidth(8.0)
+    axes = fig.subplots(2, 1, sharex=True)
+    _note_left_out(axes[0], left)
+    for row in shown:
+        t = np.arange(row.mc.x_mean.shape[0]) * tau
+        for ax, i in zip(axes, (0, 2)):
+            mean, std = row.mc.x_mean[:, i], row.mc.x_std[:, i]
+            (line,) = ax.plot(t, mean, lw=1.5, label=row.name)
+            ax.fill_between(t, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+    axes[0].set_ylabel("theta [rad]")
+    axes[1].set_ylabel("x [m]")
+    axes[1].set_xlabel("time k * tau [s]")
+    if shown:
+        axes[0].legend(fontsize=8)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    return fig
+
+
+def save_comparison_figures(comparison, folder: str | os.PathLike[str], tau: float, *, dpi: int = 120) -> list[str]:
+    """Write the cost distributions and the mean trajectories as PNG into `folder`."""
+    folder = os.fspath(folder)
+    os.makedirs(folder, exist_ok=True)
+    out = []
+    for name, fig in (("compare_costs.png", figure_cost_distributions(comparison)),
+                      ("compare_trajectories.png", figure_mean_trajectories(comparison, tau))):
+        path = os.path.join(folder, name)
+        atomic_write(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))
+        out.append(path)
+    return out

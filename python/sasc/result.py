@@ -6,11 +6,14 @@ import dataclasses
 import json
 import os
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ._io import atomic_write
+
+if TYPE_CHECKING:
+    from .policy import Policy
 
 #: The paper's Table 3, for comparison only (never used by the solver).
 PAPER_TABLE3 = {"cost": 700.6111, "mse": 2.8634e-6, "iterations": 45, "elapsed_s": 1.439}
@@ -125,6 +128,12 @@ class Result:
     def t(self) -> np.ndarray:
         """Time of each state row, k * tau [s]."""
         return np.arange(self.x_hat.shape[0]) * self.tau
+
+    def policy(self) -> "Policy":
+        """The solved control as a policy: u(k) = v(k) - K xhat(k) (open loop: K = 0, u = v)."""
+        from .policy import Policy
+
+        return Policy.feedback(f"SASC ({self.variant})", self.v, self.K)
 
     def table(self) -> str:
         """Table 3 of the paper beside this run's numbers."""

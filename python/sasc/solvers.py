@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -9,6 +10,7 @@ import numpy as np
 
 from . import _core
 from ._rng import seed_from
+from .policy import Policy
 from .problem import Problem
 from .result import History, Result
 
@@ -141,6 +143,24 @@ def estimate(problem: Problem, y: np.ndarray, u: np.ndarray) -> Estimate:
                     message=out["message"])
 
 
+def ekf(problem: Problem, y: np.ndarray, u: np.ndarray, *, model: Any = None) -> Estimate:
+    """Extended Kalman filter estimates of the states from outputs y (N+1, 2) under controls u (N,):
+    the baseline beside `estimate`, with the same prior N(x0_bar, M0) and noise G Q_w G', R_eta.
+    `model` (a CartPole or LinearModel) defaults to `problem.model()`."""
+    problem = _check_problem(problem)
+    plant = problem.model() if model is None else model
+    Q_proc = problem.G @ problem.Q_w @ problem.G.T
+    x_hat = _core.run_ekf(model=plant, M0=problem.M0, Q_proc=0.5 * (Q_proc + Q_proc.T),
+                          R_eta=problem.R_eta, x0=problem.x0, y=y, u=u)
+    y_hat = x_hat[:, [0, 2]]
+    if not np.all(np.isfinite(x_hat)):
+        return Estimate(x_hat=np.zeros_like(x_hat), x_bar=np.zeros_like(x_hat), y_hat=np.zeros_like(y_hat), mse=math.inf,
+                        dx=np.zeros(0), iterations=1, status="diverged", message="the EKF estimate became non-finite")
+    x_bar = np.vstack([problem.x0] + [plant.step(x_hat[k], float(u[k])) for k in range(len(u))])
+    return Estimate(x_hat=x_hat, x_bar=x_bar, y_hat=y_hat, mse=float(np.mean((np.asarray(y) - y_hat) ** 2)),
+                    dx=np.zeros(0), iterations=1, status="converged", message="one filter pass")
+
+
 @dataclass(frozen=True)
 class IlqrResult:
     """iLQR on the noise-free problem.
@@ -171,6 +191,10 @@ class IlqrResult:
     @property
     def converged(self) -> bool:
         return self.status == "converged"
+
+    def policy(self) -> Policy:
+        """Nominal control plus time-varying feedback: u(k) = u(k) + K(k) (xhat(k) - x(k))."""
+        return Policy("iLQR", self.u, self.K, self.x[:-1])
 
 
 def ilqr(problem: Problem, u_init: np.ndarray | None = None, *, max_iter: int = 200, tol: float = 1e-10) -> IlqrResult:

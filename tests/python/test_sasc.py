@@ -111,6 +111,13 @@ def test_open_loop_diverges_and_says_so(paper):
     for name in ("x_true", "x_hat", "u", "dH_du", "costate"):
         assert np.all(np.isfinite(getattr(result, name))), name
     assert np.isfinite(result.cost)
+    np.testing.assert_array_equal(result.u, result.v)  # the control that produced the returned pass
+
+
+@pytest.mark.parametrize("noise", [True, False])
+def test_returned_control_is_v_minus_K_xhat(paper, noise):
+    result = sasc.solve(paper, noise=noise)
+    np.testing.assert_allclose(result.u, result.v - result.x_hat[:-1] @ result.K, rtol=0, atol=1e-12)
 
 
 def test_max_iterations_is_reported(paper):

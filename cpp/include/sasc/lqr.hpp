@@ -22,4 +22,14 @@ struct LqrSolution {
 LqrSolution solve_dare(const MatXX& A, const State& B, const MatXX& Q, double r, double tol = 1e-14,
                        int max_iter = 100000);
 
+/// Time-varying LQR over a finite horizon N with terminal weight S: gains K(k), u(k) = -K(k) x(k),
+/// and cost-to-go matrices P(k), k = 0..N (P(N) = S).
+struct FiniteHorizonLqr {
+  Trajectory<RowX> K;
+  Trajectory<MatXX> P;
+};
+
+/// Backward Riccati recursion; throws std::invalid_argument on N < 1, r <= 0 or Q, S not PSD.
+FiniteHorizonLqr solve_finite_horizon(const MatXX& A, const State& B, const MatXX& Q, double r, const MatXX& S, int N);
+
 }  // namespace sasc

@@ -97,7 +97,8 @@ class SascSolver {
   double cost_and_gradient(const Eigen::VectorXd& v, Eigen::VectorXd& grad);
 
   const SascPass& pass() const noexcept { return last(); }
-  const Eigen::VectorXd& v() const noexcept { return v_; }
+  /// The control parameters that produced pass() (open loop: u itself).
+  const Eigen::VectorXd& v() const noexcept { return v_pass_; }
   const std::vector<IterationRecord>& history() const noexcept { return history_; }
   const LqrSolution& lqr() const noexcept { return lqr_; }
   RowX K() const noexcept { return K_; }
@@ -133,7 +134,7 @@ class SascSolver {
   SascPass& last() noexcept { return passes_[last_]; }
   const SascPass& last() const noexcept { return passes_[last_]; }
   SascPass& work() noexcept { return passes_[1 - last_]; }
-  Eigen::VectorXd v_, adam_m_, adam_s_;
+  Eigen::VectorXd v_, v_pass_, adam_m_, adam_s_;
   std::vector<IterationRecord> history_;
   int iterations_ = 0;
   double elapsed_s_ = 0.0;

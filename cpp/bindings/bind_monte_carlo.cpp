@@ -1,0 +1,169 @@
+// Bindings for the baselines' pieces that run on data or in the loop: the linear model, the EKF
+// (ekf.hpp), the finite-horizon LQR (lqr.hpp) and the Monte Carlo runner (monte_carlo.hpp).
+
+#include <pybind11/stl.h>
+
+#include <thread>
+
+#include "convert.hpp"
+#include "sasc/ekf.hpp"
+#include "sasc/linear_model.hpp"
+#include "sasc/lqr.hpp"
+#include "sasc/monte_carlo.hpp"
+
+namespace sasc::bind {
+
+namespace {
+
+Trajectory<RowX> read_rows(const py::object& obj, const std::string& name, int N) {
+  const Eigen::MatrixXd m = as_matrix(obj, name, N, kNx);
+  Trajectory<RowX> rows(N);
+  for (int k = 0; k < N; ++k) rows[k] = m.row(k);
+  return rows;
+}
+
+Trajectory<State> read_states(const py::object& obj, const std::string& name, int rows) {
+  const Eigen::MatrixXd m = as_matrix(obj, name, rows, kNx);
+  Trajectory<State> out(rows);
+  for (int k = 0; k < rows; ++k) out[k] = m.row(k).transpose();
+  return out;
+}
+
+Trajectory<Output> read_outputs(const py::object& obj, const std::string& name, int rows) {
+  const Eigen::MatrixXd m = as_matrix(obj, name, rows, kNy);
+  Trajectory<Output> out(rows);
+  for (int k = 0; k < rows; ++k) out[k] = m.row(k).transpose();
+  return out;
+}
+
+template <class Model>
+py::array_t<double> ekf_run(const Model& model, Ekf& ekf, const State& x0bar, const Trajectory<Output>& y,
+                            const Eigen::VectorXd& u) {
+  Trajectory<State> xhat(y.size());
+  xhat[0] = ekf.start(x0bar, y[0]);
+  for (std::size_t k = 1; k < y.size(); ++k) xhat[k] = ekf.step(model, u(k - 1), y[k]);
+  return to_array(xhat);
+}
+
+template <class Fn>
+auto with_model(const py::object& model, Fn&& fn) {
+  if (py::isinstance<CartPole>(model)) return fn(model.cast<const CartPole&>());
+  if (py::isinstance<LinearModel>(model)) return fn(model.cast<const LinearModel&>());
+  throw std::invalid_argument("model must be a sasc.CartPole or sasc.LinearModel");
+}
+
+}  // namespace
+
+void bind_monte_carlo(py::module_& m) {
+  py::class_<LinearModel>(m, "LinearModel", "Linear discrete model x(k+1) = A x(k) + B u(k) (A (4, 4), B (4,) or (4, 1)).")
+      .def(py::init([](const py::object& A, const py::object& B) {
+             Array b = as_array(B, "B");
+             const Eigen::VectorXd bv = b.ndim() == 2 ? Eigen::VectorXd(as_matrix(B, "B", 4, 1).col(0)) : as_vector(B, "B", 4);
+             return LinearModel(as_matrix(A, "A", 4, 4), bv);
+           }),
+           py::arg("A"), py::arg("B"))
+      .def_static(
+          "linearize",
+          [](const CartPole& model, const py::object& x, const py::object& u) {
+            return LinearModel::linearize(model, as_state(x, "x"), as_scalar(u, "u"));
+          },
+          py::arg("model"), py::arg("x"), py::arg("u"), "The linearisation of a CartPole's discrete map at (x, u).")
+      .def_property_readonly("A", [](const LinearModel& l) { return to_array(Eigen::MatrixXd(l.A())); })
+      .def_property_readonly("B", [](const LinearModel& l) { return to_array(Eigen::MatrixXd(l.B())); })
+      .def(
+          "step",
+          [](const LinearModel& l, const py::object& x, const py::object& u) {
+            return to_array(Eigen::VectorXd(l.step(as_state(x, "x"), as_scalar(u, "u"))));
+          },
+          py::arg("x"), py::arg("u"));
+
+  m.def(
+      "solve_finite_horizon",
+      [](const py::object& A, const py::object& B, const py::object& Q, double r, const py::object& S, int N) {
+        const FiniteHorizonLqr sol =
+            solve_finite_horizon(as_matrix(A, "A", 4, 4), as_matrix(B, "B", 4, 1), as_matrix(Q, "Q", 4, 4), r,
+                                 as_matrix(S, "S", 4, 4), N);
+        py::array_t<double> K({py::ssize_t(N), py::ssize_t(kNx)});
+        py::array_t<double> P({py::ssize_t(N + 1), py::ssize_t(kNx), py::ssize_t(kNx)});
+        for (int k = 0; k < N; ++k) Eigen::Map<RowX>(K.mutable_data() + k * kNx) = sol.K[k];
+        for (int k = 0; k <= N; ++k) Eigen::Map<MatXX>(P.mutable_data() + k * kNx * kNx) = sol.P[k];  // symmetric
+        py::dict d;
+        d["K"] = K;
+        d["P"] = P;
+        return d;
+      },
+      py::arg("A"), py::arg("B"), py::arg("Q"), py::arg("r"), py::arg("S"), py::arg("N"),
+      "Finite-horizon LQR, stage cost 0.5 x'Qx + 0.5 r u^2, terminal 0.5 x'Sx: K (N, 4), P (N+1, 4, 4).");
+
+  m.def(
+      "run_ekf",
+      [](const py::object& model, const py::object& M0, const py::object& Q_proc, const py::object& R_eta,
+         const py::object& x0, const py::object& y, const py::object& u) {
+        const Eigen::VectorXd uv = as_vector(u, "u", -1);
+        const int N = static_cast<int>(uv.size());
+        if (N < 1) throw std::invalid_argument("u must have at least one entry (N >= 1), got 0");
+        const Trajectory<Output> yt = read_outputs(y, "y", N + 1);
+        Ekf ekf(as_matrix(M0, "M0", 4, 4), as_matrix(Q_proc, "Q_proc", 4, 4), as_matrix(R_eta, "R_eta", 2, 2));
+        const State x0bar = as_state(x0, "x0");
+        return with_model(model, [&](const auto& mdl) { return ekf_run(mdl, ekf, x0bar, yt, uv); });
+      },
+      py::kw_only(), py::arg("model"), py::arg("M0"), py::arg("Q_proc"), py::arg("R_eta"), py::arg("x0"), py::arg("y"),
+      py::arg("u"), "EKF estimates x_hat (N+1, 4) of the outputs y (N+1, 2) under controls u (N,).");
+
+  m.def("hardware_threads", [] { return std::max(1u, std::thread::hardware_concurrency()); });
+
+  m.def(
+      "monte_carlo",
+      [](const py::object& model, const py::object& G, const py::object& Q_w, const py::object& R_eta,
+         const py::object& M0, const py::object& x0, int N, const py::object& Q, double R, const py::object& S,
+         const py::object& u_ff, const py::object& K, const py::object& x_ref, long episodes, long first_episode,
+         std::uint64_t seed, int threads, bool noise, bool random_x0, double fall_limit,
+         const std::string& estimator) {
+        if (N < 1) throw std::invalid_argument("N must be >= 1, got " + std::to_string(N));
+        SascProblem p;
+        p.noise = NoiseParams{as_matrix(G, "G", 4, 4), as_matrix(Q_w, "Q_w", 4, 4), as_matrix(R_eta, "R_eta", 2, 2),
+                              as_matrix(M0, "M0", 4, 4)};
+        p.x0bar = as_state(x0, "x0");
+        p.N = N;
+        p.Q = as_matrix(Q, "Q", 4, 4);
+        p.R = R;
+        p.S = as_matrix(S, "S", 4, 4);
+        AffinePolicy policy{as_vector(u_ff, "policy u_ff", N), read_rows(K, "policy K", N),
+                            read_states(x_ref, "policy x_ref", N)};
+        MonteCarloSettings s;
+        s.episodes = episodes;
+        s.first_episode = first_episode;
+        s.seed = seed;
+        s.threads = threads;
+        s.noise = noise;
+        s.random_x0 = random_x0;
+        s.fall_limit = fall_limit;
+        s.estimator = parse_estimator_kind(estimator);
+        MonteCarloResult r = with_model(model, [&](const auto& mdl) {
+          py::gil_scoped_release release;
+          return run_monte_carlo(mdl, p, policy, s);
+        });
+        py::dict d;
+        d["cost"] = to_array(r.cost);
+        d["est_rmse"] = to_array(r.est_rmse);
+        py::array_t<bool> fell(episodes), finite(episodes);
+        for (long i = 0; i < episodes; ++i) {
+          fell.mutable_data()[i] = r.fell[i];
+          finite.mutable_data()[i] = r.finite[i];
+        }
+        d["fell"] = fell;
+        d["finite"] = finite;
+        d["sum_x"] = to_array(r.sum_x);
+        d["sum_x2"] = to_array(r.sum_x2);
+        d["sum_u"] = to_array(r.sum_u);
+        d["sum_u2"] = to_array(r.sum_u2);
+        d["finite_count"] = r.finite_count;
+        return d;
+      },
+      py::kw_only(), py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"), py::arg("x0"),
+      py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg("u_ff"), py::arg("K"), py::arg("x_ref"),
+      py::arg("episodes"), py::arg("first_episode"), py::arg("seed"), py::arg("threads"), py::arg("noise"),
+      py::arg("random_x0"), py::arg("fall_limit"), py::arg("estimator"));
+}
+
+}  // namespace sasc::bind

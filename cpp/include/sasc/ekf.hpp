@@ -1,0 +1,37 @@
+#pragma once
+/// \file ekf.hpp
+/// Extended Kalman filter for the stochastic system (21)-(22), a baseline beside the SA estimator
+/// of eqs. (29)-(32). With a LinearModel it is the plain Kalman filter.
+
+#include "sasc/noise.hpp"
+#include "sasc/types.hpp"
+
+namespace sasc {
+
+class Ekf {
+ public:
+  /// Q_proc = G Q_w G' (process noise in state coordinates); M0, R_eta as in the paper.
+  Ekf(const MatXX& M0, const MatXX& Q_proc, const MatYY& R_eta);
+
+  /// Starts from the prior x(0) ~ N(x0bar, M0) and updates with y(0); returns xhat(0).
+  State start(const State& x0bar, const Output& y0) noexcept;
+  /// Predicts through the model from the current estimate under u, then updates with y.
+  template <class Model>
+  State step(const Model& model, double u, const Output& y) noexcept {
+    State next, B;
+    MatXX A;
+    model.step_jacobians(xhat_, u, next, A, B);
+    P_ = A * P_ * A.transpose() + Qp_;
+    return update(next, y);
+  }
+  const MatXX& covariance() const noexcept { return P_; }
+  const State& estimate() const noexcept { return xhat_; }
+
+ private:
+  State update(const State& prior, const Output& y) noexcept;
+  MatXX M0_, Qp_, P_;
+  MatYY R_;
+  State xhat_ = State::Zero();
+};
+
+}  // namespace sasc

@@ -1,0 +1,104 @@
+"""SASC beside the baselines (LQR, iLQR) on the same problem: noise-free cost, expected cost over
+many noise draws with its 95% confidence interval, fall rate, estimator errors, solve time."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .monte_carlo import MonteCarloResult, monte_carlo
+from .policy import Policy, lqr
+from .problem import Problem
+from .solvers import ilqr, solve
+
+
+@dataclass(frozen=True)
+class MethodRow:
+    """One method's numbers.
+
+    Attributes
+    ----------
+    name : str
+    status : str
+        The solver's status ("converged", "max_iterations", "diverged").
+    solve_s : float
+        Wall time of the solve from Python [s].
+    noise_free_cost : float
+        Cost of the policy on the noise-free plant (eq. 33; +inf if it blows up).
+    mc : MonteCarloResult
+        The policy with the SA estimator in the loop.
+    mc_ekf : MonteCarloResult
+        The same episodes (same noise) with the EKF in the loop.
+    policy : Policy
+    """
+
+    name: str
+    status: str
+    solve_s: float
+    noise_free_cost: float
+    mc: MonteCarloResult
+    mc_ekf: MonteCarloResult
+    policy: Policy
+
+
+@dataclass(frozen=True)
+class Comparison:
+    rows: list[MethodRow]
+    episodes: int
+    random_x0: bool
+    seed: int
+
+    def table(self) -> str:
+        head = ("Method", "Status", "Noise-free cost", "Expected cost (SA) [95% CI]", "Fall rate", "Non-finite",
+                "Est. RMSE SA", "Est. RMSE EKF", "Expected cost (EKF)", "Solve time (s)")
+        lines = []
+        for r in self.rows:
+            def ci(mc: MonteCarloResult) -> str:
+                return "inf" if not math.isfinite(mc.mean) else f"{mc.mean:.2f} [{mc.ci95[0]:.2f}, {mc.ci95[1]:.2f}]"
+
+            def rmse(mc: MonteCarloResult) -> str:
+                ok = mc.est_rmse[mc.finite]
+                return f"{np.median(ok):.2e}" if ok.size else "-"
+
+            lines.append((r.name, r.status, f"{r.noise_free_cost:.4f}" if math.isfinite(r.noise_free_cost) else "inf",
+                          ci(r.mc), f"{r.mc.fall_rate:.3f}", f"{r.mc.nonfinite_rate:.3f}", rmse(r.mc), rmse(r.mc_ekf),
+                          ci(r.mc_ekf), f"{r.solve_s:.4f}"))
+        widths = [max(len(str(x[i])) for x in (head, *lines)) for i in range(len(head))]
+        fmt = "  ".join("{:<%d}" % w for w in widths)
+        out = [fmt.format(*head), fmt.format(*("-" * w for w in widths))] + [fmt.format(*x) for x in lines]
+        out.append(f"{self.episodes} episodes per method, seed {self.seed}, x(0) "
+                   f"{'~ N(x0_bar, M0)' if self.random_x0 else '= x0_bar'}; fall: |theta| > "
+                   f"{self.rows[0].mc.fall_limit:.3f} rad; est. RMSE: median over episodes of the RMS of xhat - x.")
+        return "\n".join(out)
+
+
+def compare(problem: Problem, episodes: int = 10_000, rng: int = 0, *, threads: int | None = None,
+            random_x0: bool = False, progress: bool | None = None) -> Comparison:
+    """Solve `problem` with SASC (stabilized, open loop as it ends), LQR and iLQR, and evaluate each
+    policy by Monte Carlo with the SA estimator and with the EKF in the loop (same noise draws)."""
+    methods = []
+    t = time.perf_counter()
+    stab = solve(problem.replace(variant="stabilized"), rng=rng)
+    methods.append((stab.policy(), stab.status, time.perf_counter() - t))
+    t = time.perf_counter()
+    open_loop = solve(problem.replace(variant="open_loop"), rng=rng)
+    methods.append((open_loop.policy(), open_loop.status, time.perf_counter() - t))
+    t = time.perf_counter()
+    gains = lqr(problem)
+    methods.append((gains.policy(problem.N), "converged" if gains.converged else "max_iterations",
+                    time.perf_counter() - t))
+    t = time.perf_counter()
+    nominal = ilqr(problem)
+    methods.append((nominal.policy(), nominal.status, time.perf_counter() - t))
+    rows = []
+    for policy, status, seconds in methods:
+        clean = monte_carlo(problem, policy, 1, rng, threads=1, noise=False, progress=False)
+        common = dict(threads=threads, random_x0=random_x0, progress=progress)
+        rows.append(MethodRow(name=policy.name, status=status, solve_s=seconds, noise_free_cost=clean.mean,
+                              mc=monte_carlo(problem, policy, episodes, rng, estimator="sa", **common),
+                              mc_ekf=monte_carlo(problem, policy, episodes, rng, estimator="ekf", **common),
+                              policy=policy))
+    return Comparison(rows=rows, episodes=episodes, random_x0=random_x0, seed=int(rng))
