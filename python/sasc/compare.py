@@ -52,8 +52,9 @@ class Comparison:
     seed: int
 
     def table(self) -> str:
-        head = ("Method", "Status", "Noise-free cost", "Expected cost (SA) [95% CI]", "Fall rate", "Non-finite",
-                "Est. RMSE SA", "Est. RMSE EKF", "Expected cost (EKF)", "Solve time (s)")
+        head = ("Method", "Status", "Noise-free cost", "Expected cost, SA in loop [95% CI]", "Fall", "Non-finite",
+                "Expected cost, EKF in loop [95% CI]", "Fall", "Non-finite", "Est. RMSE SA", "Est. RMSE EKF",
+                "Solve time (s)")
         lines = []
         for r in self.rows:
             def ci(mc: MonteCarloResult) -> str:
@@ -64,14 +65,16 @@ class Comparison:
                 return f"{np.median(ok):.2e}" if ok.size else "-"
 
             lines.append((r.name, r.status, f"{r.noise_free_cost:.4f}" if math.isfinite(r.noise_free_cost) else "inf",
-                          ci(r.mc), f"{r.mc.fall_rate:.3f}", f"{r.mc.nonfinite_rate:.3f}", rmse(r.mc), rmse(r.mc_ekf),
-                          ci(r.mc_ekf), f"{r.solve_s:.4f}"))
+                          ci(r.mc), f"{r.mc.fall_rate:.3f}", f"{r.mc.nonfinite_rate:.3f}", ci(r.mc_ekf),
+                          f"{r.mc_ekf.fall_rate:.3f}", f"{r.mc_ekf.nonfinite_rate:.3f}", rmse(r.mc), rmse(r.mc_ekf),
+                          f"{r.solve_s:.4f}"))
         widths = [max(len(str(x[i])) for x in (head, *lines)) for i in range(len(head))]
         fmt = "  ".join("{:<%d}" % w for w in widths)
         out = [fmt.format(*head), fmt.format(*("-" * w for w in widths))] + [fmt.format(*x) for x in lines]
         out.append(f"{self.episodes} episodes per method, seed {self.seed}, x(0) "
                    f"{'~ N(x0_bar, M0)' if self.random_x0 else '= x0_bar'}; fall: |theta| > "
-                   f"{self.rows[0].mc.fall_limit:.3f} rad; est. RMSE: median over episodes of the RMS of xhat - x.")
+                   f"{self.rows[0].mc.fall_limit:.3f} rad; est. RMSE: median over episodes of the RMS of xhat - x; "
+                   "solve time: wall time of the Python call.")
         return "\n".join(out)
 
 
