@@ -64,6 +64,11 @@ if(SASC_BUILD_PYTHON)
   install(TARGETS _core DESTINATION sasc)
 endif()
 
+if(SASC_BUILD_BENCH)
+  add_executable(sasc_bench bench/bench_main.cpp)
+  target_link_libraries(sasc_bench PRIVATE sasc_core)
+endif()
+
 if(SASC_BUILD_TESTS)
   find_package(GTest QUIET)
   if(NOT GTest_FOUND)

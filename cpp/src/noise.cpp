@@ -43,16 +43,59 @@ std::uint64_t Rng::next() noexcept {
 
 double Rng::uniform() noexcept { return (static_cast<double>(next() >> 11) + 0.5) * 0x1.0p-53; }
 
-double Rng::normal() noexcept {
-  if (has_spare_) {
-    has_spare_ = false;
-    return spare_;
+namespace {
+
+/// Tables of the ziggurat method for the standard normal with 128 layers, in the double-precision
+/// form of Doornik (2005, "An improved ziggurat method to generate normal random samples"):
+/// x_[i] are the layer edges, ratio_[i] = x_[i+1] / x_[i] the fast-path acceptance bounds.
+struct Ziggurat {
+  static constexpr int kLayers = 128;
+  static constexpr double kR = 3.442619855899;             // start of the tail
+  static constexpr double kV = 9.91256303526217e-3;        // area of each layer
+  double x[kLayers + 1];
+  double ratio[kLayers];
+  Ziggurat() {
+    double f = std::exp(-0.5 * kR * kR);
+    x[0] = kV / f;
+    x[1] = kR;
+    x[kLayers] = 0.0;
+    for (int i = 2; i < kLayers; ++i) {
+      x[i] = std::sqrt(-2.0 * std::log(kV / x[i - 1] + f));
+      f = std::exp(-0.5 * x[i] * x[i]);
+    }
+    for (int i = 0; i < kLayers; ++i) ratio[i] = x[i + 1] / x[i];
   }
-  const double r = std::sqrt(-2.0 * std::log(uniform()));
-  const double phi = 2.0 * M_PI * uniform();
-  spare_ = r * std::sin(phi);
-  has_spare_ = true;
-  return r * std::cos(phi);
+};
+
+const Ziggurat& ziggurat() {
+  static const Ziggurat z;
+  return z;
+}
+
+}  // namespace
+
+double Rng::normal() noexcept {
+  // The profile of a Monte Carlo batch showed Box-Muller's log and sincos at over 40% of the time;
+  // the ziggurat's fast path (99% of draws) is one 64-bit draw, a compare and a multiply.
+  const Ziggurat& z = ziggurat();
+  for (;;) {
+    const std::uint64_t bits = next();
+    const int i = static_cast<int>(bits & 0x7F);
+    const double u = 2.0 * ((static_cast<double>(bits >> 11) + 0.5) * 0x1.0p-53) - 1.0;  // (-1, 1)
+    if (std::abs(u) < z.ratio[i]) return u * z.x[i];
+    if (i == 0) {  // the tail beyond R (Marsaglia 1964)
+      double t, y;
+      do {
+        t = std::log(uniform()) / Ziggurat::kR;
+        y = std::log(uniform());
+      } while (-2.0 * y < t * t);
+      return u < 0 ? t - Ziggurat::kR : Ziggurat::kR - t;
+    }
+    const double xx = u * z.x[i];
+    const double f0 = std::exp(-0.5 * (z.x[i] * z.x[i] - xx * xx));
+    const double f1 = std::exp(-0.5 * (z.x[i + 1] * z.x[i + 1] - xx * xx));
+    if (f1 + uniform() * (f0 - f1) < 1.0) return xx;
+  }
 }
 
 NoiseModel::NoiseModel(const NoiseParams& params) : p_(params) {

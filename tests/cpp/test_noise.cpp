@@ -111,3 +111,27 @@ TEST(Simulate, SameSeedBitIdenticalAndNoiseFreeIsDeterministicModel) {
 
 }  // namespace
 }  // namespace sasc
+
+namespace sasc {
+namespace {
+
+TEST(Rng, NormalTailsAndKurtosisMatchTheGaussian) {
+  // The ziggurat's slow paths (wedges and the tail beyond 3.4426) must give Gaussian tails too.
+  Rng rng(77);
+  const int n = 2000000;
+  long beyond_2 = 0, beyond_tail = 0;
+  double m4 = 0.0;
+  for (int i = 0; i < n; ++i) {
+    const double z = rng.normal();
+    beyond_2 += std::abs(z) > 2.0;
+    beyond_tail += std::abs(z) > 3.442619855899;
+    m4 += z * z * z * z;
+  }
+  const double p2 = std::erfc(2.0 / std::sqrt(2.0)), pt = std::erfc(3.442619855899 / std::sqrt(2.0));
+  EXPECT_NEAR(double(beyond_2) / n, p2, 5 * std::sqrt(p2 / n));
+  EXPECT_NEAR(double(beyond_tail) / n, pt, 5 * std::sqrt(pt / n));
+  EXPECT_NEAR(m4 / n, 3.0, 5 * std::sqrt(96.0 / n));  // Var(z^4) = 105 - 9 = 96
+}
+
+}  // namespace
+}  // namespace sasc

@@ -10,8 +10,8 @@
 
 namespace sasc {
 
-/// xoshiro256++ seeded through splitmix64; normals by Box-Muller. Written out so the same seed
-/// gives the same numbers on every compiler and standard library.
+/// xoshiro256++ seeded through splitmix64; normals by the ziggurat method. Written out so the same
+/// seed gives the same numbers on every compiler and standard library.
 class Rng {
  public:
   explicit Rng(std::uint64_t seed) noexcept;
@@ -23,8 +23,6 @@ class Rng {
 
  private:
   std::uint64_t s_[4];
-  double spare_ = 0.0;
-  bool has_spare_ = false;
 };
 
 /// Covariances and the noise input matrix of eqs. (21)-(24).

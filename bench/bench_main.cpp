@@ -1,0 +1,147 @@
+// Standalone benchmark of the C++ core: one parseable line per case,
+//   case=<name> unit=<us|ns> median=<t> min=<t> max=<t> repeats=<r> inner=<n> [extra=...]
+// Usage: sasc_bench [repeats (default 21)] [case-substring filter]
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "sasc/ilqr.hpp"
+#include "sasc/linear_model.hpp"
+#include "sasc/lqr.hpp"
+#include "sasc/monte_carlo.hpp"
+#include "sasc/sasc.hpp"
+
+using namespace sasc;
+
+namespace {
+
+volatile double g_sink = 0.0;  // keeps results alive
+
+struct Stats {
+  double median, min, max;
+};
+
+/// Times `fn` (which runs `inner` units of work) `repeats` times after one warm-up; per-unit times.
+Stats time_it(int repeats, int inner, const std::function<void()>& fn) {
+  fn();
+  std::vector<double> t;
+  for (int r = 0; r < repeats; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    fn();
+    t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / inner);
+  }
+  std::sort(t.begin(), t.end());
+  return {t[t.size() / 2], t.front(), t.back()};
+}
+
+void report(const std::string& name, const char* unit, double scale, const Stats& s, int repeats, int inner,
+            const std::string& extra = "") {
+  std::printf("case=%s unit=%s median=%.4g min=%.4g max=%.4g repeats=%d inner=%d%s%s\n", name.c_str(), unit,
+              s.median * scale, s.min * scale, s.max * scale, repeats, inner, extra.empty() ? "" : " ",
+              extra.c_str());
+  std::fflush(stdout);
+}
+
+SascProblem paper_problem() {
+  SascProblem p;
+  const LinearModel lin = LinearModel::linearize(CartPole(p.model), State::Zero(), 0.0);
+  p.S = solve_dare(lin.A(), lin.B(), p.Q, 2 * p.R).P;
+  return p;
+}
+
+SascSettings paper_settings(NoiseMode noise) {
+  SascSettings s;
+  s.a2.a = 0.5;
+  s.max_iter = 1000;
+  s.noise = noise;
+  return s;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const int repeats = argc > 1 ? std::max(1, std::atoi(argv[1])) : 21;
+  const std::string filter = argc > 2 ? argv[2] : "";
+  const auto wanted = [&](const std::string& name) { return filter.empty() || name.find(filter) != std::string::npos; };
+  const SascProblem p = paper_problem();
+  const CartPole model(p.model);
+
+  if (wanted("model_step_jacobians")) {
+    const int inner = 100000;
+    State x(0.1, 0.2, -0.3, 0.4), next, B;
+    MatXX A;
+    const Stats s = time_it(repeats, inner, [&] {
+      for (int i = 0; i < inner; ++i) {
+        model.step_jacobians(x, 0.5, next, A, B);
+        x(0) = next(0) * 1e-3;  // a dependency so the loop is not hoisted
+      }
+      g_sink = g_sink + A(1, 0);
+    });
+    report("model_step_jacobians", "ns", 1e9, s, repeats, inner);
+  }
+  if (wanted("forward_backward_pass")) {
+    SascSolver solver(p, paper_settings(NoiseMode::kNone));
+    Eigen::VectorXd v = Eigen::VectorXd::Zero(p.N), g;
+    const int inner = 2000;
+    const Stats s = time_it(repeats, inner, [&] {
+      for (int i = 0; i < inner; ++i) g_sink = g_sink + solver.cost_and_gradient(v, g);
+    });
+    report("forward_backward_pass", "us", 1e6, s, repeats, inner, "N=100");
+  }
+  for (NoiseMode mode : {NoiseMode::kNone, NoiseMode::kCommon}) {
+    const std::string name = mode == NoiseMode::kNone ? "sasc_solve_noise_free" : "sasc_solve_noise";
+    if (!wanted(name)) continue;
+    SascSolver solver(p, paper_settings(mode));
+    const int inner = 20;
+    const Stats s = time_it(repeats, inner, [&] {
+      for (int i = 0; i < inner; ++i) solver.solve();
+      g_sink = g_sink + solver.pass().cost;
+    });
+    report(name, "us", 1e6, s, repeats, inner,
+           "iterations=" + std::to_string(solver.iterations()) + " status=" + status_name(solver.status()));
+  }
+  if (wanted("ilqr_solve")) {
+    IlqrSolver solver(p);
+    const int inner = 20;
+    const Stats s = time_it(repeats, inner, [&] {
+      for (int i = 0; i < inner; ++i) solver.solve();
+      g_sink = g_sink + solver.cost();
+    });
+    report("ilqr_solve", "us", 1e6, s, repeats, inner,
+           "iterations=" + std::to_string(solver.iterations()) + " status=" + status_name(solver.status()));
+  }
+  if (wanted("lqr_dare")) {
+    const LinearModel lin = LinearModel::linearize(model, State::Zero(), 0.0);
+    const int inner = 20;
+    LqrSolution sol;
+    const Stats s = time_it(repeats, inner, [&] {
+      for (int i = 0; i < inner; ++i) sol = solve_dare(lin.A(), lin.B(), p.Q, 2 * p.R);
+      g_sink = g_sink + sol.P(0, 0);
+    });
+    report("lqr_dare", "us", 1e6, s, repeats, inner, "iterations=" + std::to_string(sol.iterations));
+  }
+  for (int threads : {1, 2}) {
+    for (EstimatorKind est : {EstimatorKind::kSa, EstimatorKind::kEkf}) {
+      const std::string name = std::string("monte_carlo_") + (est == EstimatorKind::kSa ? "sa" : "ekf") + "_" +
+                               std::to_string(threads) + "thread";
+      if (!wanted(name)) continue;
+      const LinearModel lin = LinearModel::linearize(model, State::Zero(), 0.0);
+      const RowX K = solve_dare(lin.A(), lin.B(), p.Q, 2 * p.R).K;
+      AffinePolicy pol{Eigen::VectorXd::Zero(p.N), Trajectory<RowX>(p.N, -K), Trajectory<State>(p.N, State::Zero())};
+      MonteCarloSettings s;
+      s.episodes = 20000;
+      s.threads = threads;
+      s.estimator = est;
+      const Stats st = time_it(std::max(3, repeats / 4), 1, [&] { g_sink = g_sink + run_monte_carlo(model, p, pol, s).cost(0); });
+      char extra[96];
+      std::snprintf(extra, sizeof extra, "episodes=%ld episodes_per_s=%.0f", s.episodes, s.episodes / st.median);
+      report(name, "ms", 1e3, st, std::max(3, repeats / 4), 1, extra);
+    }
+  }
+  return 0;
+}
