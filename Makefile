@@ -8,7 +8,7 @@ OUT ?= out
 APT_PACKAGES := libeigen3-dev libgtest-dev
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: demo test deps setup cpp-test py-test clean
+.PHONY: demo test deps setup cpp-test py-test bench clean
 
 deps:
 	@missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
@@ -39,6 +39,15 @@ py-test:
 test: setup
 	$(MAKE) cpp-test
 	$(MAKE) py-test
+
+# The C++ benchmark binary and the peer comparison (peers: pip install .[bench]).
+bench: setup
+	$(VENV)/bin/python -m pip install -q ".[bench]"
+	$(VENV)/bin/cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release
+	$(VENV)/bin/cmake --build $(BUILD) -j 2 --target sasc_bench
+	$(BUILD)/sasc_bench 21
+	$(VENV)/bin/python bench/compare.py --repeats 7
+	$(VENV)/bin/python bench/step_rules.py
 
 clean:
 	rm -rf build $(VENV) $(OUT)

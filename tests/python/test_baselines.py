@@ -179,3 +179,23 @@ def test_compare_command(tmp_path, capsys):
     for name in ("SASC (stabilized)", "SASC (open_loop)", "LQR", "iLQR"):
         assert name in printed
     assert sorted(p.name for p in tmp_path.iterdir()) == ["compare.txt", "compare_costs.png", "compare_trajectories.png"]
+
+
+def test_ctrl_c_stops_a_long_monte_carlo_run():
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    code = ("import sasc\n"
+            "p = sasc.Problem.paper()\n"
+            "print('started', flush=True)\n"
+            "sasc.monte_carlo(p, sasc.lqr(p).policy(p.N), 10**8, progress=False)\n")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "started"
+    time.sleep(0.5)
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert time.monotonic() - t0 < 10  # stops within a batch, not after 10^8 episodes
+    assert proc.returncode != 0 and "KeyboardInterrupt" in err
