@@ -84,6 +84,28 @@ int main(int argc, char** argv) {
     });
     report("model_step_jacobians", "ns", 1e9, s, repeats, inner);
   }
+  if (wanted("rollout_costate_floor")) {
+    // The floor of one gradient iteration: a forward Euler rollout with analytic Jacobians and the
+    // backward costate sweep, nothing else (no plant simulation, no estimator, no checks).
+    const int N = p.N, inner = 2000;
+    Trajectory<State> x(N + 1), pc(N + 1), B(N);
+    Trajectory<MatXX> A(N);
+    Eigen::VectorXd u = Eigen::VectorXd::Constant(N, 0.1), g(N);
+    const Stats s = time_it(repeats, inner, [&] {
+      for (int it = 0; it < inner; ++it) {
+        x[0] = p.x0bar;
+        for (int k = 0; k < N; ++k) model.step_jacobians(x[k], u(k), x[k + 1], A[k], B[k]);
+        pc[N].noalias() = p.S * x[N];
+        for (int k = N - 1; k >= 0; --k) {
+          g(k) = 2.0 * p.R * u(k) + B[k].dot(pc[k + 1]);
+          pc[k].noalias() = p.Q * x[k];
+          pc[k].noalias() += A[k].transpose() * pc[k + 1];
+        }
+        g_sink = g_sink + g(0);
+      }
+    });
+    report("rollout_costate_floor", "us", 1e6, s, repeats, inner, "N=100");
+  }
   if (wanted("forward_backward_pass")) {
     SascSolver solver(p, paper_settings(NoiseMode::kNone));
     Eigen::VectorXd v = Eigen::VectorXd::Zero(p.N), g;

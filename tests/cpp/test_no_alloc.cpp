@@ -12,6 +12,7 @@
 #include <new>
 
 #include "sasc/ilqr.hpp"
+#include "sasc/monte_carlo.hpp"
 #include "sasc/sasc.hpp"
 
 namespace {
@@ -81,6 +82,26 @@ TEST(NoAllocation, IlqrIterationsDoNotAllocate) {
   const long n_many = allocations_during([&] { b.solve(); });
   ASSERT_GT(b.iterations(), a.iterations());
   EXPECT_EQ(n_few, n_many);
+}
+
+TEST(NoAllocation, MonteCarloEpisodesDoNotAllocate) {
+  // 5 and 60 episodes both fit one reduction chunk: any per-episode allocation would show as a
+  // difference. (Counts operator new only: the set-up's Eigen buffers are sized per call.)
+  SascProblem p;
+  const CartPole model(p.model);
+  AffinePolicy pol{Eigen::VectorXd::Zero(p.N), Trajectory<RowX>(p.N, RowX::Zero()), Trajectory<State>(p.N, State::Zero())};
+  for (EstimatorKind est : {EstimatorKind::kSa, EstimatorKind::kEkf}) {
+    MonteCarloSettings few, many;
+    few.estimator = many.estimator = est;
+    few.episodes = 5;
+    many.episodes = 60;
+    const long before_few = g_allocations.load();
+    run_monte_carlo(model, p, pol, few);
+    const long n_few = g_allocations.load() - before_few;
+    const long before_many = g_allocations.load();
+    run_monte_carlo(model, p, pol, many);
+    EXPECT_EQ(n_few, g_allocations.load() - before_many);
+  }
 }
 
 }  // namespace
