@@ -21,6 +21,14 @@ option(SASC_BUILD_PYTHON "Build the pybind11 module sasc._core" ${_sasc_python})
 option(SASC_BUILD_TESTS "Build the GoogleTest suite" ${_sasc_standalone})
 option(SASC_BUILD_BENCH "Build the benchmark binary" ${_sasc_standalone})
 
+# Link-time optimisation lets the model's small functions inline into the solvers' loops across
+# translation units (measured 10-15% on a SASC solve and a Monte Carlo batch, bench/README.md).
+include(CheckIPOSupported)
+check_ipo_supported(RESULT _sasc_ipo LANGUAGES CXX)
+if(_sasc_ipo)
+  set(CMAKE_INTERPROCEDURAL_OPTIMIZATION_RELEASE ON)
+endif()
+
 find_package(Eigen3 3.4 NO_MODULE QUIET)
 if(NOT Eigen3_FOUND)
   message(FATAL_ERROR "Eigen 3.4 was not found. Install the Debian package: apt-get install libeigen3-dev")
