@@ -23,6 +23,9 @@ CartPole::CartPole(const CartPoleParams& params) : p_(params) {
   require_positive("l", p_.l);
   require_positive("g", p_.g);
   require_positive("tau", p_.tau);
+  if (p_.integrator != Integrator::kEuler && p_.integrator != Integrator::kRk4)
+    throw std::invalid_argument("integrator must be euler or rk4, got the value " +
+                                std::to_string(static_cast<int>(p_.integrator)));
 }
 
 State CartPole::continuous(const State& x, double u) const noexcept {

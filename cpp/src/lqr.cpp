@@ -11,6 +11,8 @@ LqrSolution solve_dare(const MatXX& A, const State& B, const MatXX& Q, double r,
   require_covariance("Q", Q, kNx, false);
   require_finite("A", A);
   require_finite("B", B);
+  require_positive("tol", tol);
+  require_iterations("max_iter", max_iter);
   LqrSolution sol;
   MatXX P = Q;
   for (int it = 1; it <= max_iter; ++it) {
@@ -31,6 +33,10 @@ LqrSolution solve_dare(const MatXX& A, const State& B, const MatXX& Q, double r,
   sol.P = P;
   const State PB = P * B;
   sol.K = (PB.transpose() * A) / (r + B.dot(PB));
+  if (!sol.K.allFinite()) {  // overflow in the gain: report it as not converged, never as NaN
+    sol.K.setZero();
+    sol.converged = false;
+  }
   return sol;
 }
 

@@ -2,6 +2,8 @@
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 #include "sasc/validate.hpp"
 
@@ -83,6 +85,12 @@ State NoiseModel::sample_x0(const State& x0bar, Rng& rng) const noexcept {
   return x0bar + L0_ * z;
 }
 
+void NoiseDraw::resize(int N) {
+  require_horizon("N", N);
+  w.assign(N, State::Zero());
+  eta.assign(N + 1, Output::Zero());
+}
+
 void NoiseDraw::draw(const NoiseModel& noise, const State& x0bar, bool random_x0, Rng& rng) {
   x0 = random_x0 ? noise.sample_x0(x0bar, rng) : x0bar;
   const int N = static_cast<int>(w.size());
@@ -101,6 +109,15 @@ void NoiseDraw::clear(const State& x0bar) {
 void simulate(const CartPole& model, const MatXX& G, const NoiseDraw& draw, const Eigen::Ref<const Eigen::VectorXd>& u,
               Trajectory<State>& x, Trajectory<Output>& y) {
   const int N = static_cast<int>(draw.w.size());
+  if (u.size() != N)
+    throw std::invalid_argument("u must have shape (" + std::to_string(N) + ",) to match the noise draw, got (" +
+                                std::to_string(u.size()) + ",)");
+  if (static_cast<int>(draw.eta.size()) != N + 1)
+    throw std::invalid_argument("the noise draw's eta must have N + 1 = " + std::to_string(N + 1) + " entries, got " +
+                                std::to_string(draw.eta.size()));
+  require_finite("u", u);
+  require_finite("G", G);
+  require_finite("x0", draw.x0);
   x.resize(N + 1);
   y.resize(N + 1);
   x[0] = draw.x0;

@@ -19,6 +19,20 @@ std::string show(double v) {
 }
 }  // namespace
 
+void require_in_range(const std::string& name, long long value, long long lo, long long hi) {
+  if (value < lo) fail(name, "must be >= " + std::to_string(lo) + ", got " + std::to_string(value));
+  if (value > hi) fail(name, "must be <= " + std::to_string(hi) + ", got " + std::to_string(value));
+}
+
+void require_horizon(const std::string& name, long long N) {
+  if (N > kMaxHorizon)
+    fail(name, "must be <= " + std::to_string(kMaxHorizon) + " (the solvers hold about 1 kB per time step), got " +
+                   std::to_string(N));
+  require_in_range(name, N, 1, kMaxHorizon);
+}
+
+void require_iterations(const std::string& name, long long n) { require_in_range(name, n, 1, kMaxIterations); }
+
 void require_positive(const std::string& name, double value) {
   if (!std::isfinite(value) || !(value > 0.0)) fail(name, "must be finite and > 0, got " + show(value));
 }
@@ -39,6 +53,15 @@ void require_finite(const std::string& name, const Eigen::Ref<const Eigen::Matri
                        std::to_string(j) + ")");
 }
 
+void require_bounded(const std::string& name, const Eigen::Ref<const Eigen::MatrixXd>& a, double limit) {
+  require_finite(name, a);
+  for (Eigen::Index j = 0; j < a.cols(); ++j)
+    for (Eigen::Index i = 0; i < a.rows(); ++i)
+      if (std::abs(a(i, j)) > limit)
+        fail(name, "must have entries of magnitude <= " + show(limit) + ", got " + show(a(i, j)) + " at index (" +
+                       std::to_string(i) + ", " + std::to_string(j) + ")");
+}
+
 void require_shape(const std::string& name, const Eigen::Ref<const Eigen::MatrixXd>& a, Eigen::Index rows,
                    Eigen::Index cols) {
   if (a.rows() != rows || a.cols() != cols)
@@ -54,6 +77,7 @@ void require_covariance(const std::string& name, const Eigen::Ref<const Eigen::M
   if ((a - a.transpose()).cwiseAbs().maxCoeff() > 1e-10 * scale) fail(name, "must be symmetric");
   const Eigen::MatrixXd sym = 0.5 * (a + a.transpose());
   const Eigen::VectorXd ev = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(sym, Eigen::EigenvaluesOnly).eigenvalues();
+  if (!ev.allFinite()) fail(name, "has eigenvalues that are not finite in double precision");
   const double tol = 1e-12 * scale;
   if (definite) {
     if (!(ev.minCoeff() > tol)) fail(name, "must be positive definite, smallest eigenvalue " + show(ev.minCoeff()));

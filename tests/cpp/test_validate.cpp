@@ -45,5 +45,19 @@ TEST(Validate, Scalars) {
   EXPECT_NE(message_of([] { require_finite("u", INFINITY); }).find("u must be finite"), std::string::npos);
 }
 
+TEST(Validate, RangesAndCaps) {
+  EXPECT_EQ(message_of([] { require_horizon("N", 0); }), "N must be >= 1, got 0");
+  EXPECT_EQ(message_of([] { require_horizon("N", 1); }), "");
+  EXPECT_EQ(message_of([] { require_horizon("N", kMaxHorizon); }), "");
+  EXPECT_NE(message_of([] { require_horizon("N", kMaxHorizon + 1); }).find("N must be <= 1000000"), std::string::npos);
+  EXPECT_EQ(message_of([] { require_iterations("max_iter", 0); }), "max_iter must be >= 1, got 0");
+  EXPECT_EQ(message_of([] { require_iterations("max_iter", kMaxIterations + 1); }), "max_iter must be <= 1000000, got 1000001");
+  Eigen::Vector2d y(1.0, -3e10);
+  EXPECT_NE(message_of([&] { require_bounded("y", y, 1e10); }).find("y must have entries of magnitude <= 10000000000"),
+            std::string::npos);
+  y(1) = NAN;
+  EXPECT_NE(message_of([&] { require_bounded("y", y, 1e10); }).find("y must be finite"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace sasc

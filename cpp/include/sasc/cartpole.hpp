@@ -28,7 +28,9 @@ struct CartPoleParams {
 /// Cart-pole model. Validated once in the constructor; evaluation neither allocates nor throws.
 class CartPole {
  public:
-  /// Throws std::invalid_argument naming the first parameter that is not finite and > 0.
+  /// Throws std::invalid_argument naming the first parameter that is not finite and > 0 (or an
+  /// integrator that is not an enumerator). Evaluation can still overflow for huge but finite
+  /// states, controls or parameters: the results are then not finite, and callers check them.
   explicit CartPole(const CartPoleParams& params);
 
   const CartPoleParams& params() const noexcept { return p_; }

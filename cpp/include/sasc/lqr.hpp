@@ -17,8 +17,10 @@ struct LqrSolution {
 };
 
 /// Solves the DARE by Riccati iteration from P = Q until the relative change is below `tol`.
-/// Throws std::invalid_argument when r <= 0 or Q is not symmetric positive semi-definite.
-/// `converged` is false when (A, B) is not stabilisable enough for the iteration to settle within `max_iter`.
+/// Throws std::invalid_argument when r <= 0, Q is not symmetric positive semi-definite, A or B is not
+/// finite, tol <= 0 or max_iter is outside [1, kMaxIterations]. `converged` is false when (A, B) is
+/// not stabilisable enough for the iteration to settle within `max_iter` or it overflows; P and K
+/// are finite either way (K is zero when it overflowed).
 LqrSolution solve_dare(const MatXX& A, const State& B, const MatXX& Q, double r, double tol = 1e-14,
                        int max_iter = 100000);
 

@@ -58,10 +58,8 @@ struct NoiseDraw {
   Trajectory<State> w;
   Trajectory<Output> eta;
 
-  void resize(int N) {
-    w.assign(N, State::Zero());
-    eta.assign(N + 1, Output::Zero());
-  }
+  /// Sizes w and eta for horizon N; throws std::invalid_argument unless 1 <= N <= kMaxHorizon.
+  void resize(int N);
   /// Fills every entry from `rng` in a fixed order: x(0) (when random_x0), then w(k), eta(k) for k = 0..N.
   void draw(const NoiseModel& noise, const State& x0bar, bool random_x0, Rng& rng);
   /// The noise-free realisation: x(0) = x0bar, w = 0, eta = 0.
@@ -69,7 +67,9 @@ struct NoiseDraw {
 };
 
 /// Open-loop simulation of eqs. (21)-(22) under the control sequence u (size N) with the given
-/// noise realisation; writes x (N+1 states) and y (N+1 outputs).
+/// noise realisation; writes x (N+1 states) and y (N+1 outputs). Throws std::invalid_argument
+/// when the sizes of u, draw.w and draw.eta disagree or u, G or x(0) are not finite. The
+/// trajectory is the raw model output: it is not finite when the model overflows (callers check).
 void simulate(const CartPole& model, const MatXX& G, const NoiseDraw& draw, const Eigen::Ref<const Eigen::VectorXd>& u,
               Trajectory<State>& x, Trajectory<Output>& y);
 

@@ -15,6 +15,8 @@ enum class StepRule {
 };
 StepRule parse_step_rule(const std::string& name);
 const char* step_rule_name(StepRule rule);
+/// Throws std::invalid_argument naming `name` unless `rule` is one of the enumerators.
+void require_step_rule(const std::string& name, StepRule rule);
 
 enum class GainSchedule { kConstant, kSpall };
 GainSchedule parse_gain_schedule(const std::string& name);
@@ -30,12 +32,18 @@ struct GainSequence {
   }
 };
 
+/// Throws std::invalid_argument naming `name`: a > 0, A >= 0, alpha > 0, all finite, and a known schedule.
+void require_gain(const std::string& name, const GainSequence& g);
+
 /// Adam's constants (the usual defaults).
 struct AdamParams {
   double beta1 = 0.9;
   double beta2 = 0.999;
   double epsilon = 1e-8;
 };
+
+/// Throws std::invalid_argument: 0 <= beta1, beta2 < 1 and epsilon > 0.
+void require_adam(const AdamParams& p);
 
 /// One Adam direction for a scalar component at step t >= 1: updates the moments m, s in place and
 /// returns the bias-corrected m_hat / (sqrt(s_hat) + epsilon).
