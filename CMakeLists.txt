@@ -69,6 +69,8 @@ if(SASC_BUILD_TESTS)
     tests/cpp/test_cartpole.cpp
     tests/cpp/test_noise.cpp
     tests/cpp/test_sasc.cpp
+    tests/cpp/test_ilqr.cpp
+    tests/cpp/test_boundary.cpp
   )
   target_link_libraries(sasc_tests PRIVATE sasc_core GTest::gtest GTest::gtest_main)
   include(GoogleTest)

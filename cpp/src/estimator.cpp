@@ -1,21 +1,52 @@
 #include "sasc/estimator.hpp"
 
 #include <Eigen/Cholesky>
+#include <sstream>
 #include <stdexcept>
+#include <utility>
 
 #include "sasc/validate.hpp"
 
 namespace sasc {
 
+namespace {
+/// Validates before the Adam buffers are sized from it.
+int checked_horizon(int N) {
+  require_horizon("N", N);
+  return N;
+}
+
+std::string show(double v) {
+  std::ostringstream s;
+  s.precision(3);
+  s << v;
+  return s.str();
+}
+
+/// Empty when x is finite with every entry within `limit`, otherwise what is wrong with it.
+std::string state_problem(const char* name, const State& x, int k, double limit) {
+  if (!x.allFinite()) return std::string(name) + " became non-finite at k = " + std::to_string(k);
+  const double a = x.cwiseAbs().maxCoeff();
+  if (a > limit) return std::string(name) + " exploded at k = " + std::to_string(k) + " (" + show(a) + " > " + show(limit) + ")";
+  return "";
+}
+}  // namespace
+
 Estimator::Estimator(const MatXX& M0, const MatYY& R_eta, int N, StepRule rule, const AdamParams& adam)
-    : rule_(rule), adam_(adam), m_(N + 1, State::Zero()), s_(N + 1, State::Zero()) {
+    : rule_(rule), adam_(adam), m_(checked_horizon(N) + 1, State::Zero()), s_(N + 1, State::Zero()) {
   require_covariance("M0", M0, kNx, true);
   require_covariance("R_eta", R_eta, kNy, true);
+  require_step_rule("estimator step rule", rule);
+  require_adam(adam);
   M0inv_ = M0.llt().solve(MatXX::Identity());
   Rinv_ = R_eta.llt().solve(MatYY::Identity());
   const MatYX C = CartPole::output_jacobian();
   const MatXX H = M0inv_ + C.transpose() * Rinv_ * C;
   Hinv_ = H.llt().solve(MatXX::Identity());
+  if (!M0inv_.allFinite()) throw std::invalid_argument("M0 is too close to singular to invert in double precision");
+  if (!Rinv_.allFinite()) throw std::invalid_argument("R_eta is too close to singular to invert in double precision");
+  if (!Hinv_.allFinite())
+    throw std::invalid_argument("M0, R_eta: the Hessian of J_sse, M0^-1 + C'R_eta^-1 C, cannot be inverted in double precision");
 }
 
 double Estimator::loss(const State& xhat, const State& xbar, const Output& y) const noexcept {
@@ -58,33 +89,55 @@ void Estimator::reset() noexcept {
 
 EstimateRun run_estimator(const CartPole& model, Estimator& estimator, const State& x0bar,
                           const Trajectory<Output>& y, const Eigen::VectorXd& u, const GainSequence& a1, double eps,
-                          int max_iter) {
+                          int max_iter, double explode, const InterruptCheck& interrupt) {
+  require_horizon("N (the length of u)", u.size());
   const int N = static_cast<int>(u.size());
+  if (N > estimator.horizon())
+    throw std::invalid_argument("u has N = " + std::to_string(N) + " entries but the estimator was built for N = " +
+                                std::to_string(estimator.horizon()));
   if (static_cast<int>(y.size()) != N + 1)
     throw std::invalid_argument("y must have N + 1 = " + std::to_string(N + 1) + " rows, got " + std::to_string(y.size()));
+  require_positive("explode", explode);
+  for (int k = 0; k <= N; ++k) require_bounded("y(" + std::to_string(k) + ")", y[k], explode);
+  require_finite("x0", x0bar);
+  require_finite("u", u);
+  require_gain("a1", a1);
   require_positive("eps", eps);
-  if (max_iter < 1) throw std::invalid_argument("max_iter must be >= 1, got " + std::to_string(max_iter));
+  require_iterations("max_iter", max_iter);
   EstimateRun run;
   run.x_hat.assign(N + 1, x0bar);
   run.x_bar.assign(N + 1, x0bar);
+  // The sweep writes into these; they replace x_hat, x_bar only once the whole sweep is finite.
+  Trajectory<State> x_hat(N + 1, x0bar), x_bar(N + 1, x0bar);
   run.dx.reserve(max_iter);
   estimator.reset();
   for (int i = 0; i < max_iter && !run.converged; ++i) {
+    if (interrupt && interrupt()) {
+      run.interrupted = true;
+      run.message = "interrupted before iteration " + std::to_string(i + 1) + "; the estimates are the last iterate";
+      return run;
+    }
     double dx = 0.0;
     State prediction = x0bar;
     for (int k = 0; k <= N; ++k) {
-      run.x_bar[k] = prediction;
-      const State next = estimator.step(k, i, run.x_hat[k], prediction, y[k], a1.at(i));
-      if (!next.allFinite()) {
+      std::string problem = state_problem("the prior x_bar", prediction, k, explode);
+      if (problem.empty()) {
+        x_bar[k] = prediction;
+        x_hat[k] = estimator.step(k, i, run.x_hat[k], prediction, y[k], a1.at(i));
+        problem = state_problem("the state estimate x_hat", x_hat[k], k, explode);
+      }
+      if (!problem.empty()) {
         run.diverged = true;
-        run.message = "diverged at iteration " + std::to_string(i + 1) + ": the state estimate x_hat became non-finite at k = " +
-                      std::to_string(k) + "; the estimates returned are the last finite values";
+        run.message = "diverged at iteration " + std::to_string(i + 1) + ": " + problem +
+                      (i == 0 ? "; no finite iterate to report: the estimates are x0 everywhere"
+                              : "; the estimates are the last finite iterate");
         return run;
       }
-      dx = std::max(dx, (next - run.x_hat[k]).cwiseAbs().maxCoeff());
-      run.x_hat[k] = next;
-      if (k < N) prediction = model.step(next, u(k));
+      dx = std::max(dx, (x_hat[k] - run.x_hat[k]).cwiseAbs().maxCoeff());
+      if (k < N) prediction = model.step(x_hat[k], u(k));
     }
+    std::swap(run.x_hat, x_hat);
+    std::swap(run.x_bar, x_bar);
     run.dx.push_back(dx);
     run.iterations = i + 1;
     run.converged = dx < eps;

@@ -11,26 +11,32 @@ namespace sasc {
 
 IlqrSolver::IlqrSolver(const SascProblem& problem, const IlqrSettings& settings)
     : problem_(problem), settings_(settings), model_(problem.model) {
-  if (problem_.N < 1) throw std::invalid_argument("N must be >= 1, got " + std::to_string(problem_.N));
+  require_horizon("N", problem_.N);
   require_finite("x0", problem_.x0bar);
   require_positive("R", problem_.R);
   require_covariance("Q", problem_.Q, kNx, false);
   require_covariance("S", problem_.S, kNx, false);
-  if (settings_.max_iter < 1) throw std::invalid_argument("max_iter must be >= 1");
+  require_iterations("max_iter", settings_.max_iter);
   require_positive("tol", settings_.tol);
   require_positive("mu_init", settings_.mu_init);
   require_positive("mu_max", settings_.mu_max);
-  if (settings_.line_search_steps < 1) throw std::invalid_argument("line_search_steps must be >= 1");
+  if (settings_.mu_max < settings_.mu_init) throw std::invalid_argument("mu_max must be >= mu_init");
+  require_in_range("line_search_steps", settings_.line_search_steps, 1, 60);
   State next, B;
   MatXX A;
   model_.step_jacobians(State::Zero(), 0.0, next, A, B);
-  K_lqr_ = solve_dare(A, B, problem_.Q, 2.0 * problem_.R).K;
+  if (A.allFinite() && B.allFinite()) {
+    const LqrSolution lqr = solve_dare(A, B, problem_.Q, 2.0 * problem_.R);
+    lqr_ok_ = lqr.converged && lqr.K.allFinite();
+    if (lqr_ok_) K_lqr_ = lqr.K;
+  }
   const int N = problem_.N;
   x_.assign(N + 1, State::Zero());
   x_new_.assign(N + 1, State::Zero());
   A_.assign(N, MatXX::Zero());
   B_.assign(N, State::Zero());
   Kfb_.assign(N, RowX::Zero());
+  Kfb_new_.assign(N, RowX::Zero());
   u_ = u_new_ = kff_ = Eigen::VectorXd::Zero(N);
   history_.reserve(settings_.max_iter + 1);
 }
@@ -45,7 +51,7 @@ double IlqrSolver::rollout(const Eigen::VectorXd& u, Trajectory<State>& x) const
   return J + 0.5 * x[problem_.N].dot(problem_.S * x[problem_.N]);
 }
 
-bool IlqrSolver::backward(double mu) {
+int IlqrSolver::backward(double mu) {
   const int N = problem_.N;
   const MatXX& Q = problem_.Q;
   const double r2 = 2.0 * problem_.R;
@@ -62,18 +68,18 @@ bool IlqrSolver::backward(double mu) {
     const double Quu = r2 + B.dot(VB);
     const RowX Qux = VB.transpose() * A;
     const double Quu_reg = Quu + mu;
-    if (!(Quu_reg > 0.0) || !std::isfinite(Quu_reg)) return false;
+    if (!(Quu_reg > 0.0) || !std::isfinite(Quu_reg)) return k;
     const double kff = -Qu / Quu_reg;
     const RowX Kfb = -Qux / Quu_reg;
     kff_(k) = kff;
-    Kfb_[k] = Kfb;
+    Kfb_new_[k] = Kfb;
     Vx = Qx + Kfb.transpose() * (Quu * kff + Qu) + Qux.transpose() * kff;
     Vxx = Qxx + Kfb.transpose() * (Quu * Kfb + Qux) + Qux.transpose() * Kfb;
     Vxx = 0.5 * (Vxx + Vxx.transpose()).eval();
     dV1_ += kff * Qu;
     dV2_ += 0.5 * kff * kff * Quu;
   }
-  return Vx.allFinite() && Vxx.allFinite();
+  return Vx.allFinite() && Vxx.allFinite() && kff_.allFinite() ? -1 : N;
 }
 
 SascStatus IlqrSolver::solve(const Eigen::VectorXd* u_init) {
@@ -90,30 +96,64 @@ SascStatus IlqrSolver::solve(const Eigen::VectorXd* u_init) {
     require_finite("u_init", *u_init);
     u_ = *u_init;
   } else {
+    if (!lqr_ok_)
+      throw std::invalid_argument(
+          "u_init: none given, and the upright LQR policy that would start iLQR is not available (the Riccati "
+          "equation for this model and Q, R did not converge); pass u_init");
     State x = problem_.x0bar;
     for (int k = 0; k < N; ++k) {
       u_(k) = -K_lqr_.dot(x);
       x = model_.step(x, u_(k));
     }
   }
-  cost_ = rollout(u_, x_);
-  history_.push_back(cost_);
+  for (auto& K : Kfb_) K.setZero();
+  cost_ = u_.allFinite() ? rollout(u_, x_) : NAN;
   double mu = settings_.mu_init;
   if (!std::isfinite(cost_)) {
+    // Find where, for the message, then report no iterate rather than a non-finite one.
+    std::string where = "the cost J overflows";
+    for (int k = 0; k <= N; ++k) {
+      if (k < N && !std::isfinite(u_(k))) {
+        where = "the control u is not finite at k = " + std::to_string(k);
+        break;
+      }
+      if (!x_[k].allFinite()) {
+        where = "the state x is not finite at k = " + std::to_string(k);
+        break;
+      }
+    }
     status_ = SascStatus::kDiverged;
-    message_ = "the initial rollout is non-finite";
+    message_ = std::string("diverged before the first iteration: the initial rollout (") +
+               (u_init ? "from u_init" : "of the upright LQR policy") + ") overflows: " + where +
+               "; no finite iterate to report: x, u and K are zeros";
+    for (auto& x : x_) x.setZero();
+    u_.setZero();
+    cost_ = 0.0;
+  } else {
+    history_.push_back(cost_);
   }
   while (status_ == SascStatus::kMaxIterations && iterations_ < settings_.max_iter) {
+    if (settings_.interrupt && settings_.interrupt()) {
+      status_ = SascStatus::kInterrupted;
+      message_ = "interrupted after " + std::to_string(iterations_) + " iterations; the result is the last iterate";
+      break;
+    }
     State next;
     for (int k = 0; k < N; ++k) model_.step_jacobians(x_[k], u_(k), next, A_[k], B_[k]);
-    if (!backward(mu)) {
+    const int failed_at = backward(mu);
+    if (failed_at >= 0) {
       mu *= 10.0;
       if (mu > settings_.mu_max) {
         status_ = SascStatus::kDiverged;
-        message_ = "the backward pass failed even with regularisation mu = " + std::to_string(mu);
+        message_ = "diverged at iteration " + std::to_string(iterations_ + 1) + ": the backward pass failed (" +
+                   (failed_at < N ? "Q_uu + mu was not positive and finite at k = " + std::to_string(failed_at)
+                                  : std::string("the value function became non-finite")) +
+                   ") even with regularisation mu = " + std::to_string(mu) +
+                   "; the result is the last accepted iterate";
       }
       continue;
     }
+    std::swap(Kfb_, Kfb_new_);
     ++iterations_;
     bool accepted = false;
     double alpha = 1.0;
@@ -146,7 +186,9 @@ SascStatus IlqrSolver::solve(const Eigen::VectorXd* u_init) {
       mu *= 10.0;
       if (mu > settings_.mu_max) {
         status_ = SascStatus::kDiverged;
-        message_ = "the line search found no decrease even with regularisation mu = " + std::to_string(mu);
+        message_ = "diverged at iteration " + std::to_string(iterations_) +
+                   ": the line search found no decrease of the cost J even with regularisation mu = " +
+                   std::to_string(mu) + "; the result is the last accepted iterate";
       }
     }
   }

@@ -28,6 +28,7 @@ const char* status_name(SascStatus s) {
   switch (s) {
     case SascStatus::kConverged: return "converged";
     case SascStatus::kDiverged: return "diverged";
+    case SascStatus::kInterrupted: return "interrupted";
     default: return "max_iterations";
   }
 }
@@ -41,28 +42,42 @@ void SascPass::resize(int N) {
   y_hat.assign(N + 1, Output::Zero());
   A.assign(N, MatXX::Zero());
   B.assign(N, State::Zero());
+  v = Eigen::VectorXd::Zero(N);
   u = Eigen::VectorXd::Zero(N);
   grad = Eigen::VectorXd::Zero(N);
   cost = 0.0;
 }
 
+void SascPass::reset(const State& x0bar) {
+  for (auto* traj : {&x_true, &x_bar, &p, &B})
+    for (auto& s : *traj) s.setZero();
+  for (auto& s : x_hat) s = x0bar;
+  for (auto* traj : {&y, &y_hat})
+    for (auto& s : *traj) s.setZero();
+  for (auto& a : A) a.setZero();
+  v.setZero();
+  u.setZero();
+  grad.setZero();
+  cost = 0.0;
+}
+
 namespace {
 int checked_horizon(int N) {
-  if (N < 1) throw std::invalid_argument("N must be >= 1, got " + std::to_string(N));
+  require_horizon("N", N);
   return N;
-}
-void check_gain(const std::string& name, const GainSequence& g) {
-  require_positive(name, g.a);
-  require_nonnegative(name + " stability constant A", g.A);
-  require_positive(name + " decay exponent alpha", g.alpha);
 }
 LqrSolution upright_lqr(const CartPole& model, const MatXX& Q, double R) {
   State next, B;
   MatXX A;
   model.step_jacobians(State::Zero(), 0.0, next, A, B);
+  if (!A.allFinite() || !B.allFinite())
+    throw std::invalid_argument(
+        "M, m, l, g, tau: the model's Jacobians at the upright equilibrium are not finite in double precision");
+  require_positive("R", R);
   LqrSolution sol = solve_dare(A, B, Q, 2.0 * R);
-  if (!sol.converged)
-    throw std::invalid_argument("Q, R: the Riccati equation at the upright equilibrium did not converge");
+  if (!sol.converged || !sol.K.allFinite())
+    throw std::invalid_argument(
+        "Q, R: the Riccati equation at the upright equilibrium did not converge for this model and Q, R");
   return sol;
 }
 }  // namespace
@@ -78,21 +93,25 @@ SascSolver::SascSolver(const SascProblem& problem, const SascSettings& settings)
   require_finite("x0", problem_.x0bar);
   require_positive("R", problem_.R);
   require_covariance("S", problem_.S, kNx, false);
-  check_gain("a1", settings_.a1);
-  check_gain("a2", settings_.a2);
+  if (settings_.variant != Variant::kStabilized && settings_.variant != Variant::kOpenLoop)
+    throw std::invalid_argument("variant must be stabilized or open_loop, got the value " +
+                                std::to_string(static_cast<int>(settings_.variant)));
+  if (settings_.noise != NoiseMode::kNone && settings_.noise != NoiseMode::kCommon && settings_.noise != NoiseMode::kFresh)
+    throw std::invalid_argument("noise must be none, common or fresh, got the value " +
+                                std::to_string(static_cast<int>(settings_.noise)));
+  require_step_rule("step_rule", settings_.step_rule);
+  require_gain("a1", settings_.a1);
+  require_gain("a2", settings_.a2);
   require_positive("eps", settings_.eps);
   require_positive("explode", settings_.explode);
-  if (settings_.max_iter < 1)
-    throw std::invalid_argument("max_iter must be >= 1, got " + std::to_string(settings_.max_iter));
-  require_positive("adam beta1", 1.0 - settings_.adam.beta1);
-  require_positive("adam beta2", 1.0 - settings_.adam.beta2);
-  require_positive("adam epsilon", settings_.adam.epsilon);
+  require_iterations("max_iter", settings_.max_iter);
   K_ = settings_.variant == Variant::kStabilized ? lqr_.K : RowX::Zero();
   const int N = problem_.N;
   draw_.resize(N);
   passes_[0].resize(N);
   passes_[1].resize(N);
   v_ = Eigen::VectorXd::Zero(N);
+  step_ = Eigen::VectorXd::Zero(N);
   adam_m_ = Eigen::VectorXd::Zero(N);
   adam_s_ = Eigen::VectorXd::Zero(N);
   history_.reserve(settings_.max_iter);
@@ -105,6 +124,7 @@ void SascSolver::forward(const Trajectory<State>* xhat_prev, int iter, double a1
   State x = draw_.x0;
   State prediction = problem_.x0bar;  // xbar(0) = x0bar, eq. (40)
   double cost = 0.0;
+  out.v = v_;
   for (int k = 0; k <= N; ++k) {
     out.x_true[k] = x;
     out.y[k] = CartPole::output(x) + draw_.eta[k];  // eq. (22)
@@ -147,9 +167,8 @@ double SascSolver::control_step(const SascPass& pass, int iter, double a2) {
     } else if (settings_.step_rule == StepRule::kAdam) {
       d = adam_direction(g, adam_m_(k), adam_s_(k), iter + 1, settings_.adam);
     }
-    const double step = a2 * d;
-    v_(k) -= step;  // eq. (46)
-    dv = std::max(dv, std::abs(step));
+    step_(k) = a2 * d;
+    dv = std::max(dv, std::abs(step_(k)));
   }
   return dv;
 }
@@ -174,14 +193,15 @@ std::string scan(const char* name, const Seq& seq, int n, double limit) {
 }
 }  // namespace
 
-std::string SascSolver::check(const SascPass& pass) const {
+std::string SascSolver::check(const SascPass& pass, double lim) const {
   const int N = problem_.N;
-  const double lim = settings_.explode;
   std::string m;
   auto inf_norm = [](const State& s) { return s.allFinite() ? s.cwiseAbs().maxCoeff() : NAN; };
   if (!(m = scan("the true state x_true", [&](int k) { return inf_norm(pass.x_true[k]); }, N + 1, lim)).empty()) return m;
   if (!(m = scan("the state estimate x_hat", [&](int k) { return inf_norm(pass.x_hat[k]); }, N + 1, lim)).empty()) return m;
   if (!(m = scan("the predicted state x_bar", [&](int k) { return inf_norm(pass.x_bar[k]); }, N + 1, lim)).empty()) return m;
+  auto out_norm = [](const Output& y) { return y.allFinite() ? y.cwiseAbs().maxCoeff() : NAN; };
+  if (!(m = scan("the measured output y", [&](int k) { return out_norm(pass.y[k]); }, N + 1, lim)).empty()) return m;
   if (!(m = scan("the control u", [&](int k) { return std::abs(pass.u(k)); }, N, lim)).empty()) return m;
   if (!(m = scan("the costate p", [&](int k) { return inf_norm(pass.p[k]); }, N + 1, lim * lim)).empty()) return m;
   if (!(m = scan("the gradient dH/du", [&](int k) { return std::abs(pass.grad(k)); }, N, lim * lim)).empty()) return m;
@@ -202,21 +222,28 @@ SascStatus SascSolver::solve() {
     draw_.clear(problem_.x0bar);
   else
     draw_.draw(noise_, problem_.x0bar, settings_.random_x0, rng);
-  for (auto& x : last().x_hat) x = problem_.x0bar;  // xhat(k)^(0) = x0bar, u^(0) = 0
-  last().u.setZero();
+  // xhat(k)^(0) = x0bar, u^(0) = 0; both buffers, so that no earlier solve shows through.
+  passes_[0].reset(problem_.x0bar);
+  passes_[1].reset(problem_.x0bar);
   status_ = SascStatus::kMaxIterations;
   message_.clear();
   iterations_ = 0;
+  const char* no_iterate = "; no finite iterate to report: the result is the initial iterate (x_hat = x0, u = 0, the rest zeros)";
   for (int i = 0; i < settings_.max_iter; ++i) {
+    if (settings_.interrupt && settings_.interrupt()) {
+      status_ = SascStatus::kInterrupted;
+      message_ = "interrupted before iteration " + std::to_string(i + 1) + "; the result is the last iterate";
+      break;
+    }
     if (settings_.noise == NoiseMode::kFresh && i > 0) draw_.draw(noise_, problem_.x0bar, settings_.random_x0, rng);
     const double a1 = settings_.a1.at(i), a2 = settings_.a2.at(i);
     forward(&last().x_hat, i, a1, work());
     backward(work());
-    const std::string problem = check(work());
+    const std::string problem = check(work(), settings_.explode);
     if (!problem.empty()) {
       status_ = SascStatus::kDiverged;
       message_ = "diverged at iteration " + std::to_string(i + 1) + ": " + problem +
-                 (i == 0 ? "; no finite iterate to report" : "; the result is the last finite iterate");
+                 (i == 0 ? no_iterate : "; the result is the last finite iterate");
       break;
     }
     double dx = 0.0;
@@ -224,6 +251,16 @@ SascStatus SascSolver::solve() {
     const double du = i == 0 ? std::numeric_limits<double>::infinity() : (work().u - last().u).cwiseAbs().maxCoeff();
     const double grad_norm = work().grad.cwiseAbs().maxCoeff();
     const double dv = control_step(work(), i, a2);
+    // The step must leave v finite and within `explode`; otherwise this pass is not accepted.
+    const std::string bad_v = scan("the control parameter v", [&](int k) { return std::abs(v_(k) - step_(k)); }, N,
+                                   settings_.explode);
+    if (!bad_v.empty()) {
+      status_ = SascStatus::kDiverged;
+      message_ = "diverged at iteration " + std::to_string(i + 1) + ": after the control step (46) " + bad_v +
+                 (i == 0 ? no_iterate : "; the result is the last finite iterate");
+      break;
+    }
+    v_ -= step_;  // eq. (46)
     last_ = 1 - last_;
     iterations_ = i + 1;
     history_.push_back(IterationRecord{last().cost, grad_norm, dx, du, dv, a1, a2, mse_measured()});
@@ -238,14 +275,17 @@ SascStatus SascSolver::solve() {
                    : "stopped at max_iter = " + std::to_string(settings_.max_iter) + " before the tolerance eps was met";
   else if (status_ == SascStatus::kConverged)
     message_ = "converged in " + std::to_string(iterations_) + " iterations";
-  // Cost statistics over the second half of the iterations (the SA estimate of eq. 25 in fresh mode).
+  // Cost statistics over the second half of the iterations (the SA estimate of eq. 25 in fresh mode),
+  // as a running mean and a scaled sum of squares so that costs near the double range do not overflow.
   cost_mean_ = cost_std_ = 0.0;
   const std::size_t n = history_.size(), first = n / 2;
   if (n > 0) {
-    for (std::size_t i = first; i < n; ++i) cost_mean_ += history_[i].cost;
-    cost_mean_ /= double(n - first);
-    for (std::size_t i = first; i < n; ++i) cost_std_ += std::pow(history_[i].cost - cost_mean_, 2);
-    cost_std_ = n - first > 1 ? std::sqrt(cost_std_ / double(n - first - 1)) : 0.0;
+    for (std::size_t i = first; i < n; ++i) cost_mean_ += (history_[i].cost - cost_mean_) / double(i - first + 1);
+    double scale = 0.0, sum = 0.0;
+    for (std::size_t i = first; i < n; ++i) scale = std::max(scale, std::abs(history_[i].cost - cost_mean_));
+    if (scale > 0.0)
+      for (std::size_t i = first; i < n; ++i) sum += std::pow((history_[i].cost - cost_mean_) / scale, 2);
+    cost_std_ = n - first > 1 ? scale * std::sqrt(sum / double(n - first - 1)) : 0.0;
   }
   elapsed_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return status_;
@@ -260,6 +300,10 @@ double SascSolver::cost_and_gradient(const Eigen::VectorXd& v, Eigen::VectorXd& 
   draw_.clear(problem_.x0bar);
   forward(nullptr, 0, 1.0, work());
   backward(work());
+  const std::string problem = check(work(), std::numeric_limits<double>::infinity());
+  if (!problem.empty())
+    throw std::invalid_argument("v: the noise-free rollout under v overflows double precision (" + problem +
+                                "), so J(v) and dJ/dv are not defined");
   grad = work().grad;
   return work().cost;
 }

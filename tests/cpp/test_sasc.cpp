@@ -144,6 +144,185 @@ TEST(Sasc, RejectsBadSettings) {
   EXPECT_THROW(SascSolver(q, defaults()), std::invalid_argument);
 }
 
+bool pass_finite(const SascPass& pass) {
+  for (const auto* traj : {&pass.x_true, &pass.x_hat, &pass.x_bar, &pass.p})
+    for (const auto& x : *traj)
+      if (!x.allFinite()) return false;
+  for (const auto* traj : {&pass.y, &pass.y_hat})
+    for (const auto& y : *traj)
+      if (!y.allFinite()) return false;
+  return pass.v.allFinite() && pass.u.allFinite() && pass.grad.allFinite() && std::isfinite(pass.cost);
+}
+
+TEST(Sasc, ReturnedControlParametersBelongToTheReturnedPass) {
+  // v() used to be one control step ahead of pass(): on divergence it held the exploded step.
+  for (Variant variant : {Variant::kStabilized, Variant::kOpenLoop}) {
+    SascSettings s = defaults();
+    s.variant = variant;
+    s.max_iter = 7;
+    SascSolver solver(paper_problem(), s);
+    ASSERT_EQ(solver.solve(), variant == Variant::kOpenLoop ? SascStatus::kDiverged : SascStatus::kMaxIterations);
+    const SascPass& pass = solver.pass();
+    const RowX K = solver.K();
+    for (int k = 0; k < solver.v().size(); ++k) EXPECT_EQ(pass.u(k), solver.v()(k) - K.dot(pass.x_hat[k])) << k;
+  }
+}
+
+TEST(Sasc, ExplodingControlStepIsDivergenceNotAResult) {
+  SascSettings s = defaults();
+  s.step_rule = StepRule::kGradient;
+  s.a2.a = 1e300;
+  SascSolver solver(paper_problem(), s);
+  EXPECT_EQ(solver.solve(), SascStatus::kDiverged);
+  EXPECT_NE(solver.message().find("diverged at iteration 1: after the control step (46) the control parameter v exploded"),
+            std::string::npos)
+      << solver.message();
+  EXPECT_TRUE(pass_finite(solver.pass()));
+  EXPECT_EQ(solver.v(), Eigen::VectorXd::Zero(solver.v().size()));
+  for (const auto& r : solver.history()) EXPECT_TRUE(std::isfinite(r.dv));
+}
+
+TEST(Sasc, ExplodingMeasurementsAreDivergence) {
+  SascProblem p = paper_problem();
+  p.noise.R_eta = 1e300 * MatYY::Identity();  // eta of order 1e150: y used to pass unchecked
+  SascSolver solver(p, defaults());
+  EXPECT_EQ(solver.solve(), SascStatus::kDiverged);
+  EXPECT_NE(solver.message().find("the measured output y exploded at k = "), std::string::npos) << solver.message();
+  EXPECT_TRUE(pass_finite(solver.pass()));
+  EXPECT_TRUE(std::isfinite(solver.mse_measured()));
+}
+
+TEST(Sasc, FirstIterationDivergenceReportsTheInitialIterate) {
+  SascProblem p = paper_problem();
+  p.x0bar = State(1e11, 0, 0, 0);
+  SascSolver solver(p, defaults());
+  EXPECT_EQ(solver.solve(), SascStatus::kDiverged);
+  EXPECT_NE(solver.message().find("no finite iterate to report"), std::string::npos) << solver.message();
+  for (const auto& x : solver.pass().x_hat) EXPECT_EQ(x, p.x0bar);
+  EXPECT_EQ(solver.pass().u, Eigen::VectorXd::Zero(p.N));
+  EXPECT_EQ(solver.pass().cost, 0.0);
+}
+
+TEST(Sasc, CostAndGradientRefusesAnOverflowingRollout) {
+  SascSolver solver(paper_problem(), defaults());
+  Eigen::VectorXd grad;
+  const Eigen::VectorXd v = Eigen::VectorXd::Constant(100, 1e300);
+  try {
+    solver.cost_and_gradient(v, grad);
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("v: the noise-free rollout under v overflows"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Sasc, CostStatisticsDoNotOverflow) {
+  // The paper's problem with the cost scaled by 1e303 (the same optimum): costs near 7e305, whose
+  // spread's plain sum of squares overflowed to inf.
+  SascProblem p = paper_problem();
+  p.Q *= 1e303;
+  p.S *= 1e303;
+  p.R *= 1e303;
+  SascSettings s = defaults();
+  s.noise = NoiseMode::kFresh;
+  s.explode = 1e300;
+  s.max_iter = 8;
+  SascSolver solver(p, s);
+  ASSERT_EQ(solver.solve(), SascStatus::kMaxIterations) << solver.message();
+  EXPECT_GT(solver.cost_mean(), 1e304);
+  EXPECT_TRUE(std::isfinite(solver.cost_std()));
+  EXPECT_GT(solver.cost_std(), 0.0);
+}
+
+TEST(Sasc, InterruptStopsWithTheLastIterate) {
+  SascSettings s = defaults();
+  int calls = 0;
+  s.interrupt = [&calls] { return ++calls == 4; };
+  SascSolver solver(paper_problem(), s);
+  EXPECT_EQ(solver.solve(), SascStatus::kInterrupted);
+  EXPECT_EQ(solver.iterations(), 3);
+  EXPECT_EQ(solver.history().size(), 3u);
+  EXPECT_NE(solver.message().find("interrupted before iteration 4"), std::string::npos) << solver.message();
+  EXPECT_TRUE(pass_finite(solver.pass()));
+}
+
+TEST(Sasc, FreshNoiseAndAdamAreBitIdenticalToo) {
+  SascSettings s = defaults();
+  s.noise = NoiseMode::kFresh;
+  s.step_rule = StepRule::kAdam;
+  s.estimator_rule = StepRule::kAdam;
+  s.a1.a = 1e-3;
+  s.a2.a = 0.1;
+  s.random_x0 = true;
+  s.seed = 99;
+  s.max_iter = 30;
+  SascSolver a(paper_problem(), s), b(paper_problem(), s);
+  a.solve();
+  b.solve();
+  EXPECT_EQ(a.pass().cost, b.pass().cost);
+  EXPECT_EQ(a.pass().u, b.pass().u);
+  EXPECT_EQ(a.cost_mean(), b.cost_mean());
+  EXPECT_EQ(a.cost_std(), b.cost_std());
+  for (int k = 0; k <= a.pass().x_hat.size() - 1; ++k) EXPECT_EQ(a.pass().x_hat[k], b.pass().x_hat[k]);
+}
+
+/// The estimate of an estimator run is one whole iterate: each prior is the model step from the
+/// previous estimate (eq. 37).
+void expect_one_iterate(const CartPole& model, const EstimateRun& run, const Eigen::VectorXd& u, const State& x0) {
+  EXPECT_EQ(run.x_bar[0], x0);
+  for (int k = 0; k < u.size(); ++k) {
+    ASSERT_TRUE(run.x_hat[k].allFinite() && run.x_bar[k].allFinite()) << k;
+    EXPECT_EQ(run.x_bar[k + 1], model.step(run.x_hat[k], u(k))) << k;
+  }
+}
+
+TEST(Estimator, DivergenceReturnsTheLastWholeFiniteIterate) {
+  const CartPole model{CartPoleParams{}};
+  const int N = 50;
+  Estimator est(0.2 * MatXX::Identity(), 1e-5 * MatYY::Identity(), N, StepRule::kGradient);
+  Trajectory<Output> y(N + 1, Output(0.01, -1.0));
+  const Eigen::VectorXd u = Eigen::VectorXd::Zero(N);
+  const State x0(0.01, 0.0, -1.0, 0.0);
+  // The plain gradient step is stable only for a1 < 2e-5: a1 = 3e-5 grows by a factor 2 per iteration.
+  const EstimateRun run = run_estimator(model, est, x0, y, u, GainSequence{GainSchedule::kConstant, 3e-5}, 1e-12, 5000);
+  ASSERT_TRUE(run.diverged) << run.message;
+  EXPECT_NE(run.message.find("the state estimate x_hat exploded at k = "), std::string::npos) << run.message;
+  EXPECT_NE(run.message.find("the estimates are the last finite iterate"), std::string::npos) << run.message;
+  EXPECT_GT(run.iterations, 1);
+  expect_one_iterate(model, run, u, x0);
+  // The same inputs give the same run bit for bit.
+  const EstimateRun again = run_estimator(model, est, x0, y, u, GainSequence{GainSchedule::kConstant, 3e-5}, 1e-12, 5000);
+  EXPECT_EQ(again.iterations, run.iterations);
+  EXPECT_EQ(again.dx, run.dx);
+  for (int k = 0; k <= N; ++k) EXPECT_EQ(again.x_hat[k], run.x_hat[k]);
+}
+
+TEST(Estimator, OverflowingPriorIsDivergence) {
+  const CartPole model{CartPoleParams{}};
+  const int N = 5;
+  Estimator est(0.2 * MatXX::Identity(), 1e-5 * MatYY::Identity(), N, StepRule::kNewton);
+  const Trajectory<Output> y(N + 1, Output::Zero());
+  Eigen::VectorXd u = Eigen::VectorXd::Zero(N);
+  u(2) = 1e300;  // x_bar(3) overflows: it used to be returned as inf
+  const EstimateRun run = run_estimator(model, est, State::Zero(), y, u, GainSequence{}, 1e-8, 10);
+  ASSERT_TRUE(run.diverged);
+  EXPECT_NE(run.message.find("diverged at iteration 1: the prior x_bar exploded at k = 3"), std::string::npos)
+      << run.message;
+  for (int k = 0; k <= N; ++k) EXPECT_EQ(run.x_hat[k], State::Zero());
+  for (int k = 0; k <= N; ++k) EXPECT_EQ(run.x_bar[k], State::Zero());
+}
+
+TEST(Estimator, InterruptIsReported) {
+  const CartPole model{CartPoleParams{}};
+  Estimator est(0.2 * MatXX::Identity(), 1e-5 * MatYY::Identity(), 3, StepRule::kGradient);
+  const Trajectory<Output> y(4, Output(0.1, 0.2));
+  int calls = 0;
+  const EstimateRun run = run_estimator(model, est, State::Zero(), y, Eigen::VectorXd::Zero(3), GainSequence{GainSchedule::kConstant, 1e-6},
+                                        1e-12, 100, 1e10, [&calls] { return ++calls > 2; });
+  EXPECT_TRUE(run.interrupted);
+  EXPECT_EQ(run.iterations, 2);
+  EXPECT_NE(run.message.find("interrupted before iteration 3"), std::string::npos) << run.message;
+}
+
 TEST(Estimator, NewtonStepLandsOnTheMinimiserAndGradientVanishesThere) {
   MatXX M0 = 0.2 * MatXX::Identity();
   MatYY R = 1e-5 * MatYY::Identity();

@@ -16,14 +16,18 @@ namespace sasc {
 /// Holds Adam moments for N + 1 time steps; otherwise stateless.
 class Estimator {
  public:
-  /// M0 and R_eta must be symmetric positive definite (both are inverted); throws std::invalid_argument.
+  /// M0 and R_eta must be symmetric positive definite and invertible in double precision,
+  /// 1 <= N <= kMaxHorizon, `rule` and `adam` valid; throws std::invalid_argument naming the parameter.
   Estimator(const MatXX& M0, const MatYY& R_eta, int N, StepRule rule, const AdamParams& adam = {});
+
+  /// The horizon N: step() takes time indices k = 0..N.
+  int horizon() const noexcept { return static_cast<int>(m_.size()) - 1; }
 
   /// J_sse(xhat) of eq. (29).
   double loss(const State& xhat, const State& xbar, const Output& y) const noexcept;
   /// Gradient of J_sse, eq. (30).
   State gradient(const State& xhat, const State& xbar, const Output& y) const noexcept;
-  /// One step of eq. (31) at time k and iteration i (i >= 0): returns the new estimate.
+  /// One step of eq. (31) at time k (0 <= k <= horizon(), not checked) and iteration i (i >= 0).
   State step(int k, int i, const State& xhat, const State& xbar, const Output& y, double a1) noexcept;
   /// The minimiser of J_sse (exact: h is linear, so J_sse is quadratic in xhat).
   State map_estimate(const State& xbar, const Output& y) const noexcept;
@@ -42,16 +46,22 @@ class Estimator {
 
 /// Estimation alone for given outputs y(0..N) and controls u(0..N-1): the loop of section 3.4
 /// restricted to steps 1-4, with the prior xbar(k) = f(xhat(k-1), u(k-1)) (eq. 37), xbar(0) = x0bar.
+/// x_hat and x_bar always hold one whole, finite iterate: on divergence the last complete one
+/// (x0bar everywhere when the first sweep already failed).
 struct EstimateRun {
   Trajectory<State> x_hat, x_bar;
   std::vector<double> dx;  ///< max_k |xhat change| per iteration
   int iterations = 0;
   bool converged = false;
-  bool diverged = false;
+  bool diverged = false;     ///< an estimate or prior became non-finite or exceeded `explode`
+  bool interrupted = false;  ///< `interrupt` returned true
   std::string message;
 };
+/// Throws std::invalid_argument naming the parameter: 1 <= N = u.size() <= estimator.horizon(),
+/// y has N + 1 entries with magnitude <= explode, x0bar and u finite, a valid gain, eps > 0,
+/// 1 <= max_iter <= kMaxIterations, explode > 0.
 EstimateRun run_estimator(const CartPole& model, Estimator& estimator, const State& x0bar,
                           const Trajectory<Output>& y, const Eigen::VectorXd& u, const GainSequence& a1, double eps,
-                          int max_iter);
+                          int max_iter, double explode = 1e10, const InterruptCheck& interrupt = {});
 
 }  // namespace sasc

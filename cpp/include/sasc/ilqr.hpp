@@ -13,20 +13,29 @@
 namespace sasc {
 
 struct IlqrSettings {
-  int max_iter = 200;
+  int max_iter = 200;      ///< 1 <= max_iter <= kMaxIterations
   double tol = 1e-10;      ///< stop when max_k |feedforward step| < tol
   double mu_init = 1e-6;   ///< initial regularisation added to Q_uu
-  double mu_max = 1e10;    ///< give up when the regularisation exceeds this
-  int line_search_steps = 20;  ///< step lengths 1, 1/2, ..., 2^-(steps-1)
+  double mu_max = 1e10;    ///< give up when the regularisation exceeds this (>= mu_init)
+  int line_search_steps = 20;  ///< step lengths 1, 1/2, ..., 2^-(steps-1); 1 <= steps <= 60
+  /// Polled once per iteration; when it returns true the solve stops with kInterrupted.
+  InterruptCheck interrupt;
 };
 
 /// iLQR on x(k+1) = f(x(k), u(k)) from x0bar with J = 0.5 x_N'S x_N + sum 0.5 x'Qx + R u^2.
+/// A descent method: only steps that lower J (finite) are accepted, so every iterate it reports is
+/// finite; "diverged" means no descent could be found even with the largest regularisation, or
+/// the initial rollout was not finite.
 class IlqrSolver {
  public:
-  /// Uses the model, x0bar, N, Q, R and S of `problem` (the noise fields are not used).
+  /// Uses the model, x0bar, N, Q, R and S of `problem` (the noise fields are not used). Throws
+  /// std::invalid_argument naming the parameter (1 <= N <= kMaxHorizon, Q, S PSD, R > 0, settings).
   IlqrSolver(const SascProblem& problem, const IlqrSettings& settings = {});
 
-  /// Starts from u_init (size N) or, when null, from the rollout of the upright LQR policy u = -K x.
+  /// Starts from u_init (size N, finite) or, when null, from the rollout of the upright LQR policy
+  /// u = -K x (std::invalid_argument if that Riccati equation did not converge). When the initial
+  /// rollout is not finite the status is kDiverged with no iterate: x, u, K are zeros, cost 0 and
+  /// cost_history empty. Otherwise x, u, K and cost are the last accepted, finite iterate.
   SascStatus solve(const Eigen::VectorXd* u_init = nullptr);
 
   const Trajectory<State>& x() const noexcept { return x_; }
@@ -42,16 +51,19 @@ class IlqrSolver {
 
  private:
   double rollout(const Eigen::VectorXd& u, Trajectory<State>& x) const;
-  bool backward(double mu);
+  /// Writes the gains into Kfb_new_, kff_; returns -1 on success, else the time step k at which
+  /// Q_uu + mu was not positive and finite (N: the value function became non-finite).
+  int backward(double mu);
 
   SascProblem problem_;
   IlqrSettings settings_;
   CartPole model_;
   RowX K_lqr_;
+  bool lqr_ok_ = false;  ///< the DARE for K_lqr_ converged
   Trajectory<State> x_, x_new_;
   Trajectory<MatXX> A_;
   Trajectory<State> B_;
-  Trajectory<RowX> Kfb_;
+  Trajectory<RowX> Kfb_, Kfb_new_;
   Eigen::VectorXd u_, u_new_, kff_;
   double dV1_ = 0.0, dV2_ = 0.0;
   double cost_ = 0.0;

@@ -54,11 +54,16 @@ struct SascSettings {
   NoiseMode noise = NoiseMode::kCommon;
   bool random_x0 = false;  ///< draw x(0) from N(x0bar, M0) (eq. 24) instead of the mean
   std::uint64_t seed = 0;
-  /// A state, costate, control or gradient entry beyond this magnitude counts as diverged.
+  /// A state, output, control or control-parameter entry beyond this magnitude counts as
+  /// diverged; a costate or gradient entry beyond its square.
   double explode = 1e10;
+  /// Polled once per iteration; when it returns true the solve stops with kInterrupted.
+  InterruptCheck interrupt;
 };
 
-enum class SascStatus { kConverged, kMaxIterations, kDiverged };
+/// kInterrupted: the `interrupt` check asked to stop; the result is the last iterate. The Python
+/// bindings turn it into KeyboardInterrupt, so a Python result never carries it.
+enum class SascStatus { kConverged, kMaxIterations, kDiverged, kInterrupted };
 const char* status_name(SascStatus s);
 
 /// One iteration's numbers.
@@ -78,26 +83,35 @@ struct SascPass {
   Trajectory<Output> y, y_hat;
   Trajectory<MatXX> A;
   Trajectory<State> B;
+  Eigen::VectorXd v;  ///< the control parameters this pass was computed with
   Eigen::VectorXd u, grad;
   double cost = 0.0;
   void resize(int N);
+  /// The initial iterate without allocating: x_hat = x0bar, everything else zero.
+  void reset(const State& x0bar);
 };
 
 class SascSolver {
  public:
-  /// Validates everything (model, covariances, Q, S PSD, R > 0, N >= 1, gains, eps, max_iter);
-  /// throws std::invalid_argument naming the parameter. Solves the DARE for K and P.
+  /// Validates everything (model, covariances, Q, S PSD, R > 0, 1 <= N <= kMaxHorizon, gains,
+  /// eps, 1 <= max_iter <= kMaxIterations, enumerators, Adam constants); throws
+  /// std::invalid_argument naming the parameter. Solves the DARE for K and P.
   SascSolver(const SascProblem& problem, const SascSettings& settings);
 
-  /// Runs the iteration from v = 0 and xhat(k) = x0bar; returns the status.
+  /// Runs the iteration from v = 0 and xhat(k) = x0bar; returns the status. Every array of
+  /// pass() is finite afterwards, whatever the status: on divergence it is the last finite
+  /// iterate (the initial one, x_hat = x0bar and zeros, when the first iteration diverged).
   SascStatus solve();
 
   /// Noise-free cost J(v) and its costate gradient dJ/dv for a given control parameter sequence,
   /// with the estimator at its fixed point (xhat = x); for checking the sweep against differences.
+  /// Throws std::invalid_argument when v has the wrong size, is not finite, or the rollout under
+  /// it overflows (J is then not defined in double precision).
   double cost_and_gradient(const Eigen::VectorXd& v, Eigen::VectorXd& grad);
 
   const SascPass& pass() const noexcept { return last(); }
-  const Eigen::VectorXd& v() const noexcept { return v_; }
+  /// The control parameters of pass() (open loop: pass().u).
+  const Eigen::VectorXd& v() const noexcept { return last().v; }
   const std::vector<IterationRecord>& history() const noexcept { return history_; }
   const LqrSolution& lqr() const noexcept { return lqr_; }
   RowX K() const noexcept { return K_; }
@@ -116,9 +130,10 @@ class SascSolver {
   /// xhat_prev == nullptr: each estimate is the exact minimiser of J_sse (used by cost_and_gradient).
   void forward(const Trajectory<State>* xhat_prev, int iter, double a1, SascPass& out);
   void backward(SascPass& out) const;
+  /// Writes the step of eq. (46) into step_ (v_ is not changed); returns max_k |step|.
   double control_step(const SascPass& pass, int iter, double a2);
-  /// Empty when every entry is finite and within `explode`, otherwise what went wrong.
-  std::string check(const SascPass& pass) const;
+  /// Empty when every entry is finite and within `limit`, otherwise what went wrong.
+  std::string check(const SascPass& pass, double limit) const;
 
   SascProblem problem_;
   SascSettings settings_;
@@ -133,7 +148,7 @@ class SascSolver {
   SascPass& last() noexcept { return passes_[last_]; }
   const SascPass& last() const noexcept { return passes_[last_]; }
   SascPass& work() noexcept { return passes_[1 - last_]; }
-  Eigen::VectorXd v_, adam_m_, adam_s_;
+  Eigen::VectorXd v_, step_, adam_m_, adam_s_;
   std::vector<IterationRecord> history_;
   int iterations_ = 0;
   double elapsed_s_ = 0.0;

@@ -3,6 +3,7 @@
 /// Fixed-size Eigen aliases for the cart-pole's dimensions, used everywhere in the core.
 
 #include <Eigen/Core>
+#include <functional>
 #include <vector>
 
 namespace sasc {
@@ -22,5 +23,9 @@ using RowX = Eigen::Matrix<double, 1, kNx>;
 /// Aligned std::vector for fixed-size Eigen members (one entry per time step).
 template <class T>
 using Trajectory = std::vector<T, Eigen::aligned_allocator<T>>;
+
+/// Polled by the solvers once per iteration; returning true stops the solve with status
+/// "interrupted" (the Python bindings poll Python's signal handlers here, so Ctrl-C works).
+using InterruptCheck = std::function<bool()>;
 
 }  // namespace sasc
