@@ -2,6 +2,9 @@
 
 #include <pybind11/stl.h>
 
+#include <cmath>
+#include <string>
+
 #include "convert.hpp"
 #include "sasc/cartpole.hpp"
 #include "sasc/noise.hpp"
@@ -39,12 +42,32 @@ StateBatch read_batch(const py::object& x_obj, const py::object& u_obj) {
 
 State row(const Array& x, py::ssize_t i) { return Eigen::Map<const State>(x.data() + i * kNx); }
 
+/// The model is evaluated in plain double precision: a huge but finite input can overflow. Such a
+/// value is never handed back; the error names the input that caused it.
+[[noreturn]] void overflow(const char* what, const StateBatch& b, py::ssize_t i) {
+  throw std::invalid_argument(std::string("x, u: ") + what + " is not finite in double precision for x = " +
+                              values_str(b.x.data() + i * kNx, kNx) + ", u = " + py::repr(py::float_(b.u.data()[i])).cast<std::string>() +
+                              (b.single ? std::string() : " (row " + std::to_string(i) + ")") +
+                              ": the input is too large for the model");
+}
+
 template <class Fn>
-py::array_t<double> map_states(const StateBatch& b, Fn&& fn) {
+py::array_t<double> map_states(const StateBatch& b, const char* what, Fn&& fn) {
   py::array_t<double> out = b.single ? py::array_t<double>(kNx) : py::array_t<double>({b.n, py::ssize_t(kNx)});
   double* o = out.mutable_data();
-  for (py::ssize_t i = 0; i < b.n; ++i) Eigen::Map<State>(o + i * kNx) = fn(row(b.x, i), b.u.data()[i]);
+  for (py::ssize_t i = 0; i < b.n; ++i) {
+    const State v = fn(row(b.x, i), b.u.data()[i]);
+    if (!v.allFinite()) overflow(what, b, i);
+    Eigen::Map<State>(o + i * kNx) = v;
+  }
   return out;
+}
+
+/// Index of the first state that is not finite, or -1.
+int first_nonfinite(const Trajectory<State>& x) {
+  for (std::size_t k = 0; k < x.size(); ++k)
+    if (!x[k].allFinite()) return static_cast<int>(k);
+  return -1;
 }
 
 }  // namespace
@@ -57,8 +80,11 @@ State x = (theta, theta_dot, x_cart, x_cart_dot) [rad, rad/s, m, m/s], control u
 output y = h(x) = (theta, x_cart). The discrete map is the paper's Euler step (eqs. 15-18) or,
 with integrator="rk4", one classical Runge-Kutta step of eq. (13).
 )doc")
-      .def(py::init([](double M, double m_, double l, double g, double tau, const std::string& integrator) {
-             return CartPole(CartPoleParams{M, m_, l, g, tau, parse_integrator(integrator)});
+      .def(py::init([](const py::object& M, const py::object& m_, const py::object& l, const py::object& g,
+                       const py::object& tau, const py::object& integrator) {
+             return CartPole(CartPoleParams{as_real(M, "M"), as_real(m_, "m"), as_real(l, "l"), as_real(g, "g"),
+                                            as_real(tau, "tau"),
+                                            parse_integrator(as_choice(integrator, "integrator", "'euler' or 'rk4'"))});
            }),
            py::kw_only(), py::arg("M") = 0.6, py::arg("m") = 0.3, py::arg("l") = 0.35, py::arg("g") = 9.81,
            py::arg("tau") = 0.05, py::arg("integrator") = "euler")
@@ -71,13 +97,13 @@ with integrator="rk4", one classical Runge-Kutta step of eq. (13).
       .def(
           "step",
           [](const CartPole& c, const py::object& x, const py::object& u) {
-            return map_states(read_batch(x, u), [&](const State& xi, double ui) { return c.step(xi, ui); });
+            return map_states(read_batch(x, u), "f(x, u)", [&](const State& xi, double ui) { return c.step(xi, ui); });
           },
           py::arg("x"), py::arg("u"), "Discrete map f(x, u), eq. (14). x: (4,) or (n, 4); u: scalar or (n,).")
       .def(
           "continuous",
           [](const CartPole& c, const py::object& x, const py::object& u) {
-            return map_states(read_batch(x, u), [&](const State& xi, double ui) { return c.continuous(xi, ui); });
+            return map_states(read_batch(x, u), "xdot", [&](const State& xi, double ui) { return c.continuous(xi, ui); });
           },
           py::arg("x"), py::arg("u"), "Right-hand side of eq. (13). x: (4,) or (n, 4); u: scalar or (n,).")
       .def(
@@ -90,6 +116,7 @@ with integrator="rk4", one classical Runge-Kutta step of eq. (13).
             MatXX Ai;
             for (py::ssize_t i = 0; i < b.n; ++i) {
               c.step_jacobians(row(b.x, i), b.u.data()[i], next, Ai, Bi);
+              if (!Ai.allFinite() || !Bi.allFinite()) overflow("the Jacobian A = df/dx or B = df/du", b, i);
               Eigen::Map<Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(A.mutable_data() + 16 * i) = Ai;
               Eigen::Map<State>(B.mutable_data() + 4 * i) = Bi;
             }
@@ -101,11 +128,18 @@ with integrator="rk4", one classical Runge-Kutta step of eq. (13).
           "energy",
           [](const CartPole& c, const py::object& x) {
             Array a = as_array(x, "x");
-            if (a.ndim() == 1 && a.shape(0) == kNx) return py::cast(c.energy(row(a, 0)));
+            auto energy = [&](py::ssize_t i) {
+              const double e = c.energy(row(a, i));
+              if (!std::isfinite(e))
+                throw std::invalid_argument("x: the energy is not finite in double precision for x = " +
+                                            values_str(a.data() + i * kNx, kNx) + ": the input is too large for the model");
+              return e;
+            };
+            if (a.ndim() == 1 && a.shape(0) == kNx) return py::cast(energy(0));
             if (a.ndim() != 2 || a.shape(1) != kNx)
               throw std::invalid_argument("x must have shape (4,) or (n, 4), got " + shape_str(a));
             py::array_t<double> out(a.shape(0));
-            for (py::ssize_t i = 0; i < a.shape(0); ++i) out.mutable_data()[i] = c.energy(row(a, i));
+            for (py::ssize_t i = 0; i < a.shape(0); ++i) out.mutable_data()[i] = energy(i);
             return py::object(out);
           },
           py::arg("x"), "Total energy T + V [J], eqs. (4)-(5).")
@@ -134,14 +168,15 @@ with integrator="rk4", one classical Runge-Kutta step of eq. (13).
   m.def(
       "simulate",
       [](const CartPole& model, const py::object& G, const py::object& Q_w, const py::object& R_eta,
-         const py::object& M0, const py::object& x0, const py::object& u, std::uint64_t seed, bool random_x0,
-         bool noise) {
+         const py::object& M0, const py::object& x0, const py::object& u, Eigen::Index N_expected,
+         std::uint64_t seed, bool random_x0, bool noise) {
         const NoiseModel nm(NoiseParams{as_matrix(G, "G", 4, 4), as_matrix(Q_w, "Q_w", 4, 4),
                                         as_matrix(R_eta, "R_eta", 2, 2), as_matrix(M0, "M0", 4, 4)});
         const State x0bar = as_state(x0, "x0");
-        const Eigen::VectorXd uv = as_vector(u, "u", -1);
+        const Eigen::VectorXd uv = as_vector(u, "u", N_expected);
+        if (uv.size() < 1) throw std::invalid_argument("u must have at least one entry (N >= 1), got 0");
+        require_horizon("N (the length of u)", uv.size());
         const int N = static_cast<int>(uv.size());
-        if (N < 1) throw std::invalid_argument("u must have at least one entry (N >= 1), got 0");
         NoiseDraw draw;
         draw.resize(N);
         if (noise) {
@@ -156,6 +191,10 @@ with integrator="rk4", one classical Runge-Kutta step of eq. (13).
           py::gil_scoped_release release;
           simulate(model, nm.params().G, draw, uv, x, y);
         }
+        if (const int k = first_nonfinite(x); k >= 0)
+          throw std::invalid_argument("u, x0: the simulated state is not finite in double precision from k = " +
+                                      std::to_string(k) + " (the model overflows under this control; simulate "
+                                      "returns finite trajectories only)");
         py::dict out;
         out["x"] = to_array(x);
         out["y"] = to_array(y);
@@ -164,9 +203,12 @@ with integrator="rk4", one classical Runge-Kutta step of eq. (13).
         return out;
       },
       py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"), py::arg("x0"), py::arg("u"),
-      py::arg("seed"), py::arg("random_x0"), py::arg("noise"),
-      "Simulate eqs. (21)-(22) under the control sequence u (N,); returns a dict of x (N+1, 4), y (N+1, 2), "
-      "w (N, 4), eta (N+1, 2).");
+      py::arg("N"), py::arg("seed"), py::arg("random_x0"), py::arg("noise"),
+      "Simulate eqs. (21)-(22) under the control sequence u (N,) (N = -1: any length); returns a dict of "
+      "x (N+1, 4), y (N+1, 2), w (N, 4), eta (N+1, 2). ValueError when the trajectory overflows.");
+
+  m.attr("MAX_HORIZON") = kMaxHorizon;
+  m.attr("MAX_ITERATIONS") = kMaxIterations;
 }
 
 }  // namespace sasc::bind

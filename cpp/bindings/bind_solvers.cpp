@@ -8,6 +8,7 @@
 #include "sasc/ilqr.hpp"
 #include "sasc/lqr.hpp"
 #include "sasc/sasc.hpp"
+#include "sasc/validate.hpp"
 
 namespace sasc::bind {
 
@@ -85,6 +86,7 @@ void bind_solvers(py::module_& m) {
              s.noise = parse_noise_mode(noise);
              s.random_x0 = random_x0;
              s.seed = seed;
+             s.interrupt = python_interrupt();
              return SascSolver(read_problem(model, G, Q_w, R_eta, M0, x0, N, Q, R, S), s);
            }),
            py::kw_only(), py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"),
@@ -92,8 +94,19 @@ void bind_solvers(py::module_& m) {
            py::arg("step_rule"), py::arg("estimator_step"), py::arg("gain"), py::arg("estimator_gain"), py::arg("a1"), py::arg("a2"), py::arg("spall_A"),
            py::arg("spall_alpha"), py::arg("eps"), py::arg("max_iter"), py::arg("noise"), py::arg("random_x0"),
            py::arg("seed"))
-      .def("solve", [](SascSolver& s) { return std::string(status_name(s.solve())); },
-           py::call_guard<py::gil_scoped_release>())
+      .def(
+          "solve",
+          [](SascSolver& s) {
+            SascStatus status;
+            {
+              py::gil_scoped_release release;
+              status = s.solve();
+            }
+            if (status == SascStatus::kInterrupted) raise_interrupt();
+            return std::string(status_name(status));
+          },
+          "Run the iteration with the GIL released; Ctrl-C raises KeyboardInterrupt within about 50 ms "
+          "plus one iteration.")
       .def(
           "cost_and_gradient",
           [](SascSolver& s, const py::object& v) {
@@ -137,6 +150,7 @@ void bind_solvers(py::module_& m) {
              IlqrSettings s;
              s.max_iter = max_iter;
              s.tol = tol;
+             s.interrupt = python_interrupt();
              return IlqrSolver(p, s);
            }),
            py::kw_only(), py::arg("model"), py::arg("x0"), py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"),
@@ -146,8 +160,13 @@ void bind_solvers(py::module_& m) {
           [](IlqrSolver& s, const py::object& u_init) {
             Eigen::VectorXd u;
             if (!u_init.is_none()) u = as_vector(u_init, "u_init", -1);
-            py::gil_scoped_release release;
-            return std::string(status_name(s.solve(u_init.is_none() ? nullptr : &u)));
+            SascStatus status;
+            {
+              py::gil_scoped_release release;
+              status = s.solve(u_init.is_none() ? nullptr : &u);
+            }
+            if (status == SascStatus::kInterrupted) raise_interrupt();
+            return std::string(status_name(status));
           },
           py::arg("u_init") = py::none())
       .def_property_readonly("x", [](const IlqrSolver& s) { return to_array(s.x()); })
@@ -183,6 +202,7 @@ void bind_solvers(py::module_& m) {
         const Eigen::VectorXd uv = as_vector(u, "u", -1);
         const auto N = static_cast<py::ssize_t>(uv.size());
         if (N < 1) throw std::invalid_argument("u must have at least one entry (N >= 1), got 0");
+        require_horizon("N (the length of u)", N);
         Array ya = as_shaped(y, "y", {N + 1, 2});
         Trajectory<Output> yt(N + 1);
         for (py::ssize_t k = 0; k <= N; ++k) yt[k] = Output(ya.at(k, 0), ya.at(k, 1));
@@ -193,8 +213,9 @@ void bind_solvers(py::module_& m) {
         EstimateRun run;
         {
           py::gil_scoped_release release;
-          run = run_estimator(model, est, x0bar, yt, uv, g, eps, max_iter);
+          run = run_estimator(model, est, x0bar, yt, uv, g, eps, max_iter, SascSettings{}.explode, python_interrupt());
         }
+        if (run.interrupted) raise_interrupt();
         py::dict d;
         d["x_hat"] = to_array(run.x_hat);
         d["x_bar"] = to_array(run.x_bar);

@@ -1,6 +1,8 @@
 #include "convert.hpp"
 
+#include <chrono>
 #include <cmath>
+#include <sstream>
 #include <stdexcept>
 #include <vector>
 
@@ -26,21 +28,19 @@ Array as_array(const py::object& obj, const std::string& name) {
   if (obj.is_none()) throw std::invalid_argument(name + " must be an array of floats, got None");
   if (py::isinstance<py::str>(obj) || py::isinstance<py::bytes>(obj))
     throw std::invalid_argument(name + " must be an array of floats, got a string");
-  if (py::isinstance<py::array>(obj)) {
-    const auto kind = py::cast<py::array>(obj).dtype().kind();
-    if (kind != 'f' && kind != 'i' && kind != 'u' && kind != 'b')
-      throw std::invalid_argument(name + " must be an array of real numbers, got dtype kind '" + std::string(1, kind) +
-                                  "'");
-  }
-  Array a;
-  try {
-    a = Array::ensure(obj);
-  } catch (const py::error_already_set&) {
-    a = Array();
-  }
+  // Look at the dtype numpy itself would choose (lists and scalars too), so that booleans,
+  // complex numbers, strings and dates are refused rather than cast; object arrays of numbers
+  // are cast below and refused if a number does not convert.
+  const py::array raw = py::array::ensure(obj);
+  if (!raw) throw std::invalid_argument(name + " must be an array of real numbers (a number, a list or an ndarray)");
+  const char kind = raw.dtype().kind();
+  if (kind != 'f' && kind != 'i' && kind != 'u' && kind != 'O')
+    throw std::invalid_argument(name + " must be an array of real numbers, got dtype kind '" + std::string(1, kind) +
+                                "' (" + py::str(raw.dtype()).cast<std::string>() + ")");
+  Array a = Array::ensure(raw);
   if (!a) {
     PyErr_Clear();
-    throw std::invalid_argument(name + " must be an array of floats");
+    throw std::invalid_argument(name + " must be an array of real numbers (an entry does not convert to a double)");
   }
   const double* d = a.data();
   for (py::ssize_t i = 0; i < a.size(); ++i)
@@ -83,6 +83,51 @@ double as_scalar(const py::object& obj, const std::string& name) {
   Array a = as_array(obj, name);
   if (a.size() != 1 || a.ndim() > 1) throw std::invalid_argument(name + " must be a scalar, got shape " + shape_str(a));
   return a.data()[0];
+}
+
+double as_real(const py::object& obj, const std::string& name) {
+  // Deliberately leaked: a static py::object would be released after the interpreter is gone.
+  static const py::object* real = new py::object(py::module_::import("numbers").attr("Real"));
+  if (py::isinstance<py::bool_>(obj) || !py::isinstance(obj, *real))
+    throw py::type_error(name + " must be a real number, got " + py::type::of(obj).attr("__name__").cast<std::string>());
+  const double v = PyFloat_AsDouble(obj.ptr());
+  if (v == -1.0 && PyErr_Occurred()) {
+    PyErr_Clear();
+    throw std::invalid_argument(name + " must be finite and representable as a double, got " +
+                                py::repr(obj).cast<std::string>());
+  }
+  return v;
+}
+
+std::string as_choice(const py::object& obj, const std::string& name, const char* choices) {
+  if (!py::isinstance<py::str>(obj))
+    throw std::invalid_argument(name + " must be " + choices + ", got " + py::repr(obj).cast<std::string>());
+  return obj.cast<std::string>();
+}
+
+std::string values_str(const double* v, int n) {
+  std::ostringstream s;
+  s.precision(6);
+  s << "(";
+  for (int i = 0; i < n; ++i) s << (i ? ", " : "") << v[i];
+  s << (n == 1 ? ",)" : ")");
+  return s.str();
+}
+
+InterruptCheck python_interrupt() {
+  using clock = std::chrono::steady_clock;
+  return [last = clock::now()]() mutable {
+    const auto now = clock::now();
+    if (now - last < std::chrono::milliseconds(50)) return false;
+    last = now;
+    py::gil_scoped_acquire gil;
+    return PyErr_CheckSignals() != 0;
+  };
+}
+
+void raise_interrupt() {
+  if (!PyErr_Occurred()) PyErr_SetString(PyExc_KeyboardInterrupt, "the solve was interrupted");
+  throw py::error_already_set();
 }
 
 py::array_t<double> to_array(const Eigen::VectorXd& v) {

@@ -26,7 +26,21 @@ Eigen::VectorXd as_vector(const py::object& obj, const std::string& name, Eigen:
 State as_state(const py::object& obj, const std::string& name);
 /// A finite Python float (or 0-d / size-1 array).
 double as_scalar(const py::object& obj, const std::string& name);
+/// A real Python number (int, float, numpy real scalar; not bool): TypeError naming `name`
+/// otherwise; ValueError when it does not fit in a double. Range checks are the core's.
+double as_real(const py::object& obj, const std::string& name);
+/// A str: ValueError naming `name` and listing `choices` otherwise (the core parses it).
+std::string as_choice(const py::object& obj, const std::string& name, const char* choices);
 std::string shape_str(const py::array& a);
+/// "(0.1, 2, ...)" for messages.
+std::string values_str(const double* v, int n);
+
+/// An InterruptCheck for solves that run with the GIL released: at most every 50 ms it takes the
+/// GIL and runs Python's signal handlers (PyErr_CheckSignals); true once one raised, e.g.
+/// KeyboardInterrupt on Ctrl-C. Only the main thread handles signals, so elsewhere it stays false.
+InterruptCheck python_interrupt();
+/// Call with the GIL held after a solve returned kInterrupted: raises the pending Python exception.
+[[noreturn]] void raise_interrupt();
 
 /// Copies a trajectory of fixed-size vectors into a new (T, n) array.
 template <class Vec>

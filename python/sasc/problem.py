@@ -35,9 +35,12 @@ def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
 
 
 def _check_real(name: str, value: Any, *, positive: bool = False, nonnegative: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:
+        raise ValueError(f"{name} must be finite, got an integer too large for a double") from None
     if not math.isfinite(v):
         raise ValueError(f"{name} must be finite, got {v}")
     if positive and not v > 0:
@@ -47,19 +50,41 @@ def _check_real(name: str, value: Any, *, positive: bool = False, nonnegative: b
     return v
 
 
-def _check_int(name: str, value: Any, *, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+def _check_int(name: str, value: Any, *, minimum: int, maximum: int | None = None, why: str = "") -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
         raise TypeError(f"{name} must be an integer, got {type(value).__name__}")
     if value < minimum:
         raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    if maximum is not None and value > maximum:
+        raise ValueError(f"{name} must be <= {maximum}{why}, got {value}")
     return int(value)
 
 
+def _check_bool(name: str, value: Any) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be True or False, got {type(value).__name__}")
+    return bool(value)
+
+
+#: Caps on the horizon and on iteration counts, refused before anything is allocated: the
+#: SASC solver holds about 1 kB per time step (about 1 GB at N = MAX_HORIZON).
+MAX_HORIZON = int(_core.MAX_HORIZON)
+MAX_ITERATIONS = int(_core.MAX_ITERATIONS)
+
+
 def _check_array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
+    # Look at the dtype numpy picks before casting: booleans, complex numbers, strings and dates are
+    # refused rather than cast (a cast would drop an imaginary part or read True as 1.0).
     try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be an array of real numbers with shape {shape}") from exc
+        raw = np.asarray(value)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ValueError(f"{name} must be an array of real numbers with shape {shape}: {exc}") from None
+    if raw.dtype.kind not in "fiuO":
+        raise ValueError(f"{name} must be an array of real numbers with shape {shape}, got dtype {raw.dtype}")
+    try:
+        a = raw.astype(float)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ValueError(f"{name} must be an array of real numbers with shape {shape}: {exc}") from None
     if a.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
     if not np.all(np.isfinite(a)):
@@ -122,7 +147,7 @@ class Settings:
             object.__setattr__(self, name, _check_real(name, getattr(self, name), positive=True))
         object.__setattr__(self, "spall_A", _check_real("spall_A", self.spall_A, nonnegative=True))
         object.__setattr__(self, "spall_alpha", _check_real("spall_alpha", self.spall_alpha, positive=True))
-        object.__setattr__(self, "max_iter", _check_int("max_iter", self.max_iter, minimum=1))
+        object.__setattr__(self, "max_iter", _check_int("max_iter", self.max_iter, minimum=1, maximum=MAX_ITERATIONS))
 
 
 _ARRAY_SHAPES = {
@@ -196,7 +221,8 @@ class Problem:
     def __post_init__(self) -> None:
         for name in ("M", "m", "l", "g", "tau", "R"):
             object.__setattr__(self, name, _check_real(name, getattr(self, name), positive=True))
-        object.__setattr__(self, "N", _check_int("N", self.N, minimum=1))
+        object.__setattr__(self, "N", _check_int("N", self.N, minimum=1, maximum=MAX_HORIZON,
+                                                 why=" (the solvers hold about 1 kB per time step)"))
         for name, shape in _ARRAY_SHAPES.items():
             if name == "S" and self.S is None:
                 continue
@@ -225,12 +251,25 @@ class Problem:
 
         Returns a dict with P (4, 4), K (4,) for u = -K x, iterations and converged.
         """
-        A, B = self.model().jacobians(np.zeros(4), 0.0)
+        try:
+            A, B = self.model().jacobians(np.zeros(4), 0.0)
+        except ValueError:
+            raise ValueError("M, m, l, g, tau: the model's Jacobians at the upright equilibrium are not finite in "
+                             "double precision") from None
         return _core.solve_dare(A, B, self.Q, 2.0 * self.R)
 
     def terminal_weight(self) -> np.ndarray:
-        """S(N) as used: `S`, or the Riccati solution P when `S` is None."""
-        return self.lqr()["P"] if self.S is None else self.S
+        """S(N) as used: `S`, or the Riccati solution P when `S` is None.
+
+        Raises ValueError when `S` is None and the Riccati equation did not converge.
+        """
+        if self.S is not None:
+            return self.S
+        lqr = self.lqr()
+        if not lqr["converged"]:
+            raise ValueError("S: S is None, which means the Riccati solution P, but the Riccati equation at the upright "
+                             "equilibrium did not converge for this model and Q, R; pass S explicitly")
+        return lqr["P"]
 
     def replace(self, **changes: Any) -> "Problem":
         """`dataclasses.replace`, with unknown names in `changes` routed to `settings`."""
@@ -309,6 +348,8 @@ class Problem:
                 data = tomllib.load(fh)
         except tomllib.TOMLDecodeError as exc:
             raise ValueError(f"{path}: not valid TOML: {exc}") from exc
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"{path}: not valid TOML: the file is not UTF-8 ({exc})") from exc
         return cls.from_dict(data, source=path)
 
     def to_toml(self, path: str | os.PathLike[str]) -> None:

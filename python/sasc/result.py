@@ -62,7 +62,7 @@ class Result:
     u : (N,) array
         Applied force [N]: v(k) - K xhat(k) (stabilized) or the optimised u(k) (open loop).
     v : (N,) array
-        The optimised control parameters (open loop: equal to u).
+        The control parameters of this iterate: u = v - K x_hat (open loop: v equals u).
     dH_du : (N,) array
         Stationary condition, eq. (45): dJ/dv(k) (open loop: dH/du(k)).
     costate : (N+1, 4) array
@@ -83,7 +83,10 @@ class Result:
     elapsed_s : float
         Wall time of the C++ solve [s].
     status : str
-        "converged", "max_iterations" or "diverged".
+        "converged", "max_iterations" or "diverged". Only "converged" met the tolerance. Whatever
+        the status, every array and number is finite (history.du[0] is inf by definition): a
+        diverged run carries the last finite iterate, or the initial one (x_hat = x0, u = 0, the
+        rest zeros) when the first iteration already diverged.
     message : str
         What happened, in words (for "diverged": the iteration and the quantity).
     variant, step_rule, noise : str

@@ -8,7 +8,7 @@ import numpy as np
 
 from . import _core
 from ._rng import seed_from
-from .problem import Problem
+from .problem import Problem, _check_bool
 
 
 @dataclass(frozen=True)
@@ -52,12 +52,18 @@ def simulate(problem: Problem, u: np.ndarray | None = None, *, rng: int | np.ran
         Draw x(0) from N(x0_bar, M0) (eq. 24) instead of taking the mean.
     noise : bool
         False gives the noise-free trajectory (w = 0, eta = 0, x(0) = x0_bar).
+
+    Raises
+    ------
+    ValueError
+        On bad input, and when the trajectory overflows double precision (the model is open-loop
+        unstable, so a huge u or x0 can do that): a Simulation is always finite.
     """
     if not isinstance(problem, Problem):
         raise TypeError(f"problem must be a sasc.Problem, got {type(problem).__name__}")
+    random_x0 = _check_bool("random_x0", random_x0)
+    noise = _check_bool("noise", noise)
     u_arr = np.zeros(problem.N) if u is None else u
     out = _core.simulate(problem.model(), problem.G, problem.Q_w, problem.R_eta, problem.M0, problem.x0, u_arr,
-                         seed_from(rng), bool(random_x0), bool(noise))
-    if out["x"].shape[0] != problem.N + 1:
-        raise ValueError(f"u must have shape ({problem.N},) for N = {problem.N}, got ({out['x'].shape[0] - 1},)")
+                         problem.N, seed_from(rng), random_x0, noise)
     return Simulation(u=np.array(u_arr, dtype=float), **out)

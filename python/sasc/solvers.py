@@ -9,16 +9,16 @@ import numpy as np
 
 from . import _core
 from ._rng import seed_from
-from .problem import Problem
+from .problem import MAX_ITERATIONS, Problem, _check_bool, _check_int, _check_real
 from .result import History, Result
 
 NOISE_MODES = ("common", "fresh", "none")
 
 
 def _noise_mode(noise: Any) -> str:
-    if noise is True:
-        return "common"
-    if noise is False or noise is None:
+    if isinstance(noise, (bool, np.bool_)):
+        return "common" if noise else "none"
+    if noise is None:
         return "none"
     if isinstance(noise, str) and noise in NOISE_MODES:
         return noise
@@ -66,7 +66,14 @@ def solve(problem: Problem, rng: int | np.random.Generator = 0, *, noise: bool |
     -------
     Result
         Check `result.status`: only "converged" met the tolerance; "diverged" says where in
-        `result.message` and carries the last finite iterate.
+        `result.message` and carries the last finite iterate. Every array is finite.
+
+    Raises
+    ------
+    ValueError, TypeError
+        Bad input, naming the parameter.
+    KeyboardInterrupt
+        Ctrl-C during the solve (it is polled while the C++ iteration runs).
     """
     problem = _check_problem(problem)
     if settings:
@@ -74,7 +81,7 @@ def solve(problem: Problem, rng: int | np.random.Generator = 0, *, noise: bool |
     s = problem.settings
     mode = _noise_mode(noise)
     seed = seed_from(rng)
-    solver = _sasc_solver(problem, noise=mode, random_x0=bool(random_x0), seed=seed)
+    solver = _sasc_solver(problem, noise=mode, random_x0=_check_bool("random_x0", random_x0), seed=seed)
     solver.solve()
     return Result(
         x_true=solver.x_true, x_hat=solver.x_hat, x_bar=solver.x_bar, y=solver.y, y_hat=solver.y_hat, u=solver.u,
@@ -88,7 +95,8 @@ def cost_and_gradient(problem: Problem, v: np.ndarray) -> tuple[float, np.ndarra
     """Noise-free J(v) (eq. 33) and its costate gradient dJ/dv (eqs. 38, 45) for control parameters v (N,).
 
     For variant="stabilized", u(k) = v(k) - K x(k); for "open_loop", v is u. The estimator sits at
-    its fixed point (xhat = x), so J is the cost of the model rollout.
+    its fixed point (xhat = x), so J is the cost of the model rollout. Raises ValueError when the
+    rollout under v overflows double precision (J is then not defined).
     """
     problem = _check_problem(problem)
     solver = _sasc_solver(problem, noise="none", random_x0=False, seed=0)
@@ -129,14 +137,19 @@ class Estimate:
 
 def estimate(problem: Problem, y: np.ndarray, u: np.ndarray) -> Estimate:
     """Estimate the states from measured outputs y (N+1, 2) under controls u (N,), with
-    `problem`'s model, M0, R_eta, x0_bar and estimator settings (estimator_step, a1, eps, max_iter)."""
+    `problem`'s model, M0, R_eta, x0_bar and estimator settings (estimator_step, a1, eps, max_iter).
+
+    y must be finite with entries of magnitude <= 1e10; an estimate or prior beyond 1e10 (or not
+    finite) stops the iteration with status "diverged" and the last finite iterate.
+    """
     problem = _check_problem(problem)
     s = problem.settings
     out = _core.estimate(model=problem.model(), M0=problem.M0, R_eta=problem.R_eta, x0=problem.x0, y=y, u=u,
                          step_rule=s.estimator_step, gain=s.estimator_gain, a1=s.a1, spall_A=s.spall_A,
                          spall_alpha=s.spall_alpha, eps=s.eps, max_iter=s.max_iter)
     y_hat = out["x_hat"][:, [0, 2]]
-    return Estimate(x_hat=out["x_hat"], x_bar=out["x_bar"], y_hat=y_hat, mse=float(np.mean((np.asarray(y) - y_hat) ** 2)),
+    y_arr = np.asarray(y, dtype=float)  # validated by the core: finite, (N+1, 2), |y| <= 1e10
+    return Estimate(x_hat=out["x_hat"], x_bar=out["x_bar"], y_hat=y_hat, mse=float(np.mean((y_arr - y_hat) ** 2)),
                     dx=np.asarray(out["dx"]), iterations=out["iterations"], status=out["status"],
                     message=out["message"])
 
@@ -153,6 +166,7 @@ class IlqrResult:
         Feedback gains: u = u(k) + K(k) (x - x(k)).
     cost : float
     cost_history : (iterations + 1,) array
+        Empty when the initial rollout overflowed.
     iterations : int
     elapsed_s : float
     status, message : str
@@ -174,8 +188,16 @@ class IlqrResult:
 
 
 def ilqr(problem: Problem, u_init: np.ndarray | None = None, *, max_iter: int = 200, tol: float = 1e-10) -> IlqrResult:
-    """Solve the noise-free problem by iLQR, from `u_init` or from the upright LQR policy's rollout."""
+    """Solve the noise-free problem by iLQR, from `u_init` or from the upright LQR policy's rollout.
+
+    iLQR accepts only steps that lower the cost, so every array of the result is finite.
+    "diverged" means no descent was found even at the largest regularisation, or the initial
+    rollout overflowed (then x, u, K are zeros and cost_history is empty); the message says which.
+    max_iter must be in [1, MAX_ITERATIONS] and tol > 0.
+    """
     problem = _check_problem(problem)
+    max_iter = _check_int("max_iter", max_iter, minimum=1, maximum=MAX_ITERATIONS)
+    tol = _check_real("tol", tol, positive=True)
     solver = _core.IlqrSolver(model=problem.model(), x0=problem.x0, N=problem.N, Q=problem.Q, R=problem.R,
                               S=problem.terminal_weight(), max_iter=max_iter, tol=tol)
     solver.solve(u_init)

@@ -80,3 +80,116 @@ def test_simulate_control_length(paper):
         sasc.simulate(paper, np.zeros(99))
     with pytest.raises(ValueError, match="u must be finite"):
         sasc.simulate(paper, np.full(100, np.nan))
+
+
+def test_horizon_and_iteration_caps(paper):
+    # Refused before anything is allocated: N = 1e12 used to reach the core as an int overflow.
+    with pytest.raises(ValueError, match=r"N must be <= 1000000 \(the solvers hold about 1 kB per time step\)"):
+        paper.replace(N=10**12)
+    with pytest.raises(ValueError, match="max_iter must be <= 1000000"):
+        paper.replace(max_iter=2**40)
+    assert sasc.problem.MAX_HORIZON == 10**6 and sasc.problem.MAX_ITERATIONS == 10**6
+    with pytest.raises(ValueError, match=r"N \(the length of u\) must be <= 1000000"):
+        sasc.estimate(paper, np.zeros((10**6 + 2, 2)), np.zeros(10**6 + 1))
+
+
+def test_numbers_too_large_for_a_double(paper):
+    with pytest.raises(ValueError, match="M must be finite, got an integer too large for a double"):
+        paper.replace(M=10**400)
+    with pytest.raises(ValueError, match="tau must be finite"):
+        sasc.CartPole(tau=10**400)
+
+
+@pytest.mark.parametrize(
+    "value, pattern",
+    [
+        (np.array([1j, 0, 0, 0]), "got dtype complex128"),  # used to drop the imaginary part with a warning
+        ([True, False, True, False], "got dtype bool"),  # used to be read as 1.0, 0.0
+        (["0", "0", "0", "0"], "got dtype <U1"),
+        (np.array(["2020-01-01"] * 4, dtype="datetime64[D]"), "got dtype datetime64"),
+        ([[0.0, 1.0], [2.0]], "must be an array of real numbers"),
+        ([10**400, 0, 0, 0], "must be an array of real numbers"),
+    ],
+)
+def test_problem_arrays_refuse_other_dtypes(paper, value, pattern):
+    with pytest.raises(ValueError, match=rf"x0 must be an array of real numbers.*{pattern}|{pattern}"):
+        paper.replace(x0=value)
+
+
+@pytest.mark.parametrize("x", [np.array([True, False, True, False]), np.zeros(4, dtype="U1"),
+                               np.array([1j, 0, 0, 0], dtype=object)])
+def test_model_refuses_other_dtypes(x):
+    with pytest.raises(ValueError, match="x must be an array of real numbers"):
+        sasc.CartPole().step(x, 0.0)
+
+
+def test_cartpole_arguments_are_named():
+    with pytest.raises(TypeError, match="M must be a real number, got str"):
+        sasc.CartPole(M="0.6")
+    with pytest.raises(TypeError, match="tau must be a real number, got bool"):
+        sasc.CartPole(tau=True)
+    with pytest.raises(ValueError, match="integrator must be 'euler' or 'rk4', got 4"):
+        sasc.CartPole(integrator=4)
+    assert sasc.CartPole(M=np.float32(0.5), m=1).M == 0.5
+
+
+@pytest.mark.parametrize("method", ["step", "continuous", "jacobians"])
+@pytest.mark.parametrize("x, u", [([0.0, 1e200, 0.0, 0.0], 0.0), ([0.5, 0.0, 0.0, 0.0], 1.7e308)])
+def test_model_overflow_is_an_error_not_inf(method, x, u):
+    model = sasc.CartPole()
+    with pytest.raises(ValueError, match=r"x, u: .* is not finite in double precision for x = "):
+        getattr(model, method)(np.array(x), u)
+    with pytest.raises(ValueError, match=r"\(row 1\)"):
+        getattr(model, method)(np.array([[0.0, 0.0, 0.0, 0.0], x]), np.array([0.0, u]))
+    with pytest.raises(ValueError, match="x: the energy is not finite"):
+        model.energy(np.array([0.0, 1e200, 0.0, 0.0]))
+
+
+def test_simulate_overflow_is_an_error(paper):
+    with pytest.raises(ValueError, match=r"u, x0: the simulated state is not finite in double precision from k = 2"):
+        sasc.simulate(paper, np.full(paper.N, 1e300))
+    with pytest.raises(TypeError, match="random_x0 must be True or False"):
+        sasc.simulate(paper, random_x0="yes")
+    with pytest.raises(TypeError, match="noise must be True or False"):
+        sasc.simulate(paper, noise=None)
+
+
+def test_model_parameters_out_of_double_range(paper):
+    # M + m - m cos^2(0) rounds to zero: the linearisation is not finite.
+    with pytest.raises(ValueError, match="M, m, l, g, tau: the model's Jacobians at the upright equilibrium"):
+        sasc.solve(paper.replace(M=1e-20))
+    with pytest.raises(ValueError, match="S: S is None, which means the Riccati solution P, but the Riccati equation"):
+        sasc.ilqr(paper.replace(tau=1e10))
+    assert not paper.replace(tau=1e10).lqr()["converged"]
+
+
+def test_ilqr_arguments(paper):
+    with pytest.raises(ValueError, match="max_iter must be >= 1, got 0"):
+        sasc.ilqr(paper, max_iter=0)
+    with pytest.raises(TypeError, match="max_iter must be an integer, got float"):
+        sasc.ilqr(paper, max_iter=1.5)
+    with pytest.raises(ValueError, match="tol must be > 0"):
+        sasc.ilqr(paper, tol=0.0)
+    with pytest.raises(ValueError, match="tol must be finite"):
+        sasc.ilqr(paper, tol=np.nan)
+    with pytest.raises(ValueError, match=r"u_init must have shape \(100,\), got \(3,\)"):
+        sasc.ilqr(paper, u_init=np.zeros(3))
+
+
+def test_solve_flags(paper):
+    with pytest.raises(TypeError, match="random_x0 must be True or False, got str"):
+        sasc.solve(paper, random_x0="no")
+    assert sasc.solve(paper, noise=np.False_, max_iter=2).noise == "none"
+
+
+def test_cost_and_gradient_overflow_is_an_error(paper):
+    with pytest.raises(ValueError, match=r"v: the noise-free rollout under v overflows double precision"):
+        sasc.cost_and_gradient(paper, np.full(paper.N, 1e300))
+    with pytest.raises(ValueError, match=r"v must have shape \(100,\)"):
+        sasc.cost_and_gradient(paper, np.zeros(5))
+
+
+def test_estimate_measurements_beyond_the_divergence_threshold(paper):
+    # Used to overflow in the MSE (a RuntimeWarning, or inf outside pytest).
+    with pytest.raises(ValueError, match=r"y\(0\) must have entries of magnitude <= 10000000000"):
+        sasc.estimate(paper, np.full((101, 2), 1e300), np.zeros(100))

@@ -73,3 +73,31 @@ def test_result_save_load_and_table(tmp_path, paper):
     table = result.table()
     assert "700.6111" in table and f"{result.cost:.4f}" in table and str(result.iterations) in table
     assert [p.name for p in tmp_path.iterdir()] == ["r.npz"]  # no temporary left behind
+
+
+@pytest.mark.parametrize(
+    "text, pattern",
+    [
+        ("x0 = [true, false, true, false]\n", "x0 must be an array of real numbers with shape \\(4,\\), got dtype bool"),
+        ("N = 10000000000\n", "N must be <= 1000000"),
+        ("tau = nan\n", "tau must be finite"),
+        ("[settings]\nmax_iter = 0\n", r"\[settings\] max_iter must be >= 1"),
+        ("[settings]\neps = true\n", r"\[settings\] eps must be a real number, got bool"),
+        ("[settings.more]\na = 1\n", r"unknown key\(s\) in \[settings\]: more"),
+        ("[[settings]]\n", "'settings' must be a table"),
+    ],
+)
+def test_more_bad_configurations(tmp_path, text, pattern):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=pattern) as info:
+        sasc.Problem.from_toml(path)
+    assert str(path) in str(info.value)
+
+
+def test_configuration_that_is_not_utf8(tmp_path):
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(b"# caf\xe9\ntau = 0.05\n")
+    with pytest.raises(ValueError, match="not valid TOML: the file is not UTF-8") as info:
+        sasc.Problem.from_toml(path)
+    assert str(path) in str(info.value)

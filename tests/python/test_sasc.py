@@ -187,3 +187,63 @@ def test_bad_solve_arguments(paper):
         sasc.solve(paper, variant="closed")
     with pytest.raises(TypeError, match="problem must be a sasc.Problem"):
         sasc.solve({"N": 100})
+
+
+RESULT_ARRAYS = ("x_true", "x_hat", "x_bar", "y", "y_hat", "u", "v", "dH_du", "costate", "K")
+
+
+def assert_all_finite(result):
+    for name in RESULT_ARRAYS:
+        assert np.all(np.isfinite(getattr(result, name))), name
+    history = {k: v for k, v in vars(result.history).items()}
+    du = history.pop("du")
+    assert du.size == 0 or (np.isinf(du[0]) and np.all(np.isfinite(du[1:])))  # du[0] is inf by definition
+    for name, values in history.items():
+        assert np.all(np.isfinite(values)), name
+    for name in ("cost", "mse", "mse_true", "cost_mean", "cost_std"):
+        assert np.isfinite(getattr(result, name)), name
+
+
+@pytest.mark.parametrize("variant", ["stabilized", "open_loop"])
+def test_v_is_the_control_parameter_of_the_returned_iterate(paper, variant):
+    # v used to be one step ahead of u; open loop "diverged" returned u = 0 beside v of order 1e6.
+    result = sasc.solve(paper, variant=variant, a2=1.0 if variant == "open_loop" else 0.5, max_iter=7)
+    np.testing.assert_array_equal(result.u, result.v - result.x_hat[:-1] @ result.K)
+    assert_all_finite(result)
+
+
+@pytest.mark.parametrize(
+    "changes, where",
+    [
+        ({"step_rule": "gradient", "a2": 1e300}, "after the control step (46) the control parameter v exploded"),
+        ({"R_eta": 1e300 * np.eye(2)}, "the measured output y exploded"),
+        ({"x0": [1e11, 0.0, 0.0, 0.0]}, "the true state x_true exploded at k = 0"),
+        ({"variant": "open_loop", "a2": 1.0}, "the true state x_true exploded"),
+        ({"Q": 1e300 * np.eye(4)}, "the costate p exploded"),
+    ],
+)
+def test_divergence_says_where_and_returns_no_nan(paper, changes, where):
+    result = sasc.solve(paper.replace(**changes), max_iter=50)
+    assert result.status == "diverged" and not result.converged
+    assert "diverged at iteration" in result.message and where in result.message, result.message
+    assert_all_finite(result)
+
+
+def test_estimate_is_deterministic(paper):
+    u = np.sin(np.arange(paper.N) * 0.1)
+    y = sasc.simulate(paper, u, rng=4).y
+    problem = paper.replace(estimator_step="adam", a1=0.01, max_iter=40)
+    a, b = sasc.estimate(problem, y, u), sasc.estimate(problem, y, u)
+    np.testing.assert_array_equal(a.x_hat, b.x_hat)
+    np.testing.assert_array_equal(a.dx, b.dx)
+    assert a.mse == b.mse and a.iterations == b.iterations
+
+
+def test_estimate_divergence_returns_the_last_whole_iterate(paper):
+    u = np.zeros(paper.N)
+    y = sasc.simulate(paper, u, rng=4).y
+    est = sasc.estimate(paper.replace(estimator_step="gradient", a1=3e-5, eps=1e-14, max_iter=5000), y, u)
+    assert est.status == "diverged" and "the state estimate x_hat exploded" in est.message, est.message
+    assert np.all(np.isfinite(est.x_hat)) and np.all(np.isfinite(est.x_bar)) and np.isfinite(est.mse)
+    model = paper.model()
+    np.testing.assert_array_equal(est.x_bar[1:], model.step(est.x_hat[:-1], u))  # one iterate, eq. (37)

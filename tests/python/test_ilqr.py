@@ -1,0 +1,37 @@
+import numpy as np
+import pytest
+
+import sasc
+
+
+def assert_finite(result):
+    for name in ("x", "u", "K", "cost_history"):
+        assert np.all(np.isfinite(getattr(result, name))), name
+    assert np.isfinite(result.cost)
+
+
+def test_same_inputs_bit_identical(paper):
+    a, b = sasc.ilqr(paper), sasc.ilqr(paper)
+    assert a.converged and a.cost == b.cost and a.iterations == b.iterations
+    for name in ("x", "u", "K", "cost_history"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    u0 = np.linspace(-3.0, 3.0, paper.N)
+    np.testing.assert_array_equal(sasc.ilqr(paper, u0).u, sasc.ilqr(paper, u0).u)
+
+
+@pytest.mark.parametrize("scale", [1e10, 1e300])
+def test_overflowing_start_is_diverged_without_nan(paper, scale):
+    # The initial rollout used to be handed back: x full of inf and NaN.
+    result = sasc.ilqr(paper, u_init=np.full(paper.N, scale))
+    assert result.status == "diverged" and not result.converged
+    assert "diverged before the first iteration: the initial rollout (from u_init) overflows" in result.message
+    assert_finite(result)
+    assert result.cost_history.size == 0
+    assert not np.any(result.x) and not np.any(result.u) and not np.any(result.K)
+
+
+def test_capped_run_is_finite_and_says_so(paper):
+    result = sasc.ilqr(paper, max_iter=1, tol=1e-300)
+    assert result.status == "max_iterations" and "max_iter = 1" in result.message
+    assert_finite(result)
+    assert result.cost_history.shape == (2,) and result.cost_history[1] <= result.cost_history[0]

@@ -1,0 +1,105 @@
+"""Ctrl-C during a long solve: KeyboardInterrupt within a fraction of a second (the C++ iteration
+polls Python's signal handlers), no hung process, and no partial output file."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import sasc
+from sasc._io import atomic_write, atomic_write_text
+
+# Each call below would run for minutes (a tiny step, eps that cannot be met, max_iter = 1e6).
+LONG = 'sasc.Problem.paper().replace(N=2000, step_rule="gradient", a2=1e-9, eps=1e-300, max_iter=1000000)'
+SCRIPT = f"""
+import sys, numpy as np, sasc
+p = {LONG}
+print("ready", flush=True)
+try:
+    {{call}}
+except KeyboardInterrupt:
+    print("KeyboardInterrupt", flush=True)
+    sys.exit(0)
+print("finished", flush=True)
+"""
+
+
+def interrupt(args, delay=0.5):
+    """Start `args`, wait for its first line, send SIGINT after `delay`.
+
+    Returns (exit code, seconds from the signal to the exit, stdout after "ready", stderr).
+    """
+    with subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as proc:
+        try:
+            assert proc.stdout.readline().strip() == "ready"
+            time.sleep(delay)
+            sent = time.monotonic()
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=20)
+            seconds = time.monotonic() - sent
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        out, err = proc.communicate()
+    return proc.returncode, seconds, out, err
+
+
+@pytest.mark.parametrize("call", ["sasc.solve(p)", "sasc.estimate(p.replace(estimator_step='gradient', a1=1e-9), "
+                                  "np.zeros((p.N + 1, 2)), np.zeros(p.N))"])
+def test_ctrl_c_interrupts_a_long_solve(call):
+    code, seconds, out, err = interrupt([sys.executable, "-c", SCRIPT.format(call=call)])
+    assert code == 0, err
+    assert out.strip() == "KeyboardInterrupt"
+    assert seconds < 2.0
+
+
+def test_cli_ctrl_c_exits_130_and_leaves_files_alone(tmp_path):
+    config = tmp_path / "long.toml"
+    eval(LONG, {"sasc": sasc}).to_toml(config)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "result.npz").write_bytes(b"an earlier result")
+    script = "print('ready', flush=True); import sys; from sasc.cli import main; sys.exit(main(sys.argv[1:]))"
+    code, seconds, _, err = interrupt([sys.executable, "-c", script, "run", "--config", str(config), "--out", str(out)],
+                                      delay=1.0)
+    assert code == 130, err
+    assert "sasc: interrupted" in err
+    assert seconds < 2.0
+    assert sorted(p.name for p in out.iterdir()) == ["result.npz"]  # nothing new, no temporary left
+    assert (out / "result.npz").read_bytes() == b"an earlier result"
+
+
+def test_interrupted_write_leaves_the_old_file_and_no_temporary(tmp_path):
+    path = tmp_path / "result.npz"
+    path.write_bytes(b"old")
+
+    def write(tmp):
+        with open(tmp, "wb") as fh:
+            fh.write(b"half of a new fi")
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        atomic_write(path, write)
+    assert path.read_bytes() == b"old"
+    assert [p.name for p in tmp_path.iterdir()] == ["result.npz"]
+    atomic_write_text(path, "new")
+    assert path.read_text() == "new" and [p.name for p in tmp_path.iterdir()] == ["result.npz"]
+    assert os.stat(path).st_mode & 0o777 == 0o666 & ~_umask()
+
+
+def _umask():
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def test_results_are_saved_atomically(tmp_path, paper):
+    result = sasc.solve(paper, max_iter=3)
+    path = tmp_path / "r.npz"
+    result.save(path)
+    np.testing.assert_array_equal(sasc.Result.load(path).u, result.u)
+    assert [p.name for p in tmp_path.iterdir()] == ["r.npz"]
