@@ -20,6 +20,8 @@ endif()
 option(SASC_BUILD_PYTHON "Build the pybind11 module sasc._core" ${_sasc_python})
 option(SASC_BUILD_TESTS "Build the GoogleTest suite" ${_sasc_standalone})
 option(SASC_BUILD_BENCH "Build the benchmark binary" ${_sasc_standalone})
+# AddressSanitizer + UndefinedBehaviorSanitizer on the core and everything linking it (`make sanitize`).
+option(SASC_SANITIZE "Build the core and the tests with -fsanitize=address,undefined" OFF)
 
 find_package(Eigen3 3.4 NO_MODULE QUIET)
 if(NOT Eigen3_FOUND)
@@ -42,6 +44,12 @@ function(sasc_add_core name)
   target_link_libraries(${name} PUBLIC Eigen3::Eigen)
   set_target_properties(${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
   target_compile_options(${name} PRIVATE -Wall -Wextra)
+  if(SASC_SANITIZE)
+    # PUBLIC: the test sources that include the headers, and the link, get the same flags.
+    set(_flags -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+    target_compile_options(${name} PUBLIC ${_flags})
+    target_link_options(${name} PUBLIC ${_flags})
+  endif()
 endfunction()
 sasc_add_core(sasc_core)
 

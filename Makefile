@@ -1,14 +1,17 @@
 # Two commands do all the set-up on a fresh Debian machine (as root, or with sudo):
 #   make demo   - install what is missing, build, and run the paper's example (sasc run)
 #   make test   - the same set-up, then every test: GoogleTest through ctest, and pytest
+# and one more runs the C++ tests under the sanitizers (run by .ci/run):
+#   make sanitize - the GoogleTest suite built with AddressSanitizer + UndefinedBehaviorSanitizer
 VENV ?= .venv
 PYTHON ?= python3
 BUILD ?= build/cmake
+SANITIZE_BUILD ?= build/sanitize
 OUT ?= out
 APT_PACKAGES := libeigen3-dev libgtest-dev
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: demo test deps setup cpp-test py-test clean
+.PHONY: demo test deps tools setup cpp-test py-test sanitize clean
 
 deps:
 	@missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
@@ -21,8 +24,10 @@ deps:
 $(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
 
-setup: deps $(VENV)/bin/python
+tools: deps $(VENV)/bin/python
 	$(VENV)/bin/python -m pip install -q cmake ninja
+
+setup: tools
 	$(VENV)/bin/python -m pip install -q ".[test]"
 
 demo: setup
@@ -35,6 +40,15 @@ cpp-test:
 
 py-test:
 	$(VENV)/bin/python -m pytest
+
+# Debug keeps Eigen's own index and size assertions on as well. Any ASan or UBSan report fails
+# its test: ASan reports are fatal, -fno-sanitize-recover=all makes UBSan's fatal too, and
+# LeakSanitizer fails the binary at exit.
+sanitize: tools
+	$(VENV)/bin/cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Debug -DSASC_SANITIZE=ON
+	$(VENV)/bin/cmake --build $(SANITIZE_BUILD) -j 2
+	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+	  $(VENV)/bin/ctest --test-dir $(SANITIZE_BUILD) --output-on-failure
 
 test: setup
 	$(MAKE) cpp-test
