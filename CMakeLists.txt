@@ -20,6 +20,8 @@ endif()
 option(SASC_BUILD_PYTHON "Build the pybind11 module sasc._core" ${_sasc_python})
 option(SASC_BUILD_TESTS "Build the GoogleTest suite" ${_sasc_standalone})
 option(SASC_BUILD_BENCH "Build the benchmark binary" ${_sasc_standalone})
+# AddressSanitizer + UndefinedBehaviorSanitizer on the core and everything linking it (`make sanitize`).
+option(SASC_SANITIZE "Build the core and the tests with -fsanitize=address,undefined" OFF)
 
 # Link-time optimisation lets the model's small functions inline into the solvers' loops across
 # translation units (measured 10-15% on a SASC solve and a Monte Carlo batch, bench/README.md).
@@ -55,6 +57,12 @@ function(sasc_add_core name)
   target_link_libraries(${name} PUBLIC Eigen3::Eigen Threads::Threads)
   set_target_properties(${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
   target_compile_options(${name} PRIVATE -Wall -Wextra)
+  if(SASC_SANITIZE)
+    # PUBLIC: the test sources that include the headers, and the link, get the same flags.
+    set(_flags -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+    target_compile_options(${name} PUBLIC ${_flags})
+    target_link_options(${name} PUBLIC ${_flags})
+  endif()
 endfunction()
 sasc_add_core(sasc_core)
 
@@ -89,6 +97,8 @@ if(SASC_BUILD_TESTS)
     tests/cpp/test_noise.cpp
     tests/cpp/test_sasc.cpp
     tests/cpp/test_monte_carlo.cpp
+    tests/cpp/test_ilqr.cpp
+    tests/cpp/test_boundary.cpp
   )
   target_link_libraries(sasc_tests PRIVATE sasc_core GTest::gtest GTest::gtest_main)
   include(GoogleTest)
