@@ -170,8 +170,7 @@ with integrator="rk4", one classical Runge-Kutta step of eq. (13).
       [](const CartPole& model, const py::object& G, const py::object& Q_w, const py::object& R_eta,
          const py::object& M0, const py::object& x0, const py::object& u, Eigen::Index N_expected,
          std::uint64_t seed, bool random_x0, bool noise) {
-        const NoiseModel nm(NoiseParams{as_matrix(G, "G", 4, 4), as_matrix(Q_w, "Q_w", 4, 4),
-                                        as_matrix(R_eta, "R_eta", 2, 2), as_matrix(M0, "M0", 4, 4)});
+        const NoiseModel nm(read_noise(G, Q_w, R_eta, M0));
         const State x0bar = as_state(x0, "x0");
         const Eigen::VectorXd uv = as_vector(u, "u", N_expected);
         if (uv.size() < 1) throw std::invalid_argument("u must have at least one entry (N >= 1), got 0");

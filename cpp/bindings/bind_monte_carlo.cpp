@@ -120,14 +120,8 @@ void bind_monte_carlo(py::module_& m) {
          std::uint64_t seed, int threads, bool noise, bool random_x0, double fall_limit,
          const std::string& estimator) {
         if (N < 1) throw std::invalid_argument("N must be >= 1, got " + std::to_string(N));
-        SascProblem p;
-        p.noise = NoiseParams{as_matrix(G, "G", 4, 4), as_matrix(Q_w, "Q_w", 4, 4), as_matrix(R_eta, "R_eta", 2, 2),
-                              as_matrix(M0, "M0", 4, 4)};
-        p.x0bar = as_state(x0, "x0");
-        p.N = N;
-        p.Q = as_matrix(Q, "Q", 4, 4);
-        p.R = R;
-        p.S = as_matrix(S, "S", 4, 4);
+        SascProblem p = read_problem(CartPoleParams{}, x0, N, Q, R, S);  // the plant is `model`
+        p.noise = read_noise(G, Q_w, R_eta, M0);
         AffinePolicy policy{as_vector(u_ff, "policy u_ff", N), read_rows(K, "policy K", N),
                             read_states(x_ref, "policy x_ref", N)};
         MonteCarloSettings s;

@@ -14,21 +14,6 @@ namespace sasc::bind {
 
 namespace {
 
-SascProblem read_problem(const CartPole& model, const py::object& G, const py::object& Q_w, const py::object& R_eta,
-                         const py::object& M0, const py::object& x0, int N, const py::object& Q, double R,
-                         const py::object& S) {
-  SascProblem p;
-  p.model = model.params();
-  p.noise = NoiseParams{as_matrix(G, "G", 4, 4), as_matrix(Q_w, "Q_w", 4, 4), as_matrix(R_eta, "R_eta", 2, 2),
-                        as_matrix(M0, "M0", 4, 4)};
-  p.x0bar = as_state(x0, "x0");
-  p.N = N;
-  p.Q = as_matrix(Q, "Q", 4, 4);
-  p.R = R;
-  p.S = as_matrix(S, "S", 4, 4);
-  return p;
-}
-
 GainSequence gain(const std::string& schedule, double a, double A, double alpha) {
   return GainSequence{parse_gain_schedule(schedule), a, A, alpha};
 }
@@ -87,7 +72,9 @@ void bind_solvers(py::module_& m) {
              s.random_x0 = random_x0;
              s.seed = seed;
              s.interrupt = python_interrupt();
-             return SascSolver(read_problem(model, G, Q_w, R_eta, M0, x0, N, Q, R, S), s);
+             SascProblem p = read_problem(model.params(), x0, N, Q, R, S);
+             p.noise = read_noise(G, Q_w, R_eta, M0);
+             return SascSolver(p, s);
            }),
            py::kw_only(), py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"),
            py::arg("x0"), py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg("variant"),
@@ -140,13 +127,7 @@ void bind_solvers(py::module_& m) {
   py::class_<IlqrSolver>(m, "IlqrSolver", "iLQR (Gauss-Newton DDP) on the noise-free problem.")
       .def(py::init([](const CartPole& model, const py::object& x0, int N, const py::object& Q, double R,
                        const py::object& S, int max_iter, double tol) {
-             SascProblem p;
-             p.model = model.params();
-             p.x0bar = as_state(x0, "x0");
-             p.N = N;
-             p.Q = as_matrix(Q, "Q", 4, 4);
-             p.R = R;
-             p.S = as_matrix(S, "S", 4, 4);
+             const SascProblem p = read_problem(model.params(), x0, N, Q, R, S);
              IlqrSettings s;
              s.max_iter = max_iter;
              s.tol = tol;

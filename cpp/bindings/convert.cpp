@@ -130,6 +130,23 @@ void raise_interrupt() {
   throw py::error_already_set();
 }
 
+NoiseParams read_noise(const py::object& G, const py::object& Q_w, const py::object& R_eta, const py::object& M0) {
+  return NoiseParams{as_matrix(G, "G", 4, 4), as_matrix(Q_w, "Q_w", 4, 4), as_matrix(R_eta, "R_eta", 2, 2),
+                     as_matrix(M0, "M0", 4, 4)};
+}
+
+SascProblem read_problem(const CartPoleParams& model, const py::object& x0, int N, const py::object& Q, double R,
+                         const py::object& S) {
+  SascProblem p;
+  p.model = model;
+  p.x0bar = as_state(x0, "x0");
+  p.N = N;
+  p.Q = as_matrix(Q, "Q", 4, 4);
+  p.R = R;
+  p.S = as_matrix(S, "S", 4, 4);
+  return p;
+}
+
 py::array_t<double> to_array(const Eigen::VectorXd& v) {
   py::array_t<double> out(v.size());
   std::copy(v.data(), v.data() + v.size(), out.mutable_data());

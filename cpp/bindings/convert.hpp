@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 #include <string>
 
+#include "sasc/sasc.hpp"
 #include "sasc/types.hpp"
 
 namespace sasc::bind {
@@ -41,6 +42,12 @@ std::string values_str(const double* v, int n);
 InterruptCheck python_interrupt();
 /// Call with the GIL held after a solve returned kInterrupted: raises the pending Python exception.
 [[noreturn]] void raise_interrupt();
+
+/// The noise fields of eqs. (21)-(24), each read as a finite matrix of its shape.
+NoiseParams read_noise(const py::object& G, const py::object& Q_w, const py::object& R_eta, const py::object& M0);
+/// Horizon, initial mean and cost of a problem (noise left at its defaults: set it with read_noise).
+SascProblem read_problem(const CartPoleParams& model, const py::object& x0, int N, const py::object& Q, double R,
+                         const py::object& S);
 
 /// Copies a trajectory of fixed-size vectors into a new (T, n) array.
 template <class Vec>
