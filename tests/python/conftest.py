@@ -1,7 +1,14 @@
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, settings
 
 import sasc
+
+# Property tests (test_properties.py) are reproducible: the examples depend only on the test's
+# name (derandomize), nothing is stored between runs, and no example has a deadline.
+settings.register_profile("sasc", max_examples=100, deadline=None, derandomize=True, database=None,
+                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+settings.load_profile("sasc")
 
 
 @pytest.fixture
