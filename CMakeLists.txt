@@ -22,6 +22,11 @@ option(SASC_BUILD_TESTS "Build the GoogleTest suite" ${_sasc_standalone})
 option(SASC_BUILD_BENCH "Build the benchmark binary" ${_sasc_standalone})
 # AddressSanitizer + UndefinedBehaviorSanitizer on the core and everything linking it (`make sanitize`).
 option(SASC_SANITIZE "Build the core and the tests with -fsanitize=address,undefined" OFF)
+# libFuzzer target fuzz/fuzz_config.cpp (`make fuzz`); needs clang.
+option(SASC_FUZZ "Build the libFuzzer target sasc_fuzz_config (clang only)" OFF)
+if(SASC_SANITIZE AND SASC_FUZZ)
+  message(FATAL_ERROR "SASC_SANITIZE and SASC_FUZZ are separate builds: the fuzz build has its own sanitizers")
+endif()
 
 find_package(Eigen3 3.4 NO_MODULE QUIET)
 if(NOT Eigen3_FOUND)
@@ -49,6 +54,15 @@ function(sasc_add_core name)
     set(_flags -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
     target_compile_options(${name} PUBLIC ${_flags})
     target_link_options(${name} PUBLIC ${_flags})
+  endif()
+  if(SASC_FUZZ)
+    # Edge coverage for libFuzzer plus the sanitizers; the fuzz target links the driver. Comparison
+    # tracing stays on in the harness (it decodes the bytes) but is off here: in Eigen's 4x4
+    # kernels it took 60% of the time, for nothing the fuzzer can use.
+    set(_flags -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-coverage=trace-cmp -fno-omit-frame-pointer
+               -fno-sanitize-recover=all)
+    target_compile_options(${name} PUBLIC ${_flags})
+    target_link_options(${name} PUBLIC -fsanitize=address,undefined)
   endif()
 endfunction()
 sasc_add_core(sasc_core)
@@ -92,4 +106,14 @@ if(SASC_BUILD_TESTS)
   add_executable(sasc_no_alloc_tests tests/cpp/test_no_alloc.cpp)
   target_link_libraries(sasc_no_alloc_tests PRIVATE sasc_core_malloc_checked GTest::gtest GTest::gtest_main)
   gtest_discover_tests(sasc_no_alloc_tests)
+endif()
+
+if(SASC_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "SASC_FUZZ needs clang with libFuzzer (apt-get install clang libclang-rt-14-dev; "
+                        "configure with -DCMAKE_CXX_COMPILER=clang++), got ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+  add_executable(sasc_fuzz_config fuzz/fuzz_config.cpp)
+  target_link_libraries(sasc_fuzz_config PRIVATE sasc_core)
+  target_link_options(sasc_fuzz_config PRIVATE -fsanitize=fuzzer)
 endif()

@@ -1,25 +1,38 @@
 # Two commands do all the set-up on a fresh Debian machine (as root, or with sudo):
 #   make demo   - install what is missing, build, and run the paper's example (sasc run)
 #   make test   - the same set-up, then every test: GoogleTest through ctest, and pytest
-# and one more runs the C++ tests under the sanitizers (run by .ci/run):
+# and two more run the C++ core under the sanitizers (both are run by .ci/run):
 #   make sanitize - the GoogleTest suite built with AddressSanitizer + UndefinedBehaviorSanitizer
+#   make fuzz     - libFuzzer on the core's entry points for FUZZ_SECONDS (installs clang if missing)
 VENV ?= .venv
 PYTHON ?= python3
 BUILD ?= build/cmake
 SANITIZE_BUILD ?= build/sanitize
+FUZZ_BUILD ?= build/fuzz
+FUZZ_SECONDS ?= 60
 OUT ?= out
 APT_PACKAGES := libeigen3-dev libgtest-dev
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: demo test deps tools setup cpp-test py-test sanitize clean
+.PHONY: demo test deps fuzz-deps tools setup cpp-test py-test sanitize fuzz clean
+
+# $(call apt_install,packages): install those that are missing; apt-get update only if that fails.
+define apt_install
+missing=""; for p in $(1); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+if [ -n "$$missing" ]; then \
+  echo "installing Debian packages:$$missing"; \
+  $(SUDO) apt-get install -y --no-install-recommends $$missing || \
+    { $(SUDO) apt-get update && $(SUDO) apt-get install -y --no-install-recommends $$missing; }; \
+fi
+endef
 
 deps:
-	@missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
-	if [ -n "$$missing" ]; then \
-	  echo "installing Debian packages:$$missing"; \
-	  $(SUDO) apt-get install -y --no-install-recommends $$missing || \
-	    { $(SUDO) apt-get update && $(SUDO) apt-get install -y --no-install-recommends $$missing; }; \
-	fi
+	@$(call apt_install,$(APT_PACKAGES))
+
+# clang, then the compiler-rt package of its version, which holds libFuzzer (libclang-rt-14-dev on Debian 12).
+fuzz-deps:
+	@$(call apt_install,clang)
+	@$(call apt_install,libclang-rt-$$(clang++ -dumpversion | cut -d. -f1)-dev)
 
 $(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
@@ -49,6 +62,18 @@ sanitize: tools
 	$(VENV)/bin/cmake --build $(SANITIZE_BUILD) -j 2
 	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  $(VENV)/bin/ctest --test-dir $(SANITIZE_BUILD) --output-on-failure
+
+# The seed corpus fuzz/corpus is only read; new inputs go to $(FUZZ_BUILD)/corpus, findings to
+# $(FUZZ_BUILD)/crash-* (and the run fails). -O2 without assertions: ASan and UBSan still check
+# every access, at a speed that lets 60 s mean thousands of inputs. Two workers (-fork=2).
+fuzz: tools fuzz-deps
+	$(VENV)/bin/cmake -S . -B $(FUZZ_BUILD) -G Ninja -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DSASC_FUZZ=ON -DSASC_BUILD_TESTS=OFF -DSASC_BUILD_BENCH=OFF
+	$(VENV)/bin/cmake --build $(FUZZ_BUILD) -j 2
+	mkdir -p $(FUZZ_BUILD)/corpus
+	ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+	  $(FUZZ_BUILD)/sasc_fuzz_config -fork=2 -max_total_time=$(FUZZ_SECONDS) -timeout=10 -max_len=512 \
+	  -artifact_prefix=$(FUZZ_BUILD)/ $(FUZZ_BUILD)/corpus fuzz/corpus
 
 test: setup
 	$(MAKE) cpp-test
