@@ -30,9 +30,12 @@ endif()
 
 # Link-time optimisation lets the model's small functions inline into the solvers' loops across
 # translation units (measured 10-15% on a SASC solve and a Monte Carlo batch, bench/README.md).
+# On by default; the test builds turn it off (-DSASC_LTO=OFF) since every LTO link re-optimises
+# the whole core, which costs CI minutes and changes nothing the tests check.
+option(SASC_LTO "Link-time optimisation in Release builds" ON)
 include(CheckIPOSupported)
 check_ipo_supported(RESULT _sasc_ipo LANGUAGES CXX)
-if(_sasc_ipo)
+if(_sasc_ipo AND SASC_LTO)
   set(CMAKE_INTERPROCEDURAL_OPTIMIZATION_RELEASE ON)
 endif()
 

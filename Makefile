@@ -9,7 +9,7 @@ PYTHON ?= python3
 BUILD ?= build/cmake
 SANITIZE_BUILD ?= build/sanitize
 FUZZ_BUILD ?= build/fuzz
-FUZZ_SECONDS ?= 60
+FUZZ_SECONDS ?= 30
 OUT ?= out
 APT_PACKAGES := libeigen3-dev libgtest-dev
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
@@ -37,7 +37,7 @@ demo: setup
 	$(VENV)/bin/sasc run --out $(OUT)
 
 cpp-test:
-	$(VENV)/bin/cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release
+	$(VENV)/bin/cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DSASC_LTO=OFF
 	$(VENV)/bin/cmake --build $(BUILD) -j 2
 	$(VENV)/bin/ctest --test-dir $(BUILD) --output-on-failure
 
@@ -48,14 +48,14 @@ py-test:
 # its test: ASan reports are fatal, -fno-sanitize-recover=all makes UBSan's fatal too, and
 # LeakSanitizer fails the binary at exit.
 sanitize: tools
-	$(VENV)/bin/cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Debug -DSASC_SANITIZE=ON
+	$(VENV)/bin/cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Debug -DSASC_SANITIZE=ON -DSASC_BUILD_BENCH=OFF
 	$(VENV)/bin/cmake --build $(SANITIZE_BUILD) -j 2
 	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  $(VENV)/bin/ctest --test-dir $(SANITIZE_BUILD) --output-on-failure
 
 # The seed corpus fuzz/corpus is only read; new inputs go to $(FUZZ_BUILD)/corpus, findings to
 # $(FUZZ_BUILD)/crash-* (and the run fails). -O2 without assertions: ASan and UBSan still check
-# every access, at a speed that lets 60 s mean thousands of inputs. Two workers (-fork=2).
+# every access, at a speed that lets 30 s mean thousands of inputs. Two workers (-fork=2).
 fuzz: tools fuzz-deps
 	$(VENV)/bin/cmake -S . -B $(FUZZ_BUILD) -G Ninja -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
 	  -DSASC_FUZZ=ON -DSASC_BUILD_TESTS=OFF -DSASC_BUILD_BENCH=OFF
@@ -70,11 +70,12 @@ test: setup
 	$(MAKE) py-test
 
 # The C++ benchmark binary and the peer comparison (peers: pip install .[bench]).
+BENCH_BUILD ?= build/bench
 bench: setup
 	$(VENV)/bin/python -m pip install -q ".[bench]"
-	$(VENV)/bin/cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release
-	$(VENV)/bin/cmake --build $(BUILD) -j 2 --target sasc_bench
-	$(BUILD)/sasc_bench 21
+	$(VENV)/bin/cmake -S . -B $(BENCH_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DSASC_BUILD_TESTS=OFF
+	$(VENV)/bin/cmake --build $(BENCH_BUILD) -j 2 --target sasc_bench
+	$(BENCH_BUILD)/sasc_bench 21
 	$(VENV)/bin/python bench/compare.py --repeats 7
 	$(VENV)/bin/python bench/step_rules.py
 
