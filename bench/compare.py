@@ -150,9 +150,16 @@ def main() -> None:
     x_init, u_init = np.array(x_init), np.array(u_init)
 
     rows = []  # (method, seconds, cost or None, note)
-    t, r = median_time(lambda: sasc.solve(p, noise=False), reps)
+    core_times: list[float] = []
+
+    def sasc_solve():
+        result = sasc.solve(p, noise=False)
+        core_times.append(result.elapsed_s)
+        return result
+
+    t, r = median_time(sasc_solve, reps)
     rows.append(("sasc.solve (SASC stabilized, C++ via Python)", t, r.cost, f"{r.iterations} iterations"))
-    rows.append(("  of which the C++ solve (Result.elapsed_s)", r.elapsed_s, None, ""))
+    rows.append(("  of which the C++ solve (Result.elapsed_s)", statistics.median(core_times[1:]), None, ""))
     t, r = median_time(lambda: sasc.ilqr(p), reps)
     rows.append(("sasc.ilqr (C++ iLQR via Python)", t, r.cost, f"{r.iterations} iterations, from the LQR rollout"))
     t, r = median_time(lambda: numpy_ilqr(p, u_init), max(1, reps // 3))
