@@ -12,19 +12,12 @@
 #include "sasc/noise.hpp"
 #include "sasc/sasc.hpp"
 #include "sasc/validate.hpp"
+#include "test_util.hpp"
 
 namespace sasc {
 namespace {
 
-/// The std::invalid_argument message, "" when nothing was thrown; any other exception fails the test.
-std::string message_of(const std::function<void()>& fn) {
-  try {
-    fn();
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "";
-}
+using test::message_of;
 
 #define EXPECT_MESSAGE(statement, text) \
   EXPECT_NE(message_of([&] { statement; }).find(text), std::string::npos) << message_of([&] { statement; })

@@ -1,7 +1,10 @@
 #pragma once
 // Shared test helpers: random states, central finite differences.
 
+#include <functional>
 #include <random>
+#include <stdexcept>
+#include <string>
 
 #include "sasc/cartpole.hpp"
 
@@ -21,6 +24,16 @@ inline void fd_jacobians(const CartPole& model, const State& x, double u, double
     A.col(j) = (model.step(x + e, u) - model.step(x - e, u)) / (2 * h);
   }
   B = (model.step(x, u + h) - model.step(x, u - h)) / (2 * h);
+}
+
+/// The std::invalid_argument message, "" when nothing was thrown; any other exception fails the test.
+inline std::string message_of(const std::function<void()>& fn) {
+  try {
+    fn();
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "";
 }
 
 /// max |a - b| / max(1, |b|) over the entries.

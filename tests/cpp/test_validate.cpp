@@ -4,18 +4,12 @@
 #include <stdexcept>
 
 #include "sasc/validate.hpp"
+#include "test_util.hpp"
 
 namespace sasc {
 namespace {
 
-std::string message_of(const std::function<void()>& fn) {
-  try {
-    fn();
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "";
-}
+using test::message_of;
 
 TEST(Validate, CovarianceChecks) {
   Eigen::MatrixXd I = Eigen::MatrixXd::Identity(3, 3);
