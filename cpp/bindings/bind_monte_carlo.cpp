@@ -10,6 +10,7 @@
 #include "sasc/linear_model.hpp"
 #include "sasc/lqr.hpp"
 #include "sasc/monte_carlo.hpp"
+#include "sasc/validate.hpp"
 
 namespace sasc::bind {
 
@@ -103,6 +104,7 @@ void bind_monte_carlo(py::module_& m) {
         const int N = static_cast<int>(uv.size());
         if (N < 1) throw std::invalid_argument("u must have at least one entry (N >= 1), got 0");
         const Trajectory<Output> yt = read_outputs(y, "y", N + 1);
+        for (int k = 0; k <= N; ++k) require_bounded("y(" + std::to_string(k) + ")", yt[k], SascSettings{}.explode);
         Ekf ekf(as_matrix(M0, "M0", 4, 4), as_matrix(Q_proc, "Q_proc", 4, 4), as_matrix(R_eta, "R_eta", 2, 2));
         const State x0bar = as_state(x0, "x0");
         return with_model(model, [&](const auto& mdl) { return ekf_run(mdl, ekf, x0bar, yt, uv); });

@@ -162,15 +162,21 @@ def ekf(problem: Problem, y: np.ndarray, u: np.ndarray, *, model: Any = None) ->
     `model` (a CartPole or LinearModel) defaults to `problem.model()`."""
     problem = _check_problem(problem)
     plant = problem.model() if model is None else model
-    Q_proc = problem.G @ problem.Q_w @ problem.G.T
+    with np.errstate(over="ignore", invalid="ignore"):
+        Q_proc = problem.G @ problem.Q_w @ problem.G.T
+    if not np.all(np.isfinite(Q_proc)):
+        raise ValueError("G Q_w G' (the process noise in state coordinates) overflows: G or Q_w is too large")
     x_hat = _core.run_ekf(model=plant, M0=problem.M0, Q_proc=0.5 * (Q_proc + Q_proc.T),
                           R_eta=problem.R_eta, x0=problem.x0, y=y, u=u)
     y_hat = x_hat[:, [0, 2]]
-    if not np.all(np.isfinite(x_hat)):
-        return Estimate(x_hat=np.zeros_like(x_hat), x_bar=np.zeros_like(x_hat), y_hat=np.zeros_like(y_hat), mse=math.inf,
-                        dx=np.zeros(0), iterations=1, status="diverged", message="the EKF estimate became non-finite")
+    y_arr = np.asarray(y, dtype=float)  # validated by the core: finite, (N+1, 2), |y| <= 1e10
+    if not np.all(np.isfinite(x_hat)) or np.max(np.abs(x_hat)) > 1e10:
+        zeros = np.zeros_like(x_hat)
+        return Estimate(x_hat=zeros, x_bar=zeros.copy(), y_hat=zeros[:, [0, 2]], mse=float(np.mean(y_arr**2)),
+                        dx=np.zeros(0), iterations=1, status="diverged",
+                        message="the EKF estimate became non-finite or exceeded 1e10; the arrays returned are zeros")
     x_bar = np.vstack([problem.x0] + [plant.step(x_hat[k], float(u[k])) for k in range(len(u))])
-    return Estimate(x_hat=x_hat, x_bar=x_bar, y_hat=y_hat, mse=float(np.mean((np.asarray(y) - y_hat) ** 2)),
+    return Estimate(x_hat=x_hat, x_bar=x_bar, y_hat=y_hat, mse=float(np.mean((y_arr - y_hat) ** 2)),
                     dx=np.zeros(0), iterations=1, status="converged", message="one filter pass")
 
 

@@ -324,3 +324,46 @@ def test_cost_and_gradient(problem, data):
     result = outcome(lambda: sasc.cost_and_gradient(problem, v))
     if result is not None:
         assert_finite(result)
+
+
+# --- baselines and Monte Carlo ---------------------------------------------------------------------
+
+@given(problem=small_problems(), data=st.data())
+def test_ekf(problem, data):
+    if problem is None:
+        return
+    y = data.draw(mostly(hnp.arrays(np.float64, (problem.N + 1, 2), elements=extreme),
+                         inputs((problem.N + 1, 2), (problem.N, 2))))
+    u = data.draw(mostly(hnp.arrays(np.float64, problem.N, elements=extreme), inputs((problem.N,), (problem.N + 1,))))
+    result = outcome(lambda: sasc.ekf(problem, y, u))
+    if result is not None:
+        assert_finite(result)
+
+
+@given(problem=small_problems(), data=st.data(),
+       episodes=mostly(st.integers(1, 40), st.one_of(st.integers(-2, 0), scalars)),
+       threads=mostly(st.integers(1, 3), st.one_of(st.integers(-1, 0), scalars)),
+       estimator=mostly(st.sampled_from(["sa", "ekf"]), st.one_of(st.just("ukf"), scalars)),
+       fall_limit=mostly(positive, scalars))
+def test_monte_carlo(problem, data, episodes, threads, estimator, fall_limit):
+    if problem is None:
+        return
+    N = problem.N
+    parts = [data.draw(mostly(hnp.arrays(np.float64, shape, elements=extreme), inputs(shape, (N + 1,) + shape[1:])))
+             for shape in ((N,), (N, 4), (N, 4))]
+
+    def run():
+        policy = sasc.Policy("p", *parts)
+        return sasc.monte_carlo(problem, policy, episodes, threads=threads, estimator=estimator,
+                                fall_limit=fall_limit, progress=False)
+
+    result = outcome(run)
+    if result is None:
+        return
+    # Documented: +inf marks a non-finite episode (and the statistics when no episode is finite);
+    # NaN never appears, and finite episodes have finite numbers.
+    for name in ("cost", "est_rmse", "x_mean", "x_std", "u_mean", "u_std"):
+        assert not np.isnan(getattr(result, name)).any(), name
+    assert np.all(np.isfinite(result.cost[result.finite])) and np.all(np.isinf(result.cost[~result.finite]))
+    assert not any(math.isnan(v) for v in (result.mean, result.std, *result.ci95, result.fall_rate, result.nonfinite_rate))
+    assert result.finite.any() == math.isfinite(result.mean)
