@@ -10,6 +10,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
@@ -278,14 +279,15 @@ def test_solve(problem, rng, noise, random_x0):
         assert_finite(result)
 
 
+@pytest.mark.parametrize("estimator", [sasc.estimate, sasc.ekf], ids=["estimate", "ekf"])
 @given(problem=small_problems(), data=st.data())
-def test_estimate(problem, data):
+def test_estimate(estimator, problem, data):
     if problem is None:
         return
     y = data.draw(mostly(hnp.arrays(np.float64, (problem.N + 1, 2), elements=extreme),
                          inputs((problem.N + 1, 2), (problem.N, 2))))
     u = data.draw(mostly(hnp.arrays(np.float64, problem.N, elements=extreme), inputs((problem.N,), (problem.N + 1,))))
-    result = outcome(lambda: sasc.estimate(problem, y, u))
+    result = outcome(lambda: estimator(problem, y, u))
     if result is not None:
         assert_finite(result)
 
@@ -327,18 +329,6 @@ def test_cost_and_gradient(problem, data):
 
 
 # --- baselines and Monte Carlo ---------------------------------------------------------------------
-
-@given(problem=small_problems(), data=st.data())
-def test_ekf(problem, data):
-    if problem is None:
-        return
-    y = data.draw(mostly(hnp.arrays(np.float64, (problem.N + 1, 2), elements=extreme),
-                         inputs((problem.N + 1, 2), (problem.N, 2))))
-    u = data.draw(mostly(hnp.arrays(np.float64, problem.N, elements=extreme), inputs((problem.N,), (problem.N + 1,))))
-    result = outcome(lambda: sasc.ekf(problem, y, u))
-    if result is not None:
-        assert_finite(result)
-
 
 @given(problem=small_problems(), data=st.data(),
        episodes=mostly(st.integers(1, 40), st.one_of(st.integers(-2, 0), scalars)),
