@@ -111,6 +111,7 @@ if(SASC_BUILD_TESTS)
   add_executable(sasc_tests
     tests/cpp/test_validate.cpp
     tests/cpp/test_cartpole.cpp
+    tests/cpp/test_trig.cpp
     tests/cpp/test_noise.cpp
     tests/cpp/test_sasc.cpp
     tests/cpp/test_monte_carlo.cpp

@@ -59,7 +59,8 @@ void bind_solvers(py::module_& m) {
                        const py::object& S, const std::string& variant, const std::string& step_rule,
                        const std::string& estimator_step, const std::string& gain_schedule,
                        const std::string& estimator_gain, double a1, double a2, double spall_A, double spall_alpha,
-                       double eps, int max_iter, const std::string& noise, bool random_x0, std::uint64_t seed) {
+                       double eps, int max_iter, const std::string& noise, bool random_x0, std::uint64_t seed,
+                       int anderson_depth) {
              SascSettings s;
              s.variant = parse_variant(variant);
              s.step_rule = parse_step_rule(step_rule);
@@ -68,6 +69,7 @@ void bind_solvers(py::module_& m) {
              s.a2 = gain(gain_schedule, a2, spall_A, spall_alpha);
              s.eps = eps;
              s.max_iter = max_iter;
+             s.anderson_depth = anderson_depth;
              s.noise = parse_noise_mode(noise);
              s.random_x0 = random_x0;
              s.seed = seed;
@@ -80,7 +82,7 @@ void bind_solvers(py::module_& m) {
            py::arg("x0"), py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg("variant"),
            py::arg("step_rule"), py::arg("estimator_step"), py::arg("gain"), py::arg("estimator_gain"), py::arg("a1"), py::arg("a2"), py::arg("spall_A"),
            py::arg("spall_alpha"), py::arg("eps"), py::arg("max_iter"), py::arg("noise"), py::arg("random_x0"),
-           py::arg("seed"))
+           py::arg("seed"), py::arg("anderson_depth") = 5)
       .def(
           "solve",
           [](SascSolver& s) {

@@ -43,10 +43,14 @@ Estimator::Estimator(const MatXX& M0, const MatYY& R_eta, int N, StepRule rule, 
   const MatYX C = CartPole::output_jacobian();
   const MatXX H = M0inv_ + C.transpose() * Rinv_ * C;
   Hinv_ = H.llt().solve(MatXX::Identity());
+  Wx_ = Hinv_ * M0inv_;
+  Wy_ = Hinv_ * C.transpose() * Rinv_;
   if (!M0inv_.allFinite()) throw std::invalid_argument("M0 is too close to singular to invert in double precision");
   if (!Rinv_.allFinite()) throw std::invalid_argument("R_eta is too close to singular to invert in double precision");
   if (!Hinv_.allFinite())
     throw std::invalid_argument("M0, R_eta: the Hessian of J_sse, M0^-1 + C'R_eta^-1 C, cannot be inverted in double precision");
+  if (!Wx_.allFinite() || !Wy_.allFinite())
+    throw std::invalid_argument("M0, R_eta: the estimator gains H^-1 M0^-1 and H^-1 C'R_eta^-1 overflow double precision");
 }
 
 double Estimator::loss(const State& xhat, const State& xbar, const Output& y) const noexcept {
@@ -64,10 +68,12 @@ State Estimator::gradient(const State& xhat, const State& xbar, const Output& y)
 }
 
 State Estimator::step(int k, int i, const State& xhat, const State& xbar, const Output& y, double a1) noexcept {
+  if (rule_ == StepRule::kNewton) {
+    const State x_map = map_estimate(xbar, y);
+    return a1 == 1.0 ? x_map : State(xhat + a1 * (x_map - xhat));
+  }
   const State g = gradient(xhat, xbar, y);
   switch (rule_) {
-    case StepRule::kNewton:
-      return xhat - a1 * (Hinv_ * g);
     case StepRule::kAdam: {
       State d;
       for (int j = 0; j < kNx; ++j) d(j) = adam_direction(g(j), m_[k](j), s_[k](j), i + 1, adam_);
@@ -76,10 +82,6 @@ State Estimator::step(int k, int i, const State& xhat, const State& xbar, const 
     default:
       return xhat - a1 * g;
   }
-}
-
-State Estimator::map_estimate(const State& xbar, const Output& y) const noexcept {
-  return xbar - Hinv_ * gradient(xbar, xbar, y);
 }
 
 void Estimator::reset() noexcept {

@@ -167,7 +167,13 @@ SascStatus IlqrSolver::solve(const Eigen::VectorXd* u_init) {
       }
       J += 0.5 * x_new_[N].dot(problem_.S * x_new_[N]);
       const double expected = -(alpha * dV1_ + alpha * alpha * dV2_);
-      if (std::isfinite(J) && J <= cost_ && cost_ - J >= 1e-4 * expected) {
+      // Late in the iteration the predicted decrease falls below what double precision resolves
+      // in J (about 1e-13 of it here); such a step is accepted when J did not rise beyond that
+      // level, instead of halving it twenty times and raising mu on rounding noise.
+      const double resolution = 1e-12 * std::abs(cost_);
+      const bool decreased = J <= cost_ && cost_ - J >= 1e-4 * expected;
+      const bool below_resolution = expected <= resolution && J <= cost_ + resolution;
+      if (std::isfinite(J) && (decreased || below_resolution)) {
         cost_ = J;
         accepted = true;
         break;

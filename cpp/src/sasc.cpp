@@ -42,6 +42,7 @@ void SascPass::resize(int N) {
   y_hat.assign(N + 1, Output::Zero());
   A.assign(N, MatXX::Zero());
   B.assign(N, State::Zero());
+  Q_xbar.assign(N + 1, State::Zero());
   v = Eigen::VectorXd::Zero(N);
   u = Eigen::VectorXd::Zero(N);
   grad = Eigen::VectorXd::Zero(N);
@@ -49,7 +50,7 @@ void SascPass::resize(int N) {
 }
 
 void SascPass::reset(const State& x0bar) {
-  for (auto* traj : {&x_true, &x_bar, &p, &B})
+  for (auto* traj : {&x_true, &x_bar, &p, &B, &Q_xbar})
     for (auto& s : *traj) s.setZero();
   for (auto& s : x_hat) s = x0bar;
   for (auto* traj : {&y, &y_hat})
@@ -105,22 +106,43 @@ SascSolver::SascSolver(const SascProblem& problem, const SascSettings& settings)
   require_positive("eps", settings_.eps);
   require_positive("explode", settings_.explode);
   require_iterations("max_iter", settings_.max_iter);
+  require_in_range("anderson_depth", settings_.anderson_depth, 0, kMaxAndersonDepth);
   K_ = settings_.variant == Variant::kStabilized ? lqr_.K : RowX::Zero();
   const int N = problem_.N;
   draw_.resize(N);
+  G_w_.assign(N, State::Zero());
   passes_[0].resize(N);
   passes_[1].resize(N);
   v_ = Eigen::VectorXd::Zero(N);
   step_ = Eigen::VectorXd::Zero(N);
   adam_m_ = Eigen::VectorXd::Zero(N);
   adam_s_ = Eigen::VectorXd::Zero(N);
+  const int m = std::max(settings_.anderson_depth, 1);
+  aa_dv_ = Eigen::MatrixXd::Zero(N, m);
+  aa_df_ = Eigen::MatrixXd::Zero(N, m);
+  aa_v_prev_ = Eigen::VectorXd::Zero(N);
+  aa_f_prev_ = Eigen::VectorXd::Zero(N);
+  aa_gram_ = SmallMat::Zero(m, m);
+  aa_rhs_ = SmallVec::Zero(m);
+  aa_gamma_ = SmallVec::Zero(m);
+  aa_ldlt_ = Eigen::LDLT<SmallMat>(m);
   history_.reserve(settings_.max_iter);
+}
+
+void SascSolver::set_noise(bool clear, Rng* rng) {
+  if (clear) {
+    draw_.clear(problem_.x0bar);
+    for (auto& gw : G_w_) gw.setZero();
+    return;
+  }
+  draw_.draw(noise_, problem_.x0bar, settings_.random_x0, *rng);
+  for (int k = 0; k < problem_.N; ++k) G_w_[k].noalias() = problem_.noise.G * draw_.w[k];
 }
 
 void SascSolver::forward(const Trajectory<State>* xhat_prev, int iter, double a1, SascPass& out) {
   const int N = problem_.N;
-  const MatXX& G = problem_.noise.G;
   const MatXX& Q = problem_.Q;
+  const RowX K = K_;
   State x = draw_.x0;
   State prediction = problem_.x0bar;  // xbar(0) = x0bar, eq. (40)
   double cost = 0.0;
@@ -132,27 +154,31 @@ void SascSolver::forward(const Trajectory<State>* xhat_prev, int iter, double a1
     out.x_hat[k] = xhat_prev ? estimator_.step(k, iter, (*xhat_prev)[k], prediction, out.y[k], a1)  // eq. (31)
                              : estimator_.map_estimate(prediction, out.y[k]);
     out.y_hat[k] = CartPole::output(out.x_hat[k]);  // eq. (32)
+    out.Q_xbar[k].noalias() = Q * prediction;
     if (k == N) break;
-    const double u = v_(k) - K_.dot(out.x_hat[k]);
+    const double u = v_(k) - K.dot(out.x_hat[k]);
     out.u(k) = u;
     model_.step_jacobians(out.x_hat[k], u, prediction, out.A[k], out.B[k]);  // eq. (37)
-    cost += 0.5 * out.x_bar[k].dot(Q * out.x_bar[k]) + problem_.R * u * u;  // eq. (42)
-    x = model_.step(x, u) + G * draw_.w[k];                                  // eq. (21)
+    cost += 0.5 * out.x_bar[k].dot(out.Q_xbar[k]) + problem_.R * u * u;  // eq. (42)
+    x = model_.step(x, u) + G_w_[k];                                     // eq. (21)
   }
   out.cost = cost + 0.5 * out.x_bar[N].dot(problem_.S * out.x_bar[N]);  // eqs. (33), (41)
 }
 
 void SascSolver::backward(SascPass& out) const {
   const int N = problem_.N;
+  const double r2 = 2.0 * problem_.R;
+  const State Kt = K_.transpose();
   out.p[N].noalias() = problem_.S * out.x_bar[N];  // eq. (40)
   for (int k = N - 1; k >= 0; --k) {
     // Stationary condition (45); with u = v - K xhat the same expression is dJ/dv.
-    const double g = 2.0 * problem_.R * out.u(k) + out.B[k].dot(out.p[k + 1]);
-    out.grad(k) = g;
-    // Costate (38), on the closed-loop Jacobian A - BK and with dL/dx gaining -2R u K'.
-    out.p[k].noalias() = problem_.Q * out.x_bar[k];
-    out.p[k].noalias() += out.A[k].transpose() * out.p[k + 1];
-    out.p[k] -= g * K_.transpose();
+    out.grad(k) = r2 * out.u(k) + out.B[k].dot(out.p[k + 1]);
+    // Costate (38) on the closed loop: Q xbar + (A - BK)' p(k+1), with dL/dx gaining -2R u K'.
+    // Equal to Q xbar + A' p(k+1) - grad(k) K', but with only one 4x4 product on the chain from
+    // p(k+1) to p(k); A - BK does not depend on p and overlaps with the previous step.
+    const MatXX A_cl = out.A[k] - out.B[k] * K_;
+    out.p[k] = out.Q_xbar[k] - (r2 * out.u(k)) * Kt;
+    out.p[k].noalias() += A_cl.transpose() * out.p[k + 1];
   }
 }
 
@@ -173,6 +199,54 @@ double SascSolver::control_step(const SascPass& pass, int iter, double a2) {
   return dv;
 }
 
+bool SascSolver::anderson_active() const noexcept {
+  return settings_.anderson_depth > 0 && settings_.noise != NoiseMode::kFresh && settings_.step_rule != StepRule::kAdam;
+}
+
+double SascSolver::anderson_step() {
+  // Residual f = -step (the plain iteration is v <- v + f). Type-II Anderson (Walker & Ni 2011):
+  // gamma = argmin |f - dF gamma|, v_next = v + f - (dV + dF) gamma.
+  const int m = settings_.anderson_depth;
+  const double f_norm = step_.norm();
+  bool restart = false;
+  if (aa_has_prev_) {
+    if (f_norm > 2.0 * aa_f_prev_.norm()) {
+      restart = true;  // the residual grew: forget the history and take the plain step
+    } else {
+      aa_dv_.col(aa_head_) = v_ - aa_v_prev_;
+      aa_df_.col(aa_head_) = -step_ - aa_f_prev_;
+      aa_head_ = (aa_head_ + 1) % m;
+      aa_count_ = std::min(aa_count_ + 1, m);
+    }
+  }
+  aa_v_prev_ = v_;
+  aa_f_prev_ = -step_;
+  aa_has_prev_ = true;
+  if (restart) aa_count_ = aa_head_ = 0;
+  const int c = aa_count_;
+  if (c == 0) return step_.cwiseAbs().maxCoeff();
+  // Normal equations of the least squares, with a relative ridge so that nearly parallel columns
+  // (late in the iteration) stay solvable. Column dot products: no temporaries, no allocation.
+  aa_gram_.resize(c, c);
+  aa_rhs_.resize(c);
+  for (int a = 0; a < c; ++a) {
+    for (int b = 0; b <= a; ++b) aa_gram_(a, b) = aa_gram_(b, a) = aa_df_.col(a).dot(aa_df_.col(b));
+    aa_rhs_(a) = -aa_df_.col(a).dot(step_);
+  }
+  const double ridge = 1e-12 * aa_gram_.diagonal().sum() + std::numeric_limits<double>::min();
+  aa_gram_.diagonal().array() += ridge;
+  aa_ldlt_.compute(aa_gram_);
+  aa_gamma_.resize(c);
+  aa_gamma_ = aa_ldlt_.solve(aa_rhs_);
+  if (aa_ldlt_.info() != Eigen::Success || !aa_gamma_.allFinite()) {
+    aa_count_ = aa_head_ = 0;
+    return step_.cwiseAbs().maxCoeff();
+  }
+  // step = -(f - (dV + dF) gamma) = step_ + (dV + dF) gamma, accumulated column by column.
+  for (int a = 0; a < c; ++a) step_ += aa_gamma_(a) * (aa_dv_.col(a) + aa_df_.col(a));
+  return step_.cwiseAbs().maxCoeff();
+}
+
 namespace {
 std::string format_value(double v) {
   std::ostringstream s;
@@ -191,10 +265,31 @@ std::string scan(const char* name, const Seq& seq, int n, double limit) {
   }
   return "";
 }
+/// True when all n entries from `a` on are finite and at most `limit` in magnitude (NaN fails).
+/// The sum of magnitudes (Eigen's vectorised reduction) decides the common case with one read per
+/// entry; only when it exceeds the limit (or overflows) are the entries compared one by one.
+bool all_within(const double* a, std::size_t n, double limit) noexcept {
+  const double l = std::min(limit, std::numeric_limits<double>::max());  // so that an infinite entry fails
+  const Eigen::Map<const Eigen::ArrayXd> v(a, Eigen::Index(n));
+  if (v.abs().sum() <= l) return true;
+  bool ok = true;
+  for (std::size_t i = 0; i < n; ++i) ok = ok && std::abs(a[i]) <= l;
+  return ok;
+}
+template <class T>
+bool all_within(const Trajectory<T>& t, double limit) noexcept {
+  static_assert(sizeof(T) == sizeof(double) * T::SizeAtCompileTime, "trajectory entries must be contiguous");
+  return all_within(t.data()->data(), t.size() * T::SizeAtCompileTime, limit);
+}
 }  // namespace
 
 std::string SascSolver::check(const SascPass& pass, double lim) const {
   const int N = problem_.N;
+  if (all_within(pass.x_true, lim) && all_within(pass.x_hat, lim) && all_within(pass.x_bar, lim) &&
+      all_within(pass.y, lim) && all_within(pass.u.data(), N, lim) && all_within(pass.p, lim * lim) &&
+      all_within(pass.grad.data(), N, lim * lim) && std::isfinite(pass.cost))
+    return "";
+  // Something is wrong: find the first offender, in the order below, for the message.
   std::string m;
   auto inf_norm = [](const State& s) { return s.allFinite() ? s.cwiseAbs().maxCoeff() : NAN; };
   if (!(m = scan("the true state x_true", [&](int k) { return inf_norm(pass.x_true[k]); }, N + 1, lim)).empty()) return m;
@@ -215,13 +310,12 @@ SascStatus SascSolver::solve() {
   v_.setZero();
   adam_m_.setZero();
   adam_s_.setZero();
+  aa_count_ = aa_head_ = 0;
+  aa_has_prev_ = false;
   estimator_.reset();
   history_.clear();
   Rng rng(settings_.seed);
-  if (settings_.noise == NoiseMode::kNone)
-    draw_.clear(problem_.x0bar);
-  else
-    draw_.draw(noise_, problem_.x0bar, settings_.random_x0, rng);
+  set_noise(settings_.noise == NoiseMode::kNone, &rng);
   // xhat(k)^(0) = x0bar, u^(0) = 0; both buffers, so that no earlier solve shows through.
   passes_[0].reset(problem_.x0bar);
   passes_[1].reset(problem_.x0bar);
@@ -235,7 +329,7 @@ SascStatus SascSolver::solve() {
       message_ = "interrupted before iteration " + std::to_string(i + 1) + "; the result is the last iterate";
       break;
     }
-    if (settings_.noise == NoiseMode::kFresh && i > 0) draw_.draw(noise_, problem_.x0bar, settings_.random_x0, rng);
+    if (settings_.noise == NoiseMode::kFresh && i > 0) set_noise(false, &rng);
     const double a1 = settings_.a1.at(i), a2 = settings_.a2.at(i);
     forward(&last().x_hat, i, a1, work());
     backward(work());
@@ -250,7 +344,10 @@ SascStatus SascSolver::solve() {
     for (int k = 0; k <= N; ++k) dx = std::max(dx, (work().x_hat[k] - last().x_hat[k]).cwiseAbs().maxCoeff());
     const double du = i == 0 ? std::numeric_limits<double>::infinity() : (work().u - last().u).cwiseAbs().maxCoeff();
     const double grad_norm = work().grad.cwiseAbs().maxCoeff();
-    const double dv = control_step(work(), i, a2);
+    // dv: the larger of the plain step (46) and the step taken, so that a short accelerated step
+    // alone never counts as convergence.
+    double dv = control_step(work(), i, a2);
+    if (anderson_active()) dv = std::max(dv, anderson_step());
     // The step must leave v finite and within `explode`; otherwise this pass is not accepted.
     const std::string bad_v = scan("the control parameter v", [&](int k) { return std::abs(v_(k) - step_(k)); }, N,
                                    settings_.explode);
@@ -297,7 +394,7 @@ double SascSolver::cost_and_gradient(const Eigen::VectorXd& v, Eigen::VectorXd& 
                                 std::to_string(v.size()) + ",)");
   require_finite("v", v);
   v_ = v;
-  draw_.clear(problem_.x0bar);
+  set_noise(true, nullptr);
   forward(nullptr, 0, 1.0, work());
   backward(work());
   const std::string problem = check(work(), std::numeric_limits<double>::infinity());

@@ -118,9 +118,17 @@ class Settings:
         the Newton rules; with "gradient" or "adam" pass gains of your own (see the README's table).
     spall_A, spall_alpha : float
         Stability constant A and decay exponent alpha of the Spall sequence.
+    anderson_depth : int
+        Anderson acceleration of the control iteration, 0 <= depth <= 8 (default 5; 0 takes the
+        plain steps of eq. 46). The next v is the least-squares combination of the last depth + 1
+        iterates and their steps (Walker & Ni, 2011); it has the plain iteration's fixed points and
+        reaches them in fewer passes (README, "Step rules"). Applied where the iteration is a
+        fixed map: noise "none" or "common" with step_rule "newton" or "gradient"; fresh noise and
+        Adam take plain steps. It restarts from a plain step whenever the step grows twofold.
     eps : float
         Tolerance: stop when max_k |change of xhat(k)|, max_k |change of the applied u(k)| and
-        max_k |step on v(k)| are all below eps.
+        max_k |step on v(k)| are all below eps (under acceleration both the plain step and the
+        step taken count).
     max_iter : int
         Iteration cap.
     """
@@ -134,6 +142,7 @@ class Settings:
     a2: float = 0.5
     spall_A: float = 10.0
     spall_alpha: float = 0.602
+    anderson_depth: int = 5
     eps: float = 1e-8
     max_iter: int = 1000
 
@@ -148,6 +157,8 @@ class Settings:
         object.__setattr__(self, "spall_A", _check_real("spall_A", self.spall_A, nonnegative=True))
         object.__setattr__(self, "spall_alpha", _check_real("spall_alpha", self.spall_alpha, positive=True))
         object.__setattr__(self, "max_iter", _check_int("max_iter", self.max_iter, minimum=1, maximum=MAX_ITERATIONS))
+        object.__setattr__(self, "anderson_depth", _check_int("anderson_depth", self.anderson_depth, minimum=0,
+                                                              maximum=8))
 
 
 _ARRAY_SHAPES = {

@@ -40,7 +40,7 @@ def _sasc_solver(problem: Problem, *, noise: str, random_x0: bool, seed: int) ->
         N=problem.N, Q=problem.Q, R=problem.R, S=problem.terminal_weight(), variant=s.variant,
         step_rule=s.step_rule, estimator_step=s.estimator_step, gain=s.gain, estimator_gain=s.estimator_gain,
         a1=s.a1, a2=s.a2, spall_A=s.spall_A, spall_alpha=s.spall_alpha, eps=s.eps, max_iter=s.max_iter,
-        noise=noise, random_x0=random_x0, seed=seed)
+        noise=noise, random_x0=random_x0, seed=seed, anderson_depth=s.anderson_depth)
     return solver
 
 

@@ -89,6 +89,42 @@ TEST(Sasc, NoiseFreeOptimumMatchesIlqr) {
   for (int k = 0; k <= p.N; ++k) EXPECT_LT((sasc_solver.pass().x_hat[k] - ilqr.x()[k]).cwiseAbs().maxCoeff(), 1e-6);
 }
 
+TEST(Sasc, AndersonReachesThePlainIterationsFixedPointInFewerPasses) {
+  // Acceleration changes the path, not the fixed point: with and without noise, every depth lands
+  // on the plain iteration's v and cost, and the default depth needs fewer passes.
+  const SascProblem p = paper_problem();
+  for (NoiseMode mode : {NoiseMode::kNone, NoiseMode::kCommon}) {
+    SascSettings s = defaults();
+    s.noise = mode;
+    s.eps = 1e-10;
+    s.anderson_depth = 0;
+    SascSolver plain(p, s);
+    ASSERT_EQ(plain.solve(), SascStatus::kConverged) << plain.message();
+    for (int depth : {1, 3, 5, 8}) {
+      s.anderson_depth = depth;
+      SascSolver accelerated(p, s);
+      ASSERT_EQ(accelerated.solve(), SascStatus::kConverged) << depth << ": " << accelerated.message();
+      EXPECT_LT((accelerated.v() - plain.v()).cwiseAbs().maxCoeff(), 1e-8) << depth;
+      EXPECT_NEAR(accelerated.pass().cost, plain.pass().cost, 1e-9 * plain.pass().cost) << depth;
+      EXPECT_LT(accelerated.iterations(), plain.iterations()) << depth;
+    }
+  }
+}
+
+TEST(Sasc, AndersonDepthOutOfRangeIsRejectedByName) {
+  const SascProblem p = paper_problem();
+  for (int depth : {-1, 9}) {
+    SascSettings s = defaults();
+    s.anderson_depth = depth;
+    try {
+      SascSolver solver(p, s);
+      ADD_FAILURE() << "anderson_depth = " << depth << " was accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("anderson_depth"), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST(Sasc, SameSeedBitIdenticalDifferentSeedDifferent) {
   const SascProblem p = paper_problem();
   SascSettings s = defaults();

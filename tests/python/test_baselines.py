@@ -72,7 +72,10 @@ def test_noise_free_episode_reproduces_each_solvers_cost(paper, policies):
     for name, result in (("sasc", policies["sasc"]), ("ilqr", policies["ilqr"])):
         mc = sasc.monte_carlo(paper, result.policy(), 3, rng=0, noise=False, progress=False)
         np.testing.assert_allclose(mc.cost, result.cost, rtol=1e-10)
-        assert mc.std == 0.0
+        # Noise-free episodes are the same episode, bit for bit (numpy's std of equal values is
+        # only zero to rounding: its mean of three equal numbers can be one ulp off).
+        assert np.all(mc.cost == mc.cost[0]), mc.cost
+        assert mc.std <= 1e-14 * mc.mean
     # LQR: against a numpy rollout of u = -K x on the model.
     K, model, x, J = policies["lqr"].K, paper.model(), paper.x0.copy(), 0.0
     for _ in range(paper.N):

@@ -193,3 +193,12 @@ def test_estimate_measurements_beyond_the_divergence_threshold(paper):
     # Used to overflow in the MSE (a RuntimeWarning, or inf outside pytest).
     with pytest.raises(ValueError, match=r"y\(0\) must have entries of magnitude <= 10000000000"):
         sasc.estimate(paper, np.full((101, 2), 1e300), np.zeros(100))
+
+
+def test_anderson_depth_is_checked_by_name(paper):
+    with pytest.raises(ValueError, match="anderson_depth must be <= 8, got 9"):
+        paper.replace(anderson_depth=9)
+    with pytest.raises(ValueError, match="anderson_depth must be >= 0, got -1"):
+        paper.replace(anderson_depth=-1)
+    with pytest.raises(TypeError, match="anderson_depth must be an integer"):
+        paper.replace(anderson_depth=2.5)

@@ -254,3 +254,22 @@ def test_estimate_divergence_returns_the_last_whole_iterate(paper):
     assert np.all(np.isfinite(est.x_hat)) and np.all(np.isfinite(est.x_bar)) and np.isfinite(est.mse)
     model = paper.model()
     np.testing.assert_array_equal(est.x_bar[1:], model.step(est.x_hat[:-1], u))  # one iterate, eq. (37)
+
+
+@pytest.mark.parametrize("noise", [False, True])
+def test_anderson_acceleration_keeps_the_fixed_point_and_cuts_the_passes(paper, noise):
+    # The same answer as the plain SA steps of eq. (46), to the tolerance, in fewer iterations;
+    # and where the plain steps diverge (R = 0.01, a2 = 0.5) the accelerated ones converge to the
+    # optimum that the small plain gain a2 = 0.2 finds.
+    plain = sasc.solve(paper, 0, noise=noise, anderson_depth=0)
+    fast = sasc.solve(paper, 0, noise=noise)
+    assert plain.status == fast.status == "converged"
+    assert fast.iterations < plain.iterations
+    np.testing.assert_allclose(fast.v, plain.v, atol=1e-7)
+    assert abs(fast.cost - plain.cost) <= 1e-9 * plain.cost
+    aggressive = paper.replace(R=0.01)
+    assert sasc.solve(aggressive, 0, noise=noise, anderson_depth=0).status == "diverged"
+    rescued = sasc.solve(aggressive, 0, noise=noise)
+    slow = sasc.solve(aggressive, 0, noise=noise, anderson_depth=0, a2=0.2)
+    assert rescued.status == slow.status == "converged"
+    np.testing.assert_allclose(rescued.v, slow.v, atol=1e-6)

@@ -5,6 +5,7 @@
 
 #include <string>
 
+#include "sasc/trig.hpp"
 #include "sasc/types.hpp"
 
 namespace sasc {
@@ -54,7 +55,94 @@ class CartPole {
   double energy(const State& x) const noexcept;
 
  private:
+  State step_rk4(const State& x, double u) const noexcept;
+  void step_jacobians_rk4(const State& x, double u, State& next, MatXX& A, State& B) const noexcept;
   CartPoleParams p_;
 };
+
+// The Euler evaluation is inline and forced so (defined below): the solvers' loops then schedule
+// it with their own work. The profile showed the calls themselves, not just their arithmetic, in
+// every hot loop; GCC left them out of line even with link-time optimisation. RK4 stays a call.
+
+#if defined(__GNUC__) || defined(__clang__)
+#define SASC_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define SASC_ALWAYS_INLINE inline
+#endif
+
+namespace detail {
+
+/// The nonzero entries of eq. (13) and of its Jacobians at one point, sharing one sin_cos and the
+/// two reciprocal denominators.
+struct Derivatives {
+  double theta_ddot, x_ddot;  ///< rows 1 and 3 of xdot (rows 0 and 2 are the velocities)
+  double j10, j11, j30, j31;  ///< the nonzero entries of d xdot / dx besides J(0,1) = J(2,3) = 1
+  double b1, b3;              ///< the nonzero entries of d xdot / du
+};
+
+template <bool kWithJacobians>
+SASC_ALWAYS_INLINE Derivatives evaluate(const CartPoleParams& p, const State& x, double u) noexcept {
+  double s, c;
+  sin_cos(x(0), s, c);
+  const double w = x(1), w2 = w * w;
+  const double Mm = p.M + p.m, ml = p.m * p.l, cs = c * s;
+  // theta_ddot = N2 / D2, x_ddot = N4 / D4
+  const double N2 = u * c - Mm * p.g * s + ml * w2 * cs;
+  const double inv_D2 = 1.0 / (ml * c * c - Mm * p.l);
+  const double N4 = u + ml * w2 * s - p.m * p.g * cs;
+  const double inv_D4 = 1.0 / (Mm - p.m * c * c);
+  Derivatives d{};
+  d.theta_ddot = N2 * inv_D2;
+  d.x_ddot = N4 * inv_D4;
+  if (!kWithJacobians) return d;
+  const double c2s2 = c * c - s * s;
+  const double dN2 = -u * s - Mm * p.g * c + ml * w2 * c2s2;
+  const double dD2 = -2.0 * ml * cs;
+  const double dN4 = ml * w2 * c - p.m * p.g * c2s2;
+  const double dD4 = 2.0 * p.m * cs;
+  d.j10 = (dN2 - d.theta_ddot * dD2) * inv_D2;  // quotient rule: (N' D - N D') / D^2
+  d.j11 = 2.0 * ml * w * cs * inv_D2;
+  d.j30 = (dN4 - d.x_ddot * dD4) * inv_D4;
+  d.j31 = 2.0 * ml * w * s * inv_D4;
+  d.b1 = c * inv_D2;
+  d.b3 = inv_D4;
+  return d;
+}
+
+}  // namespace detail
+
+inline State CartPole::continuous(const State& x, double u) const noexcept {
+  const detail::Derivatives d = detail::evaluate<false>(p_, x, u);
+  return State(x(1), d.theta_ddot, x(3), d.x_ddot);
+}
+
+inline void CartPole::continuous_jacobians(const State& x, double u, MatXX& Jx, State& Ju) const noexcept {
+  const detail::Derivatives d = detail::evaluate<true>(p_, x, u);
+  Jx << 0.0, 1.0, 0.0, 0.0,  //
+      d.j10, d.j11, 0.0, 0.0,  //
+      0.0, 0.0, 0.0, 1.0,      //
+      d.j30, d.j31, 0.0, 0.0;
+  Ju << 0.0, d.b1, 0.0, d.b3;
+}
+
+SASC_ALWAYS_INLINE State CartPole::step(const State& x, double u) const noexcept {
+  if (p_.integrator != Integrator::kEuler) return step_rk4(x, u);
+  const double h = p_.tau;
+  const detail::Derivatives d = detail::evaluate<false>(p_, x, u);  // eqs. (15)-(18)
+  return State(x(0) + h * x(1), x(1) + h * d.theta_ddot, x(2) + h * x(3), x(3) + h * d.x_ddot);
+}
+
+SASC_ALWAYS_INLINE void CartPole::step_jacobians(const State& x, double u, State& next, MatXX& A,
+                                                 State& B) const noexcept {
+  if (p_.integrator != Integrator::kEuler) return step_jacobians_rk4(x, u, next, A, B);
+  const double h = p_.tau;
+  const detail::Derivatives d = detail::evaluate<true>(p_, x, u);
+  next = State(x(0) + h * x(1), x(1) + h * d.theta_ddot, x(2) + h * x(3), x(3) + h * d.x_ddot);
+  A << 1.0, h, 0.0, 0.0,                        //
+      h * d.j10, 1.0 + h * d.j11, 0.0, 0.0,     //
+      0.0, 0.0, 1.0, h,                         //
+      h * d.j30, h * d.j31, 0.0, 1.0;
+  B = State(0.0, h * d.b1, 0.0, h * d.b3);
+}
 
 }  // namespace sasc

@@ -28,16 +28,24 @@ class Estimator {
   /// Gradient of J_sse, eq. (30).
   State gradient(const State& xhat, const State& xbar, const Output& y) const noexcept;
   /// One step of eq. (31) at time k (0 <= k <= horizon(), not checked) and iteration i (i >= 0).
+  /// The Newton rule uses that J_sse is quadratic: xhat - a1 H^-1 grad = xhat + a1 (xmap - xhat).
   State step(int k, int i, const State& xhat, const State& xbar, const Output& y, double a1) noexcept;
-  /// The minimiser of J_sse (exact: h is linear, so J_sse is quadratic in xhat).
-  State map_estimate(const State& xbar, const Output& y) const noexcept;
+  /// The minimiser of J_sse (exact: h is linear, so J_sse is quadratic in xhat), formed as
+  /// W_x xbar + W_y y with the gains W_x = H^-1 M0^-1, W_y = H^-1 C' R_eta^-1 computed once.
+  State map_estimate(const State& xbar, const Output& y) const noexcept {
+    State x;
+    x.noalias() = Wx_ * xbar;
+    x.noalias() += Wy_ * y;
+    return x;
+  }
   /// Forgets the Adam moments.
   void reset() noexcept;
   /// (M0^-1 + C' R^-1 C)^-1: the inverse Hessian of J_sse, the Newton preconditioner.
   const MatXX& inverse_hessian() const noexcept { return Hinv_; }
 
  private:
-  MatXX M0inv_, Hinv_;
+  MatXX M0inv_, Hinv_, Wx_;
+  Eigen::Matrix<double, kNx, kNy> Wy_;
   MatYY Rinv_;
   StepRule rule_;
   AdamParams adam_;

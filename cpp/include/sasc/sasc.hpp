@@ -4,6 +4,7 @@
 /// forward (37), the costate sweep backward (38), the stationary condition (45) and SA steps on
 /// the control (46), iterated until the state estimate and the control stop moving.
 
+#include <Eigen/Cholesky>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -49,6 +50,11 @@ struct SascSettings {
   GainSequence a1;  ///< estimator gain, eq. (31)
   GainSequence a2;  ///< control gain, eq. (46)
   AdamParams adam;
+  /// Anderson acceleration of the control iteration: the next v combines the last
+  /// `anderson_depth` + 1 iterates and their steps (eq. 46) by least squares, 0 <= depth <= 8;
+  /// 0 takes the plain steps. Used where the iteration is a fixed map (noise none or common,
+  /// step rule newton or gradient); with fresh noise or Adam the plain steps are taken.
+  int anderson_depth = 5;
   double eps = 1e-8;
   int max_iter = 500;
   NoiseMode noise = NoiseMode::kCommon;
@@ -72,7 +78,7 @@ struct IterationRecord {
   double grad_norm;  ///< max_k |dJ/dv(k)| (open loop: |dH/du(k)|)
   double dx;         ///< max_k |xhat(k)^(i+1) - xhat(k)^(i)|
   double du;         ///< max_k |u(k)^(i) - u(k)^(i-1)| of the applied control
-  double dv;         ///< max_k |step taken on v(k)| (open loop: on u(k))
+  double dv;         ///< max_k |step on v(k)| (open loop: u(k)): the larger of the plain step (46) and the step taken
   double a1, a2;     ///< gains used
   double mse;        ///< mean squared error of y_hat against the measured y
 };
@@ -81,8 +87,9 @@ struct IterationRecord {
 struct SascPass {
   Trajectory<State> x_true, x_hat, x_bar, p;
   Trajectory<Output> y, y_hat;
-  Trajectory<MatXX> A;
+  Trajectory<MatXX> A;  ///< A(k) = df/dx at (xhat(k), u(k)), eq. (37)
   Trajectory<State> B;
+  Trajectory<State> Q_xbar;  ///< Q xbar(k), shared by the cost (42) and the costate (38)
   Eigen::VectorXd v;  ///< the control parameters this pass was computed with
   Eigen::VectorXd u, grad;
   double cost = 0.0;
@@ -132,8 +139,14 @@ class SascSolver {
   void backward(SascPass& out) const;
   /// Writes the step of eq. (46) into step_ (v_ is not changed); returns max_k |step|.
   double control_step(const SascPass& pass, int iter, double a2);
+  /// Anderson mixing: replaces step_ so that v_ - step_ is the accelerated iterate; returns
+  /// max_k |step_|. Restarts (plain step) when the residual grew or the mixing is not finite.
+  double anderson_step();
+  bool anderson_active() const noexcept;
   /// Empty when every entry is finite and within `limit`, otherwise what went wrong.
   std::string check(const SascPass& pass, double limit) const;
+  /// Redraws the noise (or clears it) and forms G_w_.
+  void set_noise(bool clear, Rng* rng);
 
   SascProblem problem_;
   SascSettings settings_;
@@ -143,12 +156,25 @@ class SascSolver {
   LqrSolution lqr_;
   RowX K_;
   NoiseDraw draw_;
+  Trajectory<State> G_w_;  ///< G w(k) of the current draw, formed once per draw (zeros without noise)
   SascPass passes_[2];
   int last_ = 0;  ///< index of the pass holding the latest accepted iterate; the other is the workspace
   SascPass& last() noexcept { return passes_[last_]; }
   const SascPass& last() const noexcept { return passes_[last_]; }
   SascPass& work() noexcept { return passes_[1 - last_]; }
   Eigen::VectorXd v_, step_, adam_m_, adam_s_;
+  /// Anderson history: columns of differences of iterates and of residuals (residual = -step of
+  /// eq. 46), a ring of anderson_depth columns; the small normal equations have a fixed maximum size.
+  static constexpr int kMaxAndersonDepth = 8;
+  using SmallMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxAndersonDepth, kMaxAndersonDepth>;
+  using SmallVec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxAndersonDepth, 1>;
+  Eigen::MatrixXd aa_dv_, aa_df_;
+  Eigen::VectorXd aa_v_prev_, aa_f_prev_;
+  SmallMat aa_gram_;
+  SmallVec aa_rhs_, aa_gamma_;
+  Eigen::LDLT<SmallMat> aa_ldlt_;
+  int aa_count_ = 0, aa_head_ = 0;
+  bool aa_has_prev_ = false;
   std::vector<IterationRecord> history_;
   int iterations_ = 0;
   double elapsed_s_ = 0.0;
