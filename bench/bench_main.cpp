@@ -115,10 +115,14 @@ int main(int argc, char** argv) {
     });
     report("forward_backward_pass", "us", 1e6, s, repeats, inner, "N=100");
   }
+  for (int depth : {5, 0})
   for (NoiseMode mode : {NoiseMode::kNone, NoiseMode::kCommon}) {
-    const std::string name = mode == NoiseMode::kNone ? "sasc_solve_noise_free" : "sasc_solve_noise";
+    const std::string name = std::string(mode == NoiseMode::kNone ? "sasc_solve_noise_free" : "sasc_solve_noise") +
+                             (depth == 0 ? "_plain_steps" : "");
     if (!wanted(name)) continue;
-    SascSolver solver(p, paper_settings(mode));
+    SascSettings settings = paper_settings(mode);
+    settings.anderson_depth = depth;  // 5: the default (Anderson acceleration); 0: the plain steps of eq. (46)
+    SascSolver solver(p, settings);
     const int inner = 20;
     const Stats s = time_it(repeats, inner, [&] {
       for (int i = 0; i < inner; ++i) solver.solve();

@@ -43,7 +43,13 @@ std::uint64_t Rng::next() noexcept {
   return result;
 }
 
-double Rng::uniform() noexcept { return (static_cast<double>(next() >> 11) + 0.5) * 0x1.0p-53; }
+namespace {
+/// The top 53 bits as a double: through a signed integer, which SSE2 converts in one instruction
+/// (the value is below 2^53, so the conversion is exact either way and the numbers are unchanged).
+inline double top53(std::uint64_t bits) noexcept { return static_cast<double>(static_cast<std::int64_t>(bits >> 11)); }
+}  // namespace
+
+double Rng::uniform() noexcept { return (top53(next()) + 0.5) * 0x1.0p-53; }
 
 namespace {
 
@@ -69,21 +75,19 @@ struct Ziggurat {
   }
 };
 
-const Ziggurat& ziggurat() {
-  static const Ziggurat z;
-  return z;
-}
+/// Built once at load time, so that normal() reads it without a function-local static's guard.
+const Ziggurat kZiggurat;
 
 }  // namespace
 
 double Rng::normal() noexcept {
   // The profile of a Monte Carlo batch showed Box-Muller's log and sincos at over 40% of the time;
   // the ziggurat's fast path (99% of draws) is one 64-bit draw, a compare and a multiply.
-  const Ziggurat& z = ziggurat();
+  const Ziggurat& z = kZiggurat;
   for (;;) {
     const std::uint64_t bits = next();
     const int i = static_cast<int>(bits & 0x7F);
-    const double u = 2.0 * ((static_cast<double>(bits >> 11) + 0.5) * 0x1.0p-53) - 1.0;  // (-1, 1)
+    const double u = 2.0 * ((top53(bits) + 0.5) * 0x1.0p-53) - 1.0;  // (-1, 1)
     if (std::abs(u) < z.ratio[i]) return u * z.x[i];
     if (i == 0) {  // the tail beyond R (Marsaglia 1964)
       double t, y;
