@@ -16,7 +16,6 @@ std::uint64_t splitmix64(std::uint64_t& s) noexcept {
   z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
   return z ^ (z >> 31);
 }
-std::uint64_t rotl(std::uint64_t x, int k) noexcept { return (x << k) | (x >> (64 - k)); }
 
 /// L with L L' = S for a symmetric positive semi-definite S (eigen-decomposition, so singular S works).
 template <int n>
@@ -31,71 +30,40 @@ Rng::Rng(std::uint64_t seed) noexcept {
   for (auto& word : s_) word = splitmix64(s);
 }
 
-std::uint64_t Rng::next() noexcept {
-  const std::uint64_t result = rotl(s_[0] + s_[3], 23) + s_[0];
-  const std::uint64_t t = s_[1] << 17;
-  s_[2] ^= s_[0];
-  s_[3] ^= s_[1];
-  s_[1] ^= s_[2];
-  s_[0] ^= s_[3];
-  s_[2] ^= t;
-  s_[3] = rotl(s_[3], 45);
-  return result;
+namespace detail {
+
+Ziggurat::Ziggurat() {
+  double f = std::exp(-0.5 * kR * kR);
+  x[0] = kV / f;
+  x[1] = kR;
+  x[kLayers] = 0.0;
+  for (int i = 2; i < kLayers; ++i) {
+    x[i] = std::sqrt(-2.0 * std::log(kV / x[i - 1] + f));
+    f = std::exp(-0.5 * x[i] * x[i]);
+  }
+  for (int i = 0; i < kLayers; ++i) ratio[i] = x[i + 1] / x[i];
 }
 
-namespace {
-/// The top 53 bits as a double: through a signed integer, which SSE2 converts in one instruction
-/// (the value is below 2^53, so the conversion is exact either way and the numbers are unchanged).
-inline double top53(std::uint64_t bits) noexcept { return static_cast<double>(static_cast<std::int64_t>(bits >> 11)); }
-}  // namespace
-
-double Rng::uniform() noexcept { return (top53(next()) + 0.5) * 0x1.0p-53; }
-
-namespace {
-
-/// Tables of the ziggurat method for the standard normal with 128 layers, in the double-precision
-/// form of Doornik (2005, "An improved ziggurat method to generate normal random samples"):
-/// x_[i] are the layer edges, ratio_[i] = x_[i+1] / x_[i] the fast-path acceptance bounds.
-struct Ziggurat {
-  static constexpr int kLayers = 128;
-  static constexpr double kR = 3.442619855899;             // start of the tail
-  static constexpr double kV = 9.91256303526217e-3;        // area of each layer
-  double x[kLayers + 1];
-  double ratio[kLayers];
-  Ziggurat() {
-    double f = std::exp(-0.5 * kR * kR);
-    x[0] = kV / f;
-    x[1] = kR;
-    x[kLayers] = 0.0;
-    for (int i = 2; i < kLayers; ++i) {
-      x[i] = std::sqrt(-2.0 * std::log(kV / x[i - 1] + f));
-      f = std::exp(-0.5 * x[i] * x[i]);
-    }
-    for (int i = 0; i < kLayers; ++i) ratio[i] = x[i + 1] / x[i];
-  }
-};
-
-/// Built once at load time, so that normal() reads it without a function-local static's guard.
 const Ziggurat kZiggurat;
 
-}  // namespace
+}  // namespace detail
 
-double Rng::normal() noexcept {
+double Rng::normal_slow(std::uint64_t bits) noexcept {
   // The profile of a Monte Carlo batch showed Box-Muller's log and sincos at over 40% of the time;
-  // the ziggurat's fast path (99% of draws) is one 64-bit draw, a compare and a multiply.
-  const Ziggurat& z = kZiggurat;
-  for (;;) {
-    const std::uint64_t bits = next();
+  // the ziggurat replaced it. The loop is the whole method; normal() has already tried the fast
+  // path for the first `bits`, and trying it again here is harmless.
+  const detail::Ziggurat& z = detail::kZiggurat;
+  for (;; bits = next()) {
     const int i = static_cast<int>(bits & 0x7F);
-    const double u = 2.0 * ((top53(bits) + 0.5) * 0x1.0p-53) - 1.0;  // (-1, 1)
+    const double u = 2.0 * ((detail::top53(bits) + 0.5) * 0x1.0p-53) - 1.0;  // (-1, 1)
     if (std::abs(u) < z.ratio[i]) return u * z.x[i];
     if (i == 0) {  // the tail beyond R (Marsaglia 1964)
       double t, y;
       do {
-        t = std::log(uniform()) / Ziggurat::kR;
+        t = std::log(uniform()) / detail::Ziggurat::kR;
         y = std::log(uniform());
       } while (-2.0 * y < t * t);
-      return u < 0 ? t - Ziggurat::kR : Ziggurat::kR - t;
+      return u < 0 ? t - detail::Ziggurat::kR : detail::Ziggurat::kR - t;
     }
     const double xx = u * z.x[i];
     const double f0 = std::exp(-0.5 * (z.x[i] * z.x[i] - xx * xx));
@@ -112,18 +80,6 @@ NoiseModel::NoiseModel(const NoiseParams& params) : p_(params) {
   Lw_ = sqrt_factor<kNx>(p_.Q_w);
   Leta_ = sqrt_factor<kNy>(p_.R_eta);
   L0_ = sqrt_factor<kNx>(p_.M0);
-}
-
-State NoiseModel::sample_w(Rng& rng) const noexcept {
-  State z;
-  for (int i = 0; i < kNx; ++i) z(i) = rng.normal();
-  return Lw_ * z;
-}
-
-Output NoiseModel::sample_eta(Rng& rng) const noexcept {
-  Output z;
-  for (int i = 0; i < kNy; ++i) z(i) = rng.normal();
-  return Leta_ * z;
 }
 
 State NoiseModel::sample_x0(const State& x0bar, Rng& rng) const noexcept {

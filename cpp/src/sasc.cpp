@@ -125,7 +125,6 @@ SascSolver::SascSolver(const SascProblem& problem, const SascSettings& settings)
   aa_gram_ = SmallMat::Zero(m, m);
   aa_rhs_ = SmallVec::Zero(m);
   aa_gamma_ = SmallVec::Zero(m);
-  aa_ldlt_ = Eigen::LDLT<SmallMat>(m);
   history_.reserve(settings_.max_iter);
 }
 

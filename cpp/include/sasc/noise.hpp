@@ -3,6 +3,7 @@
 /// The stochastic system of paper eqs. (21)-(24): a seeded generator, the noise model, one noise
 /// realisation over a horizon, and the simulation x(k+1) = f(x(k), u(k)) + G w(k), y = h(x) + eta.
 
+#include <cmath>
 #include <cstdint>
 
 #include "sasc/cartpole.hpp"
@@ -10,18 +11,61 @@
 
 namespace sasc {
 
+namespace detail {
+
+/// Tables of the ziggurat method for the standard normal with 128 layers, in the double-precision
+/// form of Doornik (2005, "An improved ziggurat method to generate normal random samples"):
+/// x[i] are the layer edges, ratio[i] = x[i+1] / x[i] the fast-path acceptance bounds.
+struct Ziggurat {
+  static constexpr int kLayers = 128;
+  static constexpr double kR = 3.442619855899;       // start of the tail
+  static constexpr double kV = 9.91256303526217e-3;  // area of each layer
+  double x[kLayers + 1];
+  double ratio[kLayers];
+  Ziggurat();
+};
+extern const Ziggurat kZiggurat;  ///< built once at load time (noise.cpp)
+
+inline std::uint64_t rotl(std::uint64_t x, int k) noexcept { return (x << k) | (x >> (64 - k)); }
+/// The top 53 bits as a double, through a signed integer, which SSE2 converts in one instruction
+/// (the value is below 2^53, so the conversion is exact either way).
+inline double top53(std::uint64_t bits) noexcept { return static_cast<double>(static_cast<std::int64_t>(bits >> 11)); }
+
+}  // namespace detail
+
 /// xoshiro256++ seeded through splitmix64; normals by the ziggurat method. Written out so the same
-/// seed gives the same numbers on every compiler and standard library.
+/// seed gives the same numbers on every compiler and standard library. The generator and the
+/// ziggurat's fast path are inline: the Monte Carlo profile showed the calls (about 120
+/// instructions per normal) at over a third of an episode.
 class Rng {
  public:
   explicit Rng(std::uint64_t seed) noexcept;
-  std::uint64_t next() noexcept;
+  std::uint64_t next() noexcept {
+    const std::uint64_t result = detail::rotl(s_[0] + s_[3], 23) + s_[0];
+    const std::uint64_t t = s_[1] << 17;
+    s_[2] ^= s_[0];
+    s_[3] ^= s_[1];
+    s_[1] ^= s_[2];
+    s_[0] ^= s_[3];
+    s_[2] ^= t;
+    s_[3] = detail::rotl(s_[3], 45);
+    return result;
+  }
   /// Uniform on the open interval (0, 1).
-  double uniform() noexcept;
-  /// Standard normal.
-  double normal() noexcept;
+  double uniform() noexcept { return (detail::top53(next()) + 0.5) * 0x1.0p-53; }
+  /// Standard normal. The fast path (99% of draws) is one 64-bit draw, a compare and a multiply.
+  double normal() noexcept {
+    const std::uint64_t bits = next();
+    const int i = static_cast<int>(bits & 0x7F);
+    const double u = 2.0 * ((detail::top53(bits) + 0.5) * 0x1.0p-53) - 1.0;  // (-1, 1)
+    if (std::abs(u) < detail::kZiggurat.ratio[i]) return u * detail::kZiggurat.x[i];
+    return normal_slow(bits);
+  }
 
  private:
+  /// The rest of the ziggurat for a draw that missed the fast path: the tail, the wedges, and the
+  /// redraws after a rejection.
+  double normal_slow(std::uint64_t bits) noexcept;
   std::uint64_t s_[4];
 };
 
@@ -40,8 +84,16 @@ class NoiseModel {
   /// definite (both are inverted by the estimator, eq. 29).
   explicit NoiseModel(const NoiseParams& params);
   const NoiseParams& params() const noexcept { return p_; }
-  State sample_w(Rng& rng) const noexcept;
-  Output sample_eta(Rng& rng) const noexcept;
+  State sample_w(Rng& rng) const noexcept {
+    State z;
+    for (int i = 0; i < kNx; ++i) z(i) = rng.normal();
+    return Lw_ * z;
+  }
+  Output sample_eta(Rng& rng) const noexcept {
+    Output z;
+    for (int i = 0; i < kNy; ++i) z(i) = rng.normal();
+    return Leta_ * z;
+  }
   State sample_x0(const State& x0bar, Rng& rng) const noexcept;
 
  private:
