@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <functional>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -131,15 +132,28 @@ int main(int argc, char** argv) {
     report(name, "us", 1e6, s, repeats, inner,
            "iterations=" + std::to_string(solver.iterations()) + " status=" + status_name(solver.status()));
   }
-  if (wanted("ilqr_solve")) {
-    IlqrSolver solver(p);
-    const int inner = 20;
-    const Stats s = time_it(repeats, inner, [&] {
-      for (int i = 0; i < inner; ++i) solver.solve();
-      g_sink = g_sink + solver.cost();
-    });
-    report("ilqr_solve", "us", 1e6, s, repeats, inner,
-           "iterations=" + std::to_string(solver.iterations()) + " status=" + status_name(solver.status()));
+  for (bool second_order : {false, true}) {
+    // iLQR (Gauss-Newton) and DDP (second_order), each as a full solve and as a one-iteration solve
+    // (the initial LQR rollout, one backward pass and one line-search rollout with Jacobians).
+    for (int max_iter : {200, 1}) {
+      const std::string name = std::string(second_order ? "ddp" : "ilqr") + (max_iter == 1 ? "_one_iteration" : "_solve");
+      if (!wanted(name)) continue;
+      IlqrSettings settings;
+      settings.second_order = second_order;
+      settings.max_iter = max_iter;
+      IlqrSolver solver(p, settings);
+      const int inner = 20;
+      const Stats s = time_it(repeats, inner, [&] {
+        for (int i = 0; i < inner; ++i) solver.solve();
+        g_sink = g_sink + solver.cost();
+      });
+      std::ostringstream cost;
+      cost.precision(12);
+      cost << solver.cost();
+      report(name, "us", 1e6, s, repeats, inner,
+             "iterations=" + std::to_string(solver.iterations()) + " status=" + status_name(solver.status()) +
+                 " cost=" + cost.str());
+    }
   }
   if (wanted("lqr_dare")) {
     const LinearModel lin = LinearModel::linearize(model, State::Zero(), 0.0);

@@ -162,6 +162,8 @@ def main() -> None:
     rows.append(("  of which the C++ solve (Result.elapsed_s)", statistics.median(core_times[1:]), None, ""))
     t, r = median_time(lambda: sasc.ilqr(p), reps)
     rows.append(("sasc.ilqr (C++ iLQR via Python)", t, r.cost, f"{r.iterations} iterations, from the LQR rollout"))
+    t, r = median_time(lambda: sasc.ilqr(p, second_order=True), reps)
+    rows.append(("sasc.ilqr(second_order=True) (C++ DDP)", t, r.cost, f"{r.iterations} iterations, from the LQR rollout"))
     t, r = median_time(lambda: numpy_ilqr(p, u_init), max(1, reps // 3))
     rows.append(("numpy iLQR reference", t, r[0], "same algorithm in numpy, from the LQR rollout"))
     t, _ = median_time(lambda: sasc.lqr(p), reps)

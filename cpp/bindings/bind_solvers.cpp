@@ -128,16 +128,17 @@ void bind_solvers(py::module_& m) {
 
   py::class_<IlqrSolver>(m, "IlqrSolver", "iLQR (Gauss-Newton DDP) on the noise-free problem.")
       .def(py::init([](const CartPole& model, const py::object& x0, int N, const py::object& Q, double R,
-                       const py::object& S, int max_iter, double tol) {
+                       const py::object& S, int max_iter, double tol, bool second_order) {
              const SascProblem p = read_problem(model.params(), x0, N, Q, R, S);
              IlqrSettings s;
              s.max_iter = max_iter;
              s.tol = tol;
+             s.second_order = second_order;
              s.interrupt = python_interrupt();
              return IlqrSolver(p, s);
            }),
            py::kw_only(), py::arg("model"), py::arg("x0"), py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"),
-           py::arg("max_iter") = 200, py::arg("tol") = 1e-10)
+           py::arg("max_iter") = 200, py::arg("tol") = 1e-10, py::arg("second_order") = false)
       .def(
           "solve",
           [](IlqrSolver& s, const py::object& u_init) {

@@ -74,6 +74,40 @@ void CartPole::step_jacobians_rk4(const State& x, double u, State& next, MatXX& 
   B = (h / 6.0) * (K1u + 2.0 * K2u + 2.0 * K3u + K4u);
 }
 
+CartPole::EulerCurvature CartPole::euler_curvature(const State& x, double u) const {
+  if (p_.integrator != Integrator::kEuler)
+    throw std::logic_error("euler_curvature: the model's integrator is not Euler");
+  // q = N / D with D depending on theta only: q_ab = (N_ab - q_a D_b - q_b D_a - q D_ab) / D.
+  double s, c;
+  sin_cos(x(0), s, c);
+  const double w = x(1), w2 = w * w, h = p_.tau;
+  const double Mm = p_.M + p_.m, ml = p_.m * p_.l, cs = c * s, c2s2 = c * c - s * s;
+  struct Quotient {
+    double N, N_t, N_tt, N_w, N_tw, N_ww, N_u, N_tu, D, D_t, D_tt;
+  };
+  const Quotient rows[2] = {
+      // theta_ddot = N2 / D2
+      {u * c - Mm * p_.g * s + ml * w2 * cs, -u * s - Mm * p_.g * c + ml * w2 * c2s2,
+       -u * c + Mm * p_.g * s - 4.0 * ml * w2 * cs, 2.0 * ml * w * cs, 2.0 * ml * w * c2s2, 2.0 * ml * cs, c, -s,
+       ml * c * c - Mm * p_.l, -2.0 * ml * cs, -2.0 * ml * c2s2},
+      // x_ddot = N4 / D4
+      {u + ml * w2 * s - p_.m * p_.g * cs, ml * w2 * c - p_.m * p_.g * c2s2, -ml * w2 * s + 4.0 * p_.m * p_.g * cs,
+       2.0 * ml * w * s, 2.0 * ml * w * c, 2.0 * ml * s, 1.0, 0.0, Mm - p_.m * c * c, 2.0 * p_.m * cs,
+       2.0 * p_.m * c2s2},
+  };
+  EulerCurvature out{};
+  for (int r = 0; r < 2; ++r) {
+    const Quotient& f = rows[r];
+    const double inv = 1.0 / f.D, q = f.N * inv;
+    const double q_t = (f.N_t - q * f.D_t) * inv, q_w = f.N_w * inv, q_u = f.N_u * inv;
+    out.tt[r] = h * (f.N_tt - 2.0 * q_t * f.D_t - q * f.D_tt) * inv;
+    out.tw[r] = h * (f.N_tw - q_w * f.D_t) * inv;
+    out.ww[r] = h * f.N_ww * inv;
+    out.tu[r] = h * (f.N_tu - q_u * f.D_t) * inv;
+  }
+  return out;
+}
+
 MatYX CartPole::output_jacobian() noexcept {
   MatYX C = MatYX::Zero();
   C(0, 0) = 1.0;

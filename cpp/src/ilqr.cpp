@@ -22,6 +22,8 @@ IlqrSolver::IlqrSolver(const SascProblem& problem, const IlqrSettings& settings)
   require_positive("mu_max", settings_.mu_max);
   if (settings_.mu_max < settings_.mu_init) throw std::invalid_argument("mu_max must be >= mu_init");
   require_in_range("line_search_steps", settings_.line_search_steps, 1, 60);
+  if (settings_.second_order && problem_.model.integrator != Integrator::kEuler)
+    throw std::invalid_argument("second_order: the second-order (DDP) pass needs integrator 'euler'");
   State next, B;
   MatXX A;
   model_.step_jacobians(State::Zero(), 0.0, next, A, B);
@@ -34,7 +36,13 @@ IlqrSolver::IlqrSolver(const SascProblem& problem, const IlqrSettings& settings)
   x_.assign(N + 1, State::Zero());
   x_new_.assign(N + 1, State::Zero());
   A_.assign(N, MatXX::Zero());
+  A_new_.assign(N, MatXX::Zero());
   B_.assign(N, State::Zero());
+  B_new_.assign(N, State::Zero());
+  if (settings_.second_order) {
+    H_.assign(N, CartPole::EulerCurvature{});
+    H_new_.assign(N, CartPole::EulerCurvature{});
+  }
   Kfb_.assign(N, RowX::Zero());
   Kfb_new_.assign(N, RowX::Zero());
   u_ = u_new_ = kff_ = Eigen::VectorXd::Zero(N);
@@ -51,6 +59,14 @@ double IlqrSolver::rollout(const Eigen::VectorXd& u, Trajectory<State>& x) const
   return J + 0.5 * x[problem_.N].dot(problem_.S * x[problem_.N]);
 }
 
+void IlqrSolver::linearize() {
+  State next;
+  for (int k = 0; k < problem_.N; ++k) {
+    model_.step_jacobians(x_[k], u_(k), next, A_[k], B_[k]);
+    if (settings_.second_order) H_[k] = model_.euler_curvature(x_[k], u_(k));
+  }
+}
+
 int IlqrSolver::backward(double mu) {
   const int N = problem_.N;
   const MatXX& Q = problem_.Q;
@@ -61,12 +77,25 @@ int IlqrSolver::backward(double mu) {
   for (int k = N - 1; k >= 0; --k) {
     const MatXX& A = A_[k];
     const State& B = B_[k];
-    const State Qx = Q * x_[k] + A.transpose() * Vx;
+    State Qx = Q * x_[k];
+    Qx.noalias() += A.transpose() * Vx;
     const double Qu = r2 * u_(k) + B.dot(Vx);
     const State VB = Vxx * B;
-    const MatXX Qxx = Q + A.transpose() * Vxx * A;
+    MatXX Qxx = Q;
+    Qxx.noalias() += A.transpose() * (Vxx * A);
     const double Quu = r2 + B.dot(VB);
-    const RowX Qux = VB.transpose() * A;
+    RowX Qux = VB.transpose() * A;
+    if (settings_.second_order) {
+      // DDP: + sum_i Vx_i d2f_i, with Vx = V_x(k+1); only rows 1 and 3 of f are curved.
+      const CartPole::EulerCurvature& H = H_[k];
+      const double v1 = Vx(1), v3 = Vx(3);
+      Qxx(0, 0) += v1 * H.tt[0] + v3 * H.tt[1];
+      const double tw = v1 * H.tw[0] + v3 * H.tw[1];
+      Qxx(0, 1) += tw;
+      Qxx(1, 0) += tw;
+      Qxx(1, 1) += v1 * H.ww[0] + v3 * H.ww[1];
+      Qux(0) += v1 * H.tu[0] + v3 * H.tu[1];
+    }
     const double Quu_reg = Quu + mu;
     if (!(Quu_reg > 0.0) || !std::isfinite(Quu_reg)) return k;
     const double kff = -Qu / Quu_reg;
@@ -74,7 +103,9 @@ int IlqrSolver::backward(double mu) {
     kff_(k) = kff;
     Kfb_new_[k] = Kfb;
     Vx = Qx + Kfb.transpose() * (Quu * kff + Qu) + Qux.transpose() * kff;
-    Vxx = Qxx + Kfb.transpose() * (Quu * Kfb + Qux) + Qux.transpose() * Kfb;
+    // Qxx + K'(Quu K + Qux) + Qux'K with K = -Qux / Quu_reg: one symmetric rank-one update.
+    Vxx = Qxx;
+    Vxx.noalias() += (Quu / (Quu_reg * Quu_reg) - 2.0 / Quu_reg) * (Qux.transpose() * Qux);
     Vxx = 0.5 * (Vxx + Vxx.transpose()).eval();
     dV1_ += kff * Qu;
     dV2_ += 0.5 * kff * kff * Quu;
@@ -131,6 +162,7 @@ SascStatus IlqrSolver::solve(const Eigen::VectorXd* u_init) {
     cost_ = 0.0;
   } else {
     history_.push_back(cost_);
+    linearize();  // later linearisations come with the accepted line-search rollout
   }
   while (status_ == SascStatus::kMaxIterations && iterations_ < settings_.max_iter) {
     if (settings_.interrupt && settings_.interrupt()) {
@@ -138,8 +170,6 @@ SascStatus IlqrSolver::solve(const Eigen::VectorXd* u_init) {
       message_ = "interrupted after " + std::to_string(iterations_) + " iterations; the result is the last iterate";
       break;
     }
-    State next;
-    for (int k = 0; k < N; ++k) model_.step_jacobians(x_[k], u_(k), next, A_[k], B_[k]);
     const int failed_at = backward(mu);
     if (failed_at >= 0) {
       mu *= 10.0;
@@ -163,7 +193,10 @@ SascStatus IlqrSolver::solve(const Eigen::VectorXd* u_init) {
       for (int k = 0; k < N; ++k) {
         u_new_(k) = u_(k) + alpha * kff_(k) + Kfb_[k].dot(x_new_[k] - x_[k]);
         J += 0.5 * x_new_[k].dot(problem_.Q * x_new_[k]) + problem_.R * u_new_(k) * u_new_(k);
-        x_new_[k + 1] = model_.step(x_new_[k], u_new_(k));
+        // The Jacobians (and curvature) come with the rollout: if it is accepted they are the
+        // next iteration's linearisation, so there is no separate pass.
+        model_.step_jacobians(x_new_[k], u_new_(k), x_new_[k + 1], A_new_[k], B_new_[k]);
+        if (settings_.second_order) H_new_[k] = model_.euler_curvature(x_new_[k], u_new_(k));
       }
       J += 0.5 * x_new_[N].dot(problem_.S * x_new_[N]);
       const double expected = -(alpha * dV1_ + alpha * alpha * dV2_);
@@ -183,6 +216,9 @@ SascStatus IlqrSolver::solve(const Eigen::VectorXd* u_init) {
     if (accepted) {
       std::swap(x_, x_new_);
       std::swap(u_, u_new_);
+      std::swap(A_, A_new_);
+      std::swap(B_, B_new_);
+      std::swap(H_, H_new_);
       history_.push_back(cost_);
       mu = std::max(settings_.mu_init, mu / 10.0);
       if (step < settings_.tol) status_ = SascStatus::kConverged;

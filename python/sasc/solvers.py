@@ -217,10 +217,15 @@ class IlqrResult:
         return Policy("iLQR", self.u, self.K, self.x[:-1])
 
 
-def ilqr(problem: Problem, u_init: np.ndarray | None = None, *, max_iter: int = 200, tol: float = 1e-10) -> IlqrResult:
+def ilqr(problem: Problem, u_init: np.ndarray | None = None, *, max_iter: int = 200, tol: float = 1e-10,
+         second_order: bool = False) -> IlqrResult:
     """Solve the noise-free problem by iLQR, from `u_init` or from the upright LQR policy's rollout.
 
-    iLQR accepts only steps that lower the cost, so every array of the result is finite.
+    second_order=True runs DDP instead: the backward pass adds the analytic second derivatives of
+    the Euler map weighted by the value gradient, so it converges quadratically near the optimum
+    (the same optimum; Euler integrator only, ValueError otherwise).
+    iLQR accepts only steps that lower the cost (to within 1e-12 of it once the predicted decrease
+    is below that resolution), so every array of the result is finite.
     "diverged" means no descent was found even at the largest regularisation, or the initial
     rollout overflowed (then x, u, K are zeros and cost_history is empty); the message says which.
     max_iter must be in [1, MAX_ITERATIONS] and tol > 0.
@@ -228,8 +233,9 @@ def ilqr(problem: Problem, u_init: np.ndarray | None = None, *, max_iter: int = 
     problem = _check_problem(problem)
     max_iter = _check_int("max_iter", max_iter, minimum=1, maximum=MAX_ITERATIONS)
     tol = _check_real("tol", tol, positive=True)
+    second_order = _check_bool("second_order", second_order)
     solver = _core.IlqrSolver(model=problem.model(), x0=problem.x0, N=problem.N, Q=problem.Q, R=problem.R,
-                              S=problem.terminal_weight(), max_iter=max_iter, tol=tol)
+                              S=problem.terminal_weight(), max_iter=max_iter, tol=tol, second_order=second_order)
     solver.solve(u_init)
     return IlqrResult(x=solver.x, u=solver.u, K=solver.K, cost=solver.cost,
                       cost_history=np.asarray(solver.cost_history), iterations=solver.iterations,

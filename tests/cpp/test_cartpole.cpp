@@ -128,3 +128,51 @@ TEST(CartPole, RejectsNonPositiveOrNonFiniteParameters) {
 
 }  // namespace
 }  // namespace sasc
+
+TEST(CartPole, EulerCurvatureMatchesCentralDifferencesOfTheJacobians) {
+  // The second derivatives of f (DDP's backward pass) against differences of the analytic
+  // Jacobians A = df/dx, B = df/du, which are themselves checked against differences of f above.
+  using namespace sasc;
+  const CartPole model{CartPoleParams{}};
+  std::mt19937_64 gen(11);
+  std::uniform_real_distribution<double> ang(-3.0, 3.0), vel(-5.0, 5.0), force(-20.0, 20.0);
+  const double d = 1e-6;
+  auto jac = [&](const State& x, double u, MatXX& A, State& B) {
+    State next;
+    model.step_jacobians(x, u, next, A, B);
+  };
+  for (int trial = 0; trial < 500; ++trial) {
+    const State x(ang(gen), vel(gen), vel(gen), vel(gen));
+    const double u = force(gen);
+    const CartPole::EulerCurvature H = model.euler_curvature(x, u);
+    MatXX Ap, Am;
+    State Bp, Bm;
+    const State e0 = State::Unit(0) * d, e1 = State::Unit(1) * d;
+    jac(x + e0, u, Ap, Bp);
+    jac(x - e0, u, Am, Bm);
+    const MatXX dA_dt = (Ap - Am) / (2 * d);
+    const State dB_dt = (Bp - Bm) / (2 * d);
+    jac(x + e1, u, Ap, Bp);
+    jac(x - e1, u, Am, Bm);
+    const MatXX dA_dw = (Ap - Am) / (2 * d);
+    jac(x, u + d, Ap, Bp);
+    jac(x, u - d, Am, Bm);
+    const State dB_du = (Bp - Bm) / (2 * d);
+    for (int r = 0; r < 2; ++r) {
+      const int row = 2 * r + 1;
+      const auto close = [](double got, double want) { return std::abs(got - want) <= 1e-6 * (1.0 + std::abs(want)); };
+      EXPECT_TRUE(close(H.tt[r], dA_dt(row, 0))) << trial << " tt " << H.tt[r] << " vs " << dA_dt(row, 0);
+      EXPECT_TRUE(close(H.tw[r], dA_dt(row, 1))) << trial << " tw " << H.tw[r] << " vs " << dA_dt(row, 1);
+      EXPECT_TRUE(close(H.tw[r], dA_dw(row, 0))) << trial << " wt (symmetry) " << H.tw[r] << " vs " << dA_dw(row, 0);
+      EXPECT_TRUE(close(H.ww[r], dA_dw(row, 1))) << trial << " ww " << H.ww[r] << " vs " << dA_dw(row, 1);
+      EXPECT_TRUE(close(H.tu[r], dB_dt(row))) << trial << " tu " << H.tu[r] << " vs " << dB_dt(row);
+      EXPECT_NEAR(dB_du(row), 0.0, 1e-6) << trial;  // f is affine in u
+    }
+    // Rows 0 and 2 are linear in x: no curvature there, and none in x_cart, x_cart_dot at all.
+    EXPECT_LT(dA_dt.row(0).cwiseAbs().maxCoeff() + dA_dt.row(2).cwiseAbs().maxCoeff(), 1e-6);
+    EXPECT_LT(dA_dt.col(2).cwiseAbs().maxCoeff() + dA_dt.col(3).cwiseAbs().maxCoeff(), 1e-6);
+  }
+  CartPoleParams rk4;
+  rk4.integrator = Integrator::kRk4;
+  EXPECT_THROW(CartPole(rk4).euler_curvature(State::Zero(), 0.0), std::logic_error);
+}

@@ -17,6 +17,36 @@ bool all_finite(const IlqrSolver& s) {
   return s.u().allFinite() && std::isfinite(s.cost());
 }
 
+TEST(Ilqr, SecondOrderDdpLandsOnTheSameOptimumQuadratically) {
+  SascProblem p;
+  IlqrSolver gn(p);
+  IlqrSettings s;
+  s.second_order = true;
+  IlqrSolver ddp(p, s);
+  ASSERT_EQ(gn.solve(), SascStatus::kConverged) << gn.message();
+  ASSERT_EQ(ddp.solve(), SascStatus::kConverged) << ddp.message();
+  EXPECT_NEAR(ddp.cost(), gn.cost(), 1e-12 * gn.cost());
+  EXPECT_LT((ddp.u() - gn.u()).cwiseAbs().maxCoeff(), 1e-8);
+  EXPECT_LT(ddp.iterations(), gn.iterations());
+  // Quadratic convergence: the cost error at least squares (relative to J) between iterations,
+  // until it reaches rounding. Gauss-Newton's ratio here is a constant 0.13.
+  const std::vector<double>& h = ddp.cost_history();
+  const double J = ddp.cost();
+  for (std::size_t i = 1; i + 1 < h.size(); ++i) {
+    const double e0 = (h[i - 1] - J) / J, e1 = (h[i] - J) / J;
+    if (e1 < 1e-13) break;
+    EXPECT_LT(e1, 10.0 * e0 * e0 + 1e-13) << "iteration " << i;
+  }
+  SascProblem rk4 = p;
+  rk4.model.integrator = Integrator::kRk4;
+  try {
+    IlqrSolver bad(rk4, s);
+    ADD_FAILURE() << "second_order with RK4 was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("second_order"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Ilqr, SameInputsBitIdentical) {
   const SascProblem p;
   IlqrSolver a(p), b(p);

@@ -35,3 +35,26 @@ def test_capped_run_is_finite_and_says_so(paper):
     assert result.status == "max_iterations" and "max_iter = 1" in result.message
     assert_finite(result)
     assert result.cost_history.shape == (2,) and result.cost_history[1] <= result.cost_history[0]
+
+
+def test_ddp_reaches_the_ilqr_optimum_in_fewer_iterations(paper):
+    # Same optimum from the same start, but quadratic convergence: fewer iterations, and the last
+    # step is far below the tolerance's square root where Gauss-Newton creeps linearly.
+    gn, ddp = sasc.ilqr(paper), sasc.ilqr(paper, second_order=True)
+    assert gn.converged and ddp.converged
+    assert ddp.cost == pytest.approx(gn.cost, rel=1e-12)
+    np.testing.assert_allclose(ddp.u, gn.u, atol=1e-8)
+    assert ddp.iterations < gn.iterations
+    # From a poor start (u = 0: the pendulum spins) it only ever descends and returns finite arrays
+    # whatever its status (here it ends "diverged": no descent left even at the largest mu).
+    far = sasc.ilqr(paper, u_init=np.zeros(paper.N), second_order=True, max_iter=500)
+    assert far.status in ("converged", "max_iterations", "diverged") and far.message
+    assert np.all(np.diff(far.cost_history) <= 1e-12 * far.cost_history[0])
+    assert_finite(far)
+
+
+def test_ddp_refuses_rk4_by_name(paper):
+    with pytest.raises(ValueError, match="second_order: the second-order \\(DDP\\) pass needs integrator 'euler'"):
+        sasc.ilqr(paper.replace(integrator="rk4"), second_order=True)
+    with pytest.raises(TypeError, match="second_order must be True or False"):
+        sasc.ilqr(paper, second_order=1)

@@ -46,6 +46,15 @@ class CartPole {
   /// f and its Jacobians A = df/dx, B = df/du at (x, u).
   void step_jacobians(const State& x, double u, State& next, MatXX& A, State& B) const noexcept;
 
+  /// Second derivatives of the Euler map f (eqs. 15-18) at (x, u): only rows 1 and 3 (theta_dot
+  /// and x_cart_dot) are curved, and only in theta, theta_dot and u. Entry [0] is row 1, [1] row 3;
+  /// d2/du2 and d2/(dtheta_dot du) are zero. Used by the second-order (DDP) backward pass.
+  struct EulerCurvature {
+    double tt[2], tw[2], ww[2], tu[2];  ///< d2/dtheta2, d2/dtheta dtheta_dot, d2/dtheta_dot2, d2/dtheta du
+  };
+  /// Throws std::logic_error unless the integrator is Euler.
+  EulerCurvature euler_curvature(const State& x, double u) const;
+
   /// Output map h(x) = (theta, x_cart), eq. (20).
   static Output output(const State& x) noexcept { return Output(x(0), x(2)); }
   /// C = dh/dx, constant for this output map.

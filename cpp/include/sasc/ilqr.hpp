@@ -1,7 +1,9 @@
 #pragma once
 /// \file ilqr.hpp
 /// Iterative LQR (Gauss-Newton DDP) for the noise-free problem: an independent solver for the same
-/// cost as SASC, with Levenberg regularisation and a backtracking line search.
+/// cost as SASC, with Levenberg regularisation and a backtracking line search. With
+/// `second_order` it is DDP proper: the backward pass adds the dynamics' curvature weighted by the
+/// value gradient, and converges quadratically instead of linearly near the optimum.
 
 #include <string>
 #include <vector>
@@ -18,12 +20,15 @@ struct IlqrSettings {
   double mu_init = 1e-6;   ///< initial regularisation added to Q_uu
   double mu_max = 1e10;    ///< give up when the regularisation exceeds this (>= mu_init)
   int line_search_steps = 20;  ///< step lengths 1, 1/2, ..., 2^-(steps-1); 1 <= steps <= 60
+  /// DDP: second derivatives of f in the backward pass (analytic, Euler integrator only).
+  bool second_order = false;
   /// Polled once per iteration; when it returns true the solve stops with kInterrupted.
   InterruptCheck interrupt;
 };
 
 /// iLQR on x(k+1) = f(x(k), u(k)) from x0bar with J = 0.5 x_N'S x_N + sum 0.5 x'Qx + R u^2.
-/// A descent method: only steps that lower J (finite) are accepted, so every iterate it reports is
+/// A descent method: only steps that lower J (finite) are accepted - or, once the predicted
+/// decrease is below 1e-12 of J, steps that leave J within 1e-12 of it - so every iterate it reports is
 /// finite; "diverged" means no descent could be found even with the largest regularisation, or
 /// the initial rollout was not finite.
 class IlqrSolver {
@@ -51,6 +56,8 @@ class IlqrSolver {
 
  private:
   double rollout(const Eigen::VectorXd& u, Trajectory<State>& x) const;
+  /// A, B (and the curvature for DDP) of f along x_, u_.
+  void linearize();
   /// Writes the gains into Kfb_new_, kff_; returns -1 on success, else the time step k at which
   /// Q_uu + mu was not positive and finite (N: the value function became non-finite).
   int backward(double mu);
@@ -61,8 +68,9 @@ class IlqrSolver {
   RowX K_lqr_;
   bool lqr_ok_ = false;  ///< the DARE for K_lqr_ converged
   Trajectory<State> x_, x_new_;
-  Trajectory<MatXX> A_;
-  Trajectory<State> B_;
+  Trajectory<MatXX> A_, A_new_;
+  Trajectory<State> B_, B_new_;
+  Trajectory<CartPole::EulerCurvature> H_, H_new_;  ///< DDP only
   Trajectory<RowX> Kfb_, Kfb_new_;
   Eigen::VectorXd u_, u_new_, kff_;
   double dV1_ = 0.0, dV2_ = 0.0;
