@@ -41,7 +41,7 @@ State CartPole::step_rk4(const State& x, double u) const noexcept {
 namespace {
 /// xdot, d xdot/dx and d xdot/du from one evaluation (one sin_cos).
 void derivatives(const CartPoleParams& p, const State& x, double u, State& xdot, MatXX& J, State& Ju) noexcept {
-  const detail::Derivatives d = detail::evaluate<true>(p, x, u);
+  const detail::Derivatives<double> d = detail::evaluate<true>(p, x, u);
   xdot << x(1), d.theta_ddot, x(3), d.x_ddot;
   J << 0.0, 1.0, 0.0, 0.0,  //
       d.j10, d.j11, 0.0, 0.0,  //

@@ -54,7 +54,6 @@ struct Runner {
   /// One episode; returns false if it went non-finite. Fills ws.x, ws.u; writes cost, rmse, fell.
   bool episode(long index, Workspace& ws, Ekf& ekf, double& cost, double& rmse, bool& fell) const {
     const int N = problem.N;
-    const MatXX& G = problem.noise.G;
     Rng rng(episode_seed(settings.seed, index));
     State x = settings.random_x0 ? noise.sample_x0(problem.x0bar, rng) : problem.x0bar;
     const auto measure = [&](const State& xs) {
@@ -71,14 +70,24 @@ struct Runner {
       J += 0.5 * x.dot(problem.Q * x) + problem.R * u * u;  // eq. (42) on the true state
       err2 += (xhat - x).squaredNorm();
       down = down || std::abs(x(0)) > settings.fall_limit;
-      x = model.step(x, u);
-      if (settings.noise) x += G * noise.sample_w(rng);  // eq. (21)
+      // The plant and the SA estimator's prediction f(xhat, u) share u: one paired evaluation.
+      State prediction;
+      if (settings.estimator == EstimatorKind::kSa)
+        model.step_pair(x, xhat, u, x, prediction);
+      else
+        x = model.step(x, u);
+      Output eta = Output::Zero();
+      if (settings.noise) {
+        State Gw;
+        noise.sample_Gw_eta(rng, Gw, eta);  // w(k), then eta(k+1): the order of the draws is unchanged
+        x += Gw;                            // eq. (21)
+      }
       if (!(x.cwiseAbs().maxCoeff() <= settings.explode)) {  // also catches NaN
         fell = down;
         return false;
       }
-      y = measure(x);                                                      // eq. (22)
-      xhat = settings.estimator == EstimatorKind::kSa ? sa.map_estimate(model.step(xhat, u), y) : ekf.step(model, u, y);
+      y = CartPole::output(x) + eta;  // eq. (22)
+      xhat = settings.estimator == EstimatorKind::kSa ? sa.map_estimate(prediction, y) : ekf.step(model, u, y);
     }
     ws.x[N] = x;
     J += 0.5 * x.dot(problem.S * x);  // eq. (41)

@@ -42,6 +42,7 @@ Ziggurat::Ziggurat() {
     f = std::exp(-0.5 * x[i] * x[i]);
   }
   for (int i = 0; i < kLayers; ++i) ratio[i] = x[i + 1] / x[i];
+  for (int i = 0; i <= kLayers; ++i) this->f[i] = std::exp(-0.5 * x[i] * x[i]);
 }
 
 const Ziggurat kZiggurat;
@@ -65,10 +66,9 @@ double Rng::normal_slow(std::uint64_t bits) noexcept {
       } while (-2.0 * y < t * t);
       return u < 0 ? t - detail::Ziggurat::kR : detail::Ziggurat::kR - t;
     }
+    // The wedge: accept xx under the density, f(x[i]) < ... < f(x[i+1]) with one exp per test.
     const double xx = u * z.x[i];
-    const double f0 = std::exp(-0.5 * (z.x[i] * z.x[i] - xx * xx));
-    const double f1 = std::exp(-0.5 * (z.x[i + 1] * z.x[i + 1] - xx * xx));
-    if (f1 + uniform() * (f0 - f1) < 1.0) return xx;
+    if (z.f[i + 1] + uniform() * (z.f[i] - z.f[i + 1]) < std::exp(-0.5 * xx * xx)) return xx;
   }
 }
 
@@ -78,6 +78,8 @@ NoiseModel::NoiseModel(const NoiseParams& params) : p_(params) {
   require_covariance("R_eta", p_.R_eta, kNy, true);
   require_covariance("M0", p_.M0, kNx, true);
   Lw_ = sqrt_factor<kNx>(p_.Q_w);
+  GLw_ = p_.G * Lw_;
+  require_finite("G Q_w G' (its square-root factor G L_w)", GLw_);
   Leta_ = sqrt_factor<kNy>(p_.R_eta);
   L0_ = sqrt_factor<kNx>(p_.M0);
 }

@@ -157,9 +157,11 @@ void SascSolver::forward(const Trajectory<State>* xhat_prev, int iter, double a1
     if (k == N) break;
     const double u = v_(k) - K.dot(out.x_hat[k]);
     out.u(k) = u;
-    model_.step_jacobians(out.x_hat[k], u, prediction, out.A[k], out.B[k]);  // eq. (37)
+    // The plant (eq. 21) and the prediction with its Jacobians (eq. 37) share u: one paired evaluation.
+    State x_next;
+    model_.step_pair_jacobians(x, out.x_hat[k], u, x_next, prediction, out.A[k], out.B[k]);
     cost += 0.5 * out.x_bar[k].dot(out.Q_xbar[k]) + problem_.R * u * u;  // eq. (42)
-    x = model_.step(x, u) + G_w_[k];                                     // eq. (21)
+    x = x_next + G_w_[k];
   }
   out.cost = cost + 0.5 * out.x_bar[N].dot(problem_.S * out.x_bar[N]);  // eqs. (33), (41)
 }

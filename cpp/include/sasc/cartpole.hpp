@@ -45,6 +45,14 @@ class CartPole {
   State step(const State& x, double u) const noexcept;
   /// f and its Jacobians A = df/dx, B = df/du at (x, u).
   void step_jacobians(const State& x, double u, State& next, MatXX& A, State& B) const noexcept;
+  /// f at two states under the same control: the plant and the estimator's prediction of one time
+  /// step. Each result equals step() of it bit for bit; Euler evaluates the pair in SSE2 packets
+  /// (one sin_cos and one division pair for both). The outputs may alias the inputs.
+  void step_pair(const State& xa, const State& xb, double u, State& fa, State& fb) const noexcept;
+  /// f at xa, and f with its Jacobians at xb, under the same control; equal to step(xa) and
+  /// step_jacobians(xb) bit for bit. The outputs may alias the inputs.
+  void step_pair_jacobians(const State& xa, const State& xb, double u, State& fa, State& fb, MatXX& Ab,
+                           State& Bb) const noexcept;
 
   /// Second derivatives of the Euler map f (eqs. 15-18) at (x, u): only rows 1 and 3 (theta_dot
   /// and x_cart_dot) are curved, and only in theta, theta_dot and u. Entry [0] is row 1, [1] row 3;
@@ -73,42 +81,39 @@ class CartPole {
 // it with their own work. The profile showed the calls themselves, not just their arithmetic, in
 // every hot loop; GCC left them out of line even with link-time optimisation. RK4 stays a call.
 
-#if defined(__GNUC__) || defined(__clang__)
-#define SASC_ALWAYS_INLINE inline __attribute__((always_inline))
-#else
-#define SASC_ALWAYS_INLINE inline
-#endif
-
 namespace detail {
 
 /// The nonzero entries of eq. (13) and of its Jacobians at one point, sharing one sin_cos and the
-/// two reciprocal denominators.
+/// two reciprocal denominators. T is double, or Eigen::Array2d for two points at once (the same
+/// operations lane by lane, so each lane equals the scalar evaluation bit for bit).
+template <class T>
 struct Derivatives {
-  double theta_ddot, x_ddot;  ///< rows 1 and 3 of xdot (rows 0 and 2 are the velocities)
-  double j10, j11, j30, j31;  ///< the nonzero entries of d xdot / dx besides J(0,1) = J(2,3) = 1
-  double b1, b3;              ///< the nonzero entries of d xdot / du
+  T theta_ddot, x_ddot;  ///< rows 1 and 3 of xdot (rows 0 and 2 are the velocities)
+  T j10, j11, j30, j31;  ///< the nonzero entries of d xdot / dx besides J(0,1) = J(2,3) = 1
+  T b1, b3;              ///< the nonzero entries of d xdot / du
 };
 
-template <bool kWithJacobians>
-SASC_ALWAYS_INLINE Derivatives evaluate(const CartPoleParams& p, const State& x, double u) noexcept {
-  double s, c;
-  sin_cos(x(0), s, c);
-  const double w = x(1), w2 = w * w;
-  const double Mm = p.M + p.m, ml = p.m * p.l, cs = c * s;
+template <bool kWithJacobians, class T>
+SASC_ALWAYS_INLINE Derivatives<T> evaluate(const CartPoleParams& p, const T& theta, const T& w, double u) noexcept {
+  T s, c;
+  sin_cos(theta, s, c);
+  const T w2 = w * w;
+  const double Mm = p.M + p.m, ml = p.m * p.l;
+  const T cs = c * s;
   // theta_ddot = N2 / D2, x_ddot = N4 / D4
-  const double N2 = u * c - Mm * p.g * s + ml * w2 * cs;
-  const double inv_D2 = 1.0 / (ml * c * c - Mm * p.l);
-  const double N4 = u + ml * w2 * s - p.m * p.g * cs;
-  const double inv_D4 = 1.0 / (Mm - p.m * c * c);
-  Derivatives d{};
+  const T N2 = u * c - Mm * p.g * s + ml * w2 * cs;
+  const T inv_D2 = 1.0 / (ml * c * c - Mm * p.l);
+  const T N4 = u + ml * w2 * s - p.m * p.g * cs;
+  const T inv_D4 = 1.0 / (Mm - p.m * c * c);
+  Derivatives<T> d{};
   d.theta_ddot = N2 * inv_D2;
   d.x_ddot = N4 * inv_D4;
   if (!kWithJacobians) return d;
-  const double c2s2 = c * c - s * s;
-  const double dN2 = -u * s - Mm * p.g * c + ml * w2 * c2s2;
-  const double dD2 = -2.0 * ml * cs;
-  const double dN4 = ml * w2 * c - p.m * p.g * c2s2;
-  const double dD4 = 2.0 * p.m * cs;
+  const T c2s2 = c * c - s * s;
+  const T dN2 = -u * s - Mm * p.g * c + ml * w2 * c2s2;
+  const T dD2 = -2.0 * ml * cs;
+  const T dN4 = ml * w2 * c - p.m * p.g * c2s2;
+  const T dD4 = 2.0 * p.m * cs;
   d.j10 = (dN2 - d.theta_ddot * dD2) * inv_D2;  // quotient rule: (N' D - N D') / D^2
   d.j11 = 2.0 * ml * w * cs * inv_D2;
   d.j30 = (dN4 - d.x_ddot * dD4) * inv_D4;
@@ -118,15 +123,20 @@ SASC_ALWAYS_INLINE Derivatives evaluate(const CartPoleParams& p, const State& x,
   return d;
 }
 
+template <bool kWithJacobians>
+SASC_ALWAYS_INLINE Derivatives<double> evaluate(const CartPoleParams& p, const State& x, double u) noexcept {
+  return evaluate<kWithJacobians, double>(p, x(0), x(1), u);
+}
+
 }  // namespace detail
 
 inline State CartPole::continuous(const State& x, double u) const noexcept {
-  const detail::Derivatives d = detail::evaluate<false>(p_, x, u);
+  const detail::Derivatives<double> d = detail::evaluate<false>(p_, x, u);
   return State(x(1), d.theta_ddot, x(3), d.x_ddot);
 }
 
 inline void CartPole::continuous_jacobians(const State& x, double u, MatXX& Jx, State& Ju) const noexcept {
-  const detail::Derivatives d = detail::evaluate<true>(p_, x, u);
+  const detail::Derivatives<double> d = detail::evaluate<true>(p_, x, u);
   Jx << 0.0, 1.0, 0.0, 0.0,  //
       d.j10, d.j11, 0.0, 0.0,  //
       0.0, 0.0, 0.0, 1.0,      //
@@ -137,15 +147,54 @@ inline void CartPole::continuous_jacobians(const State& x, double u, MatXX& Jx, 
 SASC_ALWAYS_INLINE State CartPole::step(const State& x, double u) const noexcept {
   if (p_.integrator != Integrator::kEuler) return step_rk4(x, u);
   const double h = p_.tau;
-  const detail::Derivatives d = detail::evaluate<false>(p_, x, u);  // eqs. (15)-(18)
+  const detail::Derivatives<double> d = detail::evaluate<false>(p_, x, u);  // eqs. (15)-(18)
   return State(x(0) + h * x(1), x(1) + h * d.theta_ddot, x(2) + h * x(3), x(3) + h * d.x_ddot);
+}
+
+SASC_ALWAYS_INLINE void CartPole::step_pair(const State& xa, const State& xb, double u, State& fa,
+                                            State& fb) const noexcept {
+  if (p_.integrator != Integrator::kEuler) {
+    const State a = step_rk4(xa, u), b = step_rk4(xb, u);
+    fa = a;
+    fb = b;
+    return;
+  }
+  const double h = p_.tau;
+  const detail::Derivatives<Eigen::Array2d> d =
+      detail::evaluate<false, Eigen::Array2d>(p_, Eigen::Array2d(xa(0), xb(0)), Eigen::Array2d(xa(1), xb(1)), u);
+  const State a(xa(0) + h * xa(1), xa(1) + h * d.theta_ddot(0), xa(2) + h * xa(3), xa(3) + h * d.x_ddot(0));
+  const State b(xb(0) + h * xb(1), xb(1) + h * d.theta_ddot(1), xb(2) + h * xb(3), xb(3) + h * d.x_ddot(1));
+  fa = a;
+  fb = b;
+}
+
+SASC_ALWAYS_INLINE void CartPole::step_pair_jacobians(const State& xa, const State& xb, double u, State& fa,
+                                                      State& fb, MatXX& Ab, State& Bb) const noexcept {
+  if (p_.integrator != Integrator::kEuler) {
+    const State a = step_rk4(xa, u);
+    step_jacobians_rk4(xb, u, fb, Ab, Bb);
+    fa = a;
+    return;
+  }
+  const double h = p_.tau;
+  const detail::Derivatives<Eigen::Array2d> d =
+      detail::evaluate<true, Eigen::Array2d>(p_, Eigen::Array2d(xa(0), xb(0)), Eigen::Array2d(xa(1), xb(1)), u);
+  const State a(xa(0) + h * xa(1), xa(1) + h * d.theta_ddot(0), xa(2) + h * xa(3), xa(3) + h * d.x_ddot(0));
+  const State b(xb(0) + h * xb(1), xb(1) + h * d.theta_ddot(1), xb(2) + h * xb(3), xb(3) + h * d.x_ddot(1));
+  Ab << 1.0, h, 0.0, 0.0,                           //
+      h * d.j10(1), 1.0 + h * d.j11(1), 0.0, 0.0,  //
+      0.0, 0.0, 1.0, h,                            //
+      h * d.j30(1), h * d.j31(1), 0.0, 1.0;
+  Bb = State(0.0, h * d.b1(1), 0.0, h * d.b3(1));
+  fa = a;
+  fb = b;
 }
 
 SASC_ALWAYS_INLINE void CartPole::step_jacobians(const State& x, double u, State& next, MatXX& A,
                                                  State& B) const noexcept {
   if (p_.integrator != Integrator::kEuler) return step_jacobians_rk4(x, u, next, A, B);
   const double h = p_.tau;
-  const detail::Derivatives d = detail::evaluate<true>(p_, x, u);
+  const detail::Derivatives<double> d = detail::evaluate<true>(p_, x, u);
   next = State(x(0) + h * x(1), x(1) + h * d.theta_ddot, x(2) + h * x(3), x(3) + h * d.x_ddot);
   A << 1.0, h, 0.0, 0.0,                        //
       h * d.j10, 1.0 + h * d.j11, 0.0, 0.0,     //

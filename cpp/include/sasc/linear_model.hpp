@@ -21,6 +21,12 @@ class LinearModel {
     A = A_;
     B = B_;
   }
+  /// Two steps under the same control (the plant and the prediction), as CartPole::step_pair.
+  void step_pair(const State& xa, const State& xb, double u, State& fa, State& fb) const noexcept {
+    const State a = step(xa, u), b = step(xb, u);
+    fa = a;
+    fb = b;
+  }
   const MatXX& A() const noexcept { return A_; }
   const State& B() const noexcept { return B_; }
 

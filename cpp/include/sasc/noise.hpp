@@ -15,13 +15,15 @@ namespace detail {
 
 /// Tables of the ziggurat method for the standard normal with 128 layers, in the double-precision
 /// form of Doornik (2005, "An improved ziggurat method to generate normal random samples"):
-/// x[i] are the layer edges, ratio[i] = x[i+1] / x[i] the fast-path acceptance bounds.
+/// x[i] are the layer edges, ratio[i] = x[i+1] / x[i] the fast-path acceptance bounds and
+/// f[i] = exp(-x[i]^2 / 2) the density at the edges (for the wedge test).
 struct Ziggurat {
   static constexpr int kLayers = 128;
   static constexpr double kR = 3.442619855899;       // start of the tail
   static constexpr double kV = 9.91256303526217e-3;  // area of each layer
   double x[kLayers + 1];
   double ratio[kLayers];
+  double f[kLayers + 1];
   Ziggurat();
 };
 extern const Ziggurat kZiggurat;  ///< built once at load time (noise.cpp)
@@ -61,6 +63,10 @@ class Rng {
     if (std::abs(u) < detail::kZiggurat.ratio[i]) return u * detail::kZiggurat.x[i];
     return normal_slow(bits);
   }
+  /// n standard normals into out, the same numbers as n calls of normal(), with the generator's
+  /// state held in registers for the whole block (the Monte Carlo profile showed each inline
+  /// normal() loading and storing it).
+  void normals(double* out, int n) noexcept;
 
  private:
   /// The rest of the ziggurat for a draw that missed the fast path: the tail, the wedges, and the
@@ -86,19 +92,33 @@ class NoiseModel {
   const NoiseParams& params() const noexcept { return p_; }
   State sample_w(Rng& rng) const noexcept {
     State z;
-    for (int i = 0; i < kNx; ++i) z(i) = rng.normal();
+    rng.normals(z.data(), kNx);
     return Lw_ * z;
+  }
+  /// G w(k) drawn directly through the factor G L_w (one product instead of two; the Monte Carlo
+  /// episodes use it, the SASC draw keeps w itself).
+  State sample_Gw(Rng& rng) const noexcept {
+    State z;
+    rng.normals(z.data(), kNx);
+    return GLw_ * z;
+  }
+  /// G w(k) and then eta(k + 1) in one block of six normals (the order of sample_Gw, sample_eta).
+  void sample_Gw_eta(Rng& rng, State& Gw, Output& eta) const noexcept {
+    Eigen::Matrix<double, kNx + kNy, 1> z;
+    rng.normals(z.data(), kNx + kNy);
+    Gw.noalias() = GLw_ * z.head<kNx>();
+    eta.noalias() = Leta_ * z.tail<kNy>();
   }
   Output sample_eta(Rng& rng) const noexcept {
     Output z;
-    for (int i = 0; i < kNy; ++i) z(i) = rng.normal();
+    rng.normals(z.data(), kNy);
     return Leta_ * z;
   }
   State sample_x0(const State& x0bar, Rng& rng) const noexcept;
 
  private:
   NoiseParams p_;
-  MatXX Lw_, L0_;
+  MatXX Lw_, L0_, GLw_;
   MatYY Leta_;
 };
 
@@ -122,5 +142,30 @@ struct NoiseDraw {
 /// trajectory is the raw model output: it is not finite when the model overflows (callers check).
 void simulate(const CartPole& model, const MatXX& G, const NoiseDraw& draw, const Eigen::Ref<const Eigen::VectorXd>& u,
               Trajectory<State>& x, Trajectory<Output>& y);
+
+inline void Rng::normals(double* out, int n) noexcept {
+  std::uint64_t s0 = s_[0], s1 = s_[1], s2 = s_[2], s3 = s_[3];
+  for (int j = 0; j < n; ++j) {
+    // xoshiro256++ as in next(), on locals
+    const std::uint64_t bits = detail::rotl(s0 + s3, 23) + s0;
+    const std::uint64_t t = s1 << 17;
+    s2 ^= s0;
+    s3 ^= s1;
+    s1 ^= s2;
+    s0 ^= s3;
+    s2 ^= t;
+    s3 = detail::rotl(s3, 45);
+    const int i = static_cast<int>(bits & 0x7F);
+    const double u = 2.0 * ((detail::top53(bits) + 0.5) * 0x1.0p-53) - 1.0;
+    if (std::abs(u) < detail::kZiggurat.ratio[i]) {
+      out[j] = u * detail::kZiggurat.x[i];
+      continue;
+    }
+    s_[0] = s0, s_[1] = s1, s_[2] = s2, s_[3] = s3;
+    out[j] = normal_slow(bits);
+    s0 = s_[0], s1 = s_[1], s2 = s_[2], s3 = s_[3];
+  }
+  s_[0] = s0, s_[1] = s1, s_[2] = s2, s_[3] = s3;
+}
 
 }  // namespace sasc

@@ -6,6 +6,14 @@
 #include <functional>
 #include <vector>
 
+/// For the few small functions of the hot loops that GCC leaves out of line even with link-time
+/// optimisation (the model evaluation, sin_cos); the profile showed the calls themselves.
+#if defined(__GNUC__) || defined(__clang__)
+#define SASC_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define SASC_ALWAYS_INLINE inline
+#endif
+
 namespace sasc {
 
 /// State dimension: x = (theta, theta_dot, x_cart, x_cart_dot), paper eq. (13).
