@@ -176,3 +176,38 @@ TEST(CartPole, EulerCurvatureMatchesCentralDifferencesOfTheJacobians) {
   rk4.integrator = Integrator::kRk4;
   EXPECT_THROW(CartPole(rk4).euler_curvature(State::Zero(), 0.0), std::logic_error);
 }
+
+TEST(CartPole, PairedEvaluationEqualsTwoSingleOnesBitForBit) {
+  // step_pair / step_pair_jacobians (the plant and the prediction in SSE2 lanes) must change no
+  // result: each lane equals the scalar step / step_jacobians exactly, for Euler and RK4, and for
+  // angles past sin_cos's fast range (one lane fast, one through libm).
+  using namespace sasc;
+  std::mt19937_64 gen(5);
+  std::uniform_real_distribution<double> ang(-4.0, 4.0), vel(-6.0, 6.0), force(-30.0, 30.0);
+  for (Integrator integrator : {Integrator::kEuler, Integrator::kRk4}) {
+    CartPoleParams params;
+    params.integrator = integrator;
+    const CartPole model(params);
+    for (int trial = 0; trial < 2000; ++trial) {
+      State xa(ang(gen), vel(gen), vel(gen), vel(gen)), xb(ang(gen), vel(gen), vel(gen), vel(gen));
+      if (trial % 100 == 0) xa(0) = 3e5;  // beyond kSinCosFastLimit
+      const double u = force(gen);
+      State fa, fb, ga, gb, Bb, Bref, next;
+      MatXX Ab, Aref;
+      model.step_pair(xa, xb, u, fa, fb);
+      EXPECT_EQ(fa, model.step(xa, u)) << trial;
+      EXPECT_EQ(fb, model.step(xb, u)) << trial;
+      model.step_pair_jacobians(xa, xb, u, ga, gb, Ab, Bb);
+      model.step_jacobians(xb, u, next, Aref, Bref);
+      EXPECT_EQ(ga, model.step(xa, u)) << trial;
+      EXPECT_EQ(gb, next) << trial;
+      EXPECT_EQ(Ab, Aref) << trial;
+      EXPECT_EQ(Bb, Bref) << trial;
+      // Outputs may alias inputs.
+      State xa2 = xa, xb2 = xb;
+      model.step_pair(xa2, xb2, u, xa2, xb2);
+      EXPECT_EQ(xa2, fa);
+      EXPECT_EQ(xb2, fb);
+    }
+  }
+}

@@ -66,3 +66,19 @@ TEST(SinCos, LargeAndNonFiniteArgumentsGoToLibm) {
   sasc::sin_cos(std::numeric_limits<double>::infinity(), s, c);
   EXPECT_TRUE(std::isnan(s) && std::isnan(c));
 }
+
+TEST(SinCos, TwoLaneVersionEqualsTheScalarOneBitForBit) {
+  std::mt19937_64 gen(3);
+  std::uniform_real_distribution<double> dist(-50.0, 50.0);
+  for (int i = 0; i < 100000; ++i) {
+    const Eigen::Array2d x(dist(gen), i % 1000 == 0 ? 2e5 : dist(gen));
+    Eigen::Array2d s, c;
+    sasc::sin_cos(x, s, c);
+    for (int lane = 0; lane < 2; ++lane) {
+      double s1, c1;
+      sasc::sin_cos(x(lane), s1, c1);
+      ASSERT_EQ(s(lane), s1) << x(lane);
+      ASSERT_EQ(c(lane), c1) << x(lane);
+    }
+  }
+}
