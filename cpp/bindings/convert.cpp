@@ -143,7 +143,10 @@ SascProblem read_problem(const CartPoleParams& model, const py::object& x0, int 
   p.N = N;
   p.Q = as_matrix(Q, "Q", 4, 4);
   p.R = R;
-  p.S = as_matrix(S, "S", 4, 4);
+  if (S.is_none())
+    p.S_from_dare = true;  // the Riccati solution P, solved by the solver itself
+  else
+    p.S = as_matrix(S, "S", 4, 4);
   return p;
 }
 

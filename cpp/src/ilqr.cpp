@@ -15,7 +15,7 @@ IlqrSolver::IlqrSolver(const SascProblem& problem, const IlqrSettings& settings)
   require_finite("x0", problem_.x0bar);
   require_positive("R", problem_.R);
   require_covariance("Q", problem_.Q, kNx, false);
-  require_covariance("S", problem_.S, kNx, false);
+  if (!problem_.S_from_dare) require_covariance("S", problem_.S, kNx, false);
   require_iterations("max_iter", settings_.max_iter);
   require_positive("tol", settings_.tol);
   require_positive("mu_init", settings_.mu_init);
@@ -31,7 +31,13 @@ IlqrSolver::IlqrSolver(const SascProblem& problem, const IlqrSettings& settings)
     const LqrSolution lqr = solve_dare(A, B, problem_.Q, 2.0 * problem_.R);
     lqr_ok_ = lqr.converged && lqr.K.allFinite();
     if (lqr_ok_) K_lqr_ = lqr.K;
+    if (lqr_ok_ && problem_.S_from_dare) problem_.S = lqr.P;
   }
+  if (problem_.S_from_dare && !lqr_ok_)
+    throw std::invalid_argument(
+        "S: S is None, which means the Riccati solution P, but the Riccati equation at the upright equilibrium did "
+        "not converge for this model and Q, R; pass S explicitly");
+  if (problem_.S_from_dare) require_covariance("S", problem_.S, kNx, false);
   const int N = problem_.N;
   x_.assign(N + 1, State::Zero());
   x_new_.assign(N + 1, State::Zero());

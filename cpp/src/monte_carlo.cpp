@@ -115,6 +115,8 @@ MonteCarloResult run_monte_carlo(const Model& model, const SascProblem& problem,
   require_finite("x0", problem.x0bar);
   require_positive("R", problem.R);
   require_covariance("Q", problem.Q, kNx, false);
+  if (problem.S_from_dare)
+    throw std::invalid_argument("S: the Monte Carlo runner needs the terminal weight itself (S_from_dare is not supported)");
   require_covariance("S", problem.S, kNx, false);
   policy.validate(N);
   const NoiseModel noise(problem.noise);

@@ -93,6 +93,7 @@ SascSolver::SascSolver(const SascProblem& problem, const SascSettings& settings)
       lqr_(upright_lqr(model_, problem.Q, problem.R)) {
   require_finite("x0", problem_.x0bar);
   require_positive("R", problem_.R);
+  if (problem_.S_from_dare) problem_.S = lqr_.P;
   require_covariance("S", problem_.S, kNx, false);
   if (settings_.variant != Variant::kStabilized && settings_.variant != Variant::kOpenLoop)
     throw std::invalid_argument("variant must be stabilized or open_loop, got the value " +

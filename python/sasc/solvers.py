@@ -37,7 +37,7 @@ def _sasc_solver(problem: Problem, *, noise: str, random_x0: bool, seed: int) ->
     s = problem.settings
     solver = _core.SascSolver(
         model=problem.model(), G=problem.G, Q_w=problem.Q_w, R_eta=problem.R_eta, M0=problem.M0, x0=problem.x0,
-        N=problem.N, Q=problem.Q, R=problem.R, S=problem.terminal_weight(), variant=s.variant,
+        N=problem.N, Q=problem.Q, R=problem.R, S=problem.S, variant=s.variant,
         step_rule=s.step_rule, estimator_step=s.estimator_step, gain=s.gain, estimator_gain=s.estimator_gain,
         a1=s.a1, a2=s.a2, spall_A=s.spall_A, spall_alpha=s.spall_alpha, eps=s.eps, max_iter=s.max_iter,
         noise=noise, random_x0=random_x0, seed=seed, anderson_depth=s.anderson_depth)
@@ -235,7 +235,7 @@ def ilqr(problem: Problem, u_init: np.ndarray | None = None, *, max_iter: int = 
     tol = _check_real("tol", tol, positive=True)
     second_order = _check_bool("second_order", second_order)
     solver = _core.IlqrSolver(model=problem.model(), x0=problem.x0, N=problem.N, Q=problem.Q, R=problem.R,
-                              S=problem.terminal_weight(), max_iter=max_iter, tol=tol, second_order=second_order)
+                              S=problem.S, max_iter=max_iter, tol=tol, second_order=second_order)
     solver.solve(u_init)
     return IlqrResult(x=solver.x, u=solver.u, K=solver.K, cost=solver.cost,
                       cost_history=np.asarray(solver.cost_history), iterations=solver.iterations,

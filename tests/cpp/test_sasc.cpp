@@ -111,6 +111,25 @@ TEST(Sasc, AndersonReachesThePlainIterationsFixedPointInFewerPasses) {
   }
 }
 
+TEST(Sasc, TerminalWeightFromTheDareEqualsPassingP) {
+  // S_from_dare (Python's S = None) solves the DARE in the solver; the result is the one with
+  // S = P passed in, bit for bit, for SASC and iLQR.
+  const SascProblem with_p = paper_problem();
+  SascProblem from_dare = with_p;
+  from_dare.S = MatXX::Zero();  // ignored
+  from_dare.S_from_dare = true;
+  SascSolver a(with_p, defaults()), b(from_dare, defaults());
+  a.solve();
+  b.solve();
+  EXPECT_EQ(a.pass().cost, b.pass().cost);
+  EXPECT_EQ(a.v(), b.v());
+  IlqrSolver c(with_p), d(from_dare);
+  c.solve();
+  d.solve();
+  EXPECT_EQ(c.cost(), d.cost());
+  EXPECT_EQ(c.u(), d.u());
+}
+
 TEST(Sasc, AndersonDepthOutOfRangeIsRejectedByName) {
   const SascProblem p = paper_problem();
   for (int depth : {-1, 9}) {

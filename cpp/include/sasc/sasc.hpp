@@ -27,6 +27,9 @@ struct SascProblem {
   MatXX Q = Eigen::Vector4d(10.0, 1.0, 100.0, 1.0).asDiagonal();
   double R = 0.1;
   MatXX S = Eigen::Vector4d(10.0, 1.0, 100.0, 1.0).asDiagonal();
+  /// Use the DARE solution P at the upright equilibrium as S (S is then ignored): the Python
+  /// layer's S = None, solved once in the solver instead of once more before it.
+  bool S_from_dare = false;
 };
 
 enum class Variant {
