@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <functional>
@@ -16,6 +17,7 @@
 #include "sasc/lqr.hpp"
 #include "sasc/monte_carlo.hpp"
 #include "sasc/sasc.hpp"
+#include "sasc/trig.hpp"
 
 using namespace sasc;
 
@@ -106,6 +108,71 @@ int main(int argc, char** argv) {
       }
     });
     report("rollout_costate_floor", "us", 1e6, s, repeats, inner, "N=100");
+  }
+  for (bool libm : {false, true}) {
+    // The same floor written out by hand in plain scalar C++ (one function, fixed arrays, no Eigen,
+    // the paper's diagonal Q), with sasc::sin_cos or libm's sin and cos: how far the Eigen version
+    // and the full pass are from what the hardware does for this arithmetic.
+    const std::string name = std::string("rollout_costate_floor_plain_c") + (libm ? "_libm" : "");
+    if (!wanted(name)) continue;
+    constexpr int N = 100;
+    static double x[N + 1][4], A[N][4][4], B[N][4], pc[N + 1][4], u[N], g[N];
+    for (double& uk : u) uk = 0.1;
+    const double Qd[4] = {10, 1, 100, 1}, R = p.R, M = p.model.M, m = p.model.m, l = p.model.l, grav = p.model.g,
+                 h = p.model.tau;
+    const int inner = 2000;
+    const Stats s = time_it(repeats, inner, [&] {
+      for (int it = 0; it < inner; ++it) {
+        for (int i = 0; i < 4; ++i) x[0][i] = p.x0bar(i);
+        for (int k = 0; k < N; ++k) {
+          const double th = x[k][0], w = x[k][1];
+          double sn, c;
+          if (libm) {
+            sn = std::sin(th);
+            c = std::cos(th);
+          } else {
+            sin_cos(th, sn, c);
+          }
+          const double Mm = M + m, ml = m * l, cs = c * sn, w2 = w * w, uk = u[k];
+          const double N2 = uk * c - Mm * grav * sn + ml * w2 * cs, iD2 = 1.0 / (ml * c * c - Mm * l);
+          const double N4 = uk + ml * w2 * sn - m * grav * cs, iD4 = 1.0 / (Mm - m * c * c);
+          const double a2 = N2 * iD2, a4 = N4 * iD4;
+          x[k + 1][0] = th + h * w;
+          x[k + 1][1] = w + h * a2;
+          x[k + 1][2] = x[k][2] + h * x[k][3];
+          x[k + 1][3] = x[k][3] + h * a4;
+          const double c2s2 = c * c - sn * sn;
+          const double dN2 = -uk * sn - Mm * grav * c + ml * w2 * c2s2, dD2 = -2 * ml * cs;
+          const double dN4 = ml * w2 * c - m * grav * c2s2, dD4 = 2 * m * cs;
+          double(*a)[4] = A[k];
+          for (int i = 0; i < 4; ++i)
+            for (int j = 0; j < 4; ++j) a[i][j] = i == j ? 1.0 : 0.0;
+          a[0][1] = h;
+          a[2][3] = h;
+          a[1][0] = h * (dN2 - a2 * dD2) * iD2;
+          a[1][1] = 1 + h * 2 * ml * w * cs * iD2;
+          a[3][0] = h * (dN4 - a4 * dD4) * iD4;
+          a[3][1] = h * 2 * ml * w * sn * iD4;
+          B[k][0] = 0;
+          B[k][1] = h * c * iD2;
+          B[k][2] = 0;
+          B[k][3] = h * iD4;
+        }
+        for (int i = 0; i < 4; ++i) pc[N][i] = Qd[i] * x[N][i];
+        for (int k = N - 1; k >= 0; --k) {
+          double gk = 2 * R * u[k];
+          for (int i = 0; i < 4; ++i) gk += B[k][i] * pc[k + 1][i];
+          g[k] = gk;
+          for (int i = 0; i < 4; ++i) {
+            double v = Qd[i] * x[k][i];
+            for (int j = 0; j < 4; ++j) v += A[k][j][i] * pc[k + 1][j];
+            pc[k][i] = v;
+          }
+        }
+        g_sink = g_sink + g[0];
+      }
+    });
+    report(name, "us", 1e6, s, repeats, inner, "N=100");
   }
   if (wanted("forward_backward_pass")) {
     SascSolver solver(p, paper_settings(NoiseMode::kNone));
