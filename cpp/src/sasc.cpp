@@ -351,8 +351,16 @@ SascStatus SascSolver::solve() {
     double dv = control_step(work(), i, a2);
     if (anderson_active()) dv = std::max(dv, anderson_step());
     // The step must leave v finite and within `explode`; otherwise this pass is not accepted.
-    const std::string bad_v = scan("the control parameter v", [&](int k) { return std::abs(v_(k) - step_(k)); }, N,
-                                   settings_.explode);
+    const auto v_problem = [&] {
+      return scan("the control parameter v", [&](int k) { return std::abs(v_(k) - step_(k)); }, N, settings_.explode);
+    };
+    std::string bad_v = v_problem();
+    if (!bad_v.empty() && anderson_active()) {
+      // An extrapolation too far: forget the history and take the plain step instead.
+      aa_count_ = aa_head_ = 0;
+      dv = control_step(work(), i, a2);
+      bad_v = v_problem();
+    }
     if (!bad_v.empty()) {
       status_ = SascStatus::kDiverged;
       message_ = "diverged at iteration " + std::to_string(i + 1) + ": after the control step (46) " + bad_v +
