@@ -178,7 +178,10 @@ void SascSolver::backward(SascPass& out) const {
     // Costate (38) on the closed loop: Q xbar + (A - BK)' p(k+1), with dL/dx gaining -2R u K'.
     // Equal to Q xbar + A' p(k+1) - grad(k) K', but with only one 4x4 product on the chain from
     // p(k+1) to p(k); A - BK does not depend on p and overlaps with the previous step.
-    const MatXX A_cl = out.A[k] - out.B[k] * K_;
+    // A - BK in row-major order, so that its transpose times p(k+1) is a sum of packed columns:
+    // as dot products the entries of p(k) were written one by one and read back as packets one
+    // step later, which stalled store forwarding (perf annotate: 40% of the sweep).
+    const Eigen::Matrix<double, kNx, kNx, Eigen::RowMajor> A_cl = out.A[k] - out.B[k] * K_;
     out.p[k] = out.Q_xbar[k] - (r2 * out.u(k)) * Kt;
     out.p[k].noalias() += A_cl.transpose() * out.p[k + 1];
   }

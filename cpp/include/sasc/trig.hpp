@@ -88,8 +88,13 @@ SASC_ALWAYS_INLINE void sin_cos(const Eigen::Array2d& x, Eigen::Array2d& s, Eige
   const Eigen::Array2d r = (x - q * kPio2Hi) - q * kPio2Lo;
   Eigen::Array2d sr, cr;
   sin_cos_kernel(r, sr, cr);
-  by_quadrant(quadrant(t(0)), sr(0), cr(0), s(0), c(0));
-  by_quadrant(quadrant(t(1)), sr(1), cr(1), s(1), c(1));
+  // Lane by lane into scalars, then one pair each: writing s(0), s(1) separately and reading s
+  // back as a packet stalled store forwarding (perf annotate: a fifth of a Monte Carlo step).
+  double s0, c0, s1, c1;
+  by_quadrant(quadrant(t(0)), sr(0), cr(0), s0, c0);
+  by_quadrant(quadrant(t(1)), sr(1), cr(1), s1, c1);
+  s = Eigen::Array2d(s0, s1);
+  c = Eigen::Array2d(c0, c1);
 }
 
 }  // namespace sasc
