@@ -37,7 +37,7 @@ inline double top53(std::uint64_t bits) noexcept { return static_cast<double>(st
 
 /// xoshiro256++ seeded through splitmix64; normals by the ziggurat method. Written out so the same
 /// seed gives the same numbers on every compiler and standard library. The generator and the
-/// ziggurat's fast path are inline: the Monte Carlo profile showed the calls (about 120
+/// ziggurat's fast path are inline: the Monte Carlo profile showed the calls (about 60
 /// instructions per normal) at over a third of an episode.
 class Rng {
  public:
