@@ -33,16 +33,16 @@ Rng::Rng(std::uint64_t seed) noexcept {
 namespace detail {
 
 Ziggurat::Ziggurat() {
-  double f = std::exp(-0.5 * kR * kR);
-  x[0] = kV / f;
+  double density = std::exp(-0.5 * kR * kR);
+  x[0] = kV / density;
   x[1] = kR;
   x[kLayers] = 0.0;
   for (int i = 2; i < kLayers; ++i) {
-    x[i] = std::sqrt(-2.0 * std::log(kV / x[i - 1] + f));
-    f = std::exp(-0.5 * x[i] * x[i]);
+    x[i] = std::sqrt(-2.0 * std::log(kV / x[i - 1] + density));
+    density = std::exp(-0.5 * x[i] * x[i]);
   }
   for (int i = 0; i < kLayers; ++i) ratio[i] = x[i + 1] / x[i];
-  for (int i = 0; i <= kLayers; ++i) this->f[i] = std::exp(-0.5 * x[i] * x[i]);
+  for (int i = 0; i <= kLayers; ++i) f[i] = std::exp(-0.5 * x[i] * x[i]);
 }
 
 const Ziggurat kZiggurat;

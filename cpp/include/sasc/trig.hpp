@@ -16,9 +16,6 @@ namespace sasc {
 /// std::sin and std::cos.
 inline constexpr double kSinCosFastLimit = 1e5;
 
-/// s = sin(x), c = cos(x). For |x| <= kSinCosFastLimit: Cody-Waite reduction by pi/2 in two parts
-/// (the first with 33 significant bits, so that n * part is exact) and fdlibm's minimax kernels on
-/// |r| <= pi/4; the absolute error is below 2.3e-16 (tests/cpp/test_trig.cpp compares it with libm).
 namespace detail {
 constexpr double kTwoOverPi = 6.36619772367581382433e-01;
 constexpr double kPio2Hi = 1.57079632673412561417e+00;  // pi/2 to 33 bits
@@ -58,6 +55,9 @@ inline void by_quadrant(unsigned q, double sr, double cr, double& s, double& c) 
 }
 }  // namespace detail
 
+/// s = sin(x), c = cos(x). For |x| <= kSinCosFastLimit: Cody-Waite reduction by pi/2 in two parts
+/// (the first with 33 significant bits, so that n * part is exact) and fdlibm's minimax kernels on
+/// |r| <= pi/4; the absolute error is below 2.3e-16 (tests/cpp/test_trig.cpp compares it with libm).
 SASC_ALWAYS_INLINE void sin_cos(double x, double& s, double& c) noexcept {
   if (!(std::abs(x) <= kSinCosFastLimit)) {
     s = std::sin(x);
