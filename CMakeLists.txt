@@ -28,11 +28,12 @@ if(SASC_SANITIZE AND SASC_FUZZ)
   message(FATAL_ERROR "SASC_SANITIZE and SASC_FUZZ are separate builds: the fuzz build has its own sanitizers")
 endif()
 
-# Link-time optimisation lets the model's small functions inline into the solvers' loops across
-# translation units (measured 10-15% on a SASC solve and a Monte Carlo batch, bench/README.md).
-# On by default; the test builds turn it off (-DSASC_LTO=OFF) since every LTO link re-optimises
-# the whole core, which costs CI minutes and changes nothing the tests check.
-option(SASC_LTO "Link-time optimisation in Release builds" ON)
+# Link-time optimisation. Off by default: an LTO build of the Python module (GCC 12.2) returned
+# RK4 Jacobians off by 1e-3 relative after an unrelated change to sasc.hpp (tests/python/
+# test_model.py caught it), while the same sources without LTO, and C++ LTO builds of the same
+# code, were right; the cause is not found yet. Since the model, sin_cos and the generator became
+# inline in the headers, LTO gains little (bench/README.md: within 10% on every case).
+option(SASC_LTO "Link-time optimisation in Release builds (see the comment above before turning it on)" OFF)
 include(CheckIPOSupported)
 check_ipo_supported(RESULT _sasc_ipo LANGUAGES CXX)
 if(_sasc_ipo AND SASC_LTO)

@@ -21,6 +21,7 @@ GainSequence gain(const std::string& schedule, double a, double A, double alpha)
 py::dict history_dict(const std::vector<IterationRecord>& h) {
   const auto n = static_cast<py::ssize_t>(h.size());
   py::array_t<double> cost(n), grad(n), dx(n), du(n), dv(n), a1(n), a2(n), mse(n);
+  py::array_t<int> mixing(n);
   for (py::ssize_t i = 0; i < n; ++i) {
     cost.mutable_data()[i] = h[i].cost;
     grad.mutable_data()[i] = h[i].grad_norm;
@@ -30,6 +31,7 @@ py::dict history_dict(const std::vector<IterationRecord>& h) {
     a1.mutable_data()[i] = h[i].a1;
     a2.mutable_data()[i] = h[i].a2;
     mse.mutable_data()[i] = h[i].mse;
+    mixing.mutable_data()[i] = h[i].mixing;
   }
   py::dict d;
   d["cost"] = cost;
@@ -40,6 +42,7 @@ py::dict history_dict(const std::vector<IterationRecord>& h) {
   d["a1"] = a1;
   d["a2"] = a2;
   d["mse"] = mse;
+  d["mixing"] = mixing;
   return d;
 }
 

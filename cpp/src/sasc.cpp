@@ -229,6 +229,7 @@ double SascSolver::anderson_step() {
   aa_has_prev_ = true;
   if (restart) aa_count_ = aa_head_ = 0;
   const int c = aa_count_;
+  aa_used_ = 0;
   if (c == 0) return step_.cwiseAbs().maxCoeff();
   // Normal equations of the least squares, with a relative ridge so that nearly parallel columns
   // (late in the iteration) stay solvable. Column dot products: no temporaries, no allocation.
@@ -249,6 +250,7 @@ double SascSolver::anderson_step() {
   }
   // step = -(f - (dV + dF) gamma) = step_ + (dV + dF) gamma, accumulated column by column.
   for (int a = 0; a < c; ++a) step_ += aa_gamma_(a) * (aa_dv_.col(a) + aa_df_.col(a));
+  aa_used_ = c;
   return step_.cwiseAbs().maxCoeff();
 }
 
@@ -352,6 +354,7 @@ SascStatus SascSolver::solve() {
     // dv: the larger of the plain step (46) and the step taken, so that a short accelerated step
     // alone never counts as convergence.
     double dv = control_step(work(), i, a2);
+    aa_used_ = 0;
     if (anderson_active()) dv = std::max(dv, anderson_step());
     // The step must leave v finite and within `explode`; otherwise this pass is not accepted.
     const auto v_problem = [&] {
@@ -360,7 +363,7 @@ SascStatus SascSolver::solve() {
     std::string bad_v = v_problem();
     if (!bad_v.empty() && anderson_active()) {
       // An extrapolation too far: forget the history and take the plain step instead.
-      aa_count_ = aa_head_ = 0;
+      aa_count_ = aa_head_ = aa_used_ = 0;
       dv = control_step(work(), i, a2);
       bad_v = v_problem();
     }
@@ -373,7 +376,7 @@ SascStatus SascSolver::solve() {
     v_ -= step_;  // eq. (46)
     last_ = 1 - last_;
     iterations_ = i + 1;
-    history_.push_back(IterationRecord{last().cost, grad_norm, dx, du, dv, a1, a2, mse_measured()});
+    history_.push_back(IterationRecord{last().cost, grad_norm, dx, du, dv, a1, a2, mse_measured(), aa_used_});
     if (settings_.noise != NoiseMode::kFresh && dx < settings_.eps && du < settings_.eps && dv < settings_.eps) {
       status_ = SascStatus::kConverged;
       break;

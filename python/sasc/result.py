@@ -32,6 +32,8 @@ class History:
     dv : max_k |step on v(k)| (open loop: on u(k)).
     a1, a2 : gains used.
     mse : mean squared error of y_hat against the measured y.
+    mixing : Anderson acceleration: how many earlier iterates were mixed into the step taken (0: the
+        plain step of eq. 46: the first iteration, a restart, or acceleration off).
     """
 
     cost: np.ndarray
@@ -42,6 +44,7 @@ class History:
     a1: np.ndarray
     a2: np.ndarray
     mse: np.ndarray
+    mixing: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -180,6 +183,9 @@ class Result:
         """Read a file written by `save`."""
         with np.load(path) as data:
             summary = json.loads(str(data["summary"]))
-            history = History(**{f.name: data[f"history_{f.name}"] for f in dataclasses.fields(History)})
+            n_iter = len(data["history_cost"])
+            # Files written before `mixing` existed: no mixing recorded means plain steps.
+            history = History(**{f.name: data[f"history_{f.name}"] if f"history_{f.name}" in data.files
+                                 else np.zeros(n_iter, dtype=int) for f in dataclasses.fields(History)})
             arrays = {k: data[k] for k in data.files if k != "summary" and not k.startswith("history_")}
         return cls(history=history, **arrays, **summary)

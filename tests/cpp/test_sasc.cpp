@@ -107,7 +107,18 @@ TEST(Sasc, AndersonReachesThePlainIterationsFixedPointInFewerPasses) {
       EXPECT_LT((accelerated.v() - plain.v()).cwiseAbs().maxCoeff(), 1e-8) << depth;
       EXPECT_NEAR(accelerated.pass().cost, plain.pass().cost, 1e-9 * plain.pass().cost) << depth;
       EXPECT_LT(accelerated.iterations(), plain.iterations()) << depth;
+      // The history says how many iterates were mixed: none at first, then at most `depth`.
+      const auto& h = accelerated.history();
+      EXPECT_EQ(h.front().mixing, 0);
+      int most = 0;
+      for (const auto& r : h) {
+        EXPECT_GE(r.mixing, 0);
+        EXPECT_LE(r.mixing, depth);
+        most = std::max(most, r.mixing);
+      }
+      EXPECT_EQ(most, depth) << "the history never filled";
     }
+    for (const auto& r : plain.history()) EXPECT_EQ(r.mixing, 0);
   }
 }
 

@@ -112,6 +112,9 @@ def assert_finite(value, where="result"):
             if f.name == "du":
                 assert a.size == 0 or np.isinf(a[0]), where
                 a = a[1:]
+            if f.name == "mixing":  # a count: integers from 0 to the Anderson depth
+                assert np.issubdtype(a.dtype, np.integer) and np.all((a >= 0) & (a <= 8)), where
+                continue
             assert_finite(a, f"{where}.{f.name}")
     elif dataclasses.is_dataclass(value):
         if hasattr(value, "status"):

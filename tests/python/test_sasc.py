@@ -273,3 +273,21 @@ def test_anderson_acceleration_keeps_the_fixed_point_and_cuts_the_passes(paper, 
     slow = sasc.solve(aggressive, 0, noise=noise, anderson_depth=0, a2=0.2)
     assert rescued.status == slow.status == "converged"
     np.testing.assert_allclose(rescued.v, slow.v, atol=1e-6)
+
+
+def test_history_records_the_anderson_mixing_and_old_files_still_load(paper, tmp_path):
+    result = sasc.solve(paper, 0)
+    mixing = result.history.mixing
+    assert mixing.shape == (result.iterations,) and np.issubdtype(mixing.dtype, np.integer)
+    assert mixing[0] == 0 and mixing.max() == paper.settings.anderson_depth
+    fresh = sasc.solve(paper.replace(gain="spall", max_iter=20), 0, noise="fresh")
+    assert np.all(fresh.history.mixing == 0)  # fresh noise: plain SA steps
+    path = tmp_path / "r.npz"
+    result.save(path)
+    np.testing.assert_array_equal(sasc.Result.load(path).history.mixing, mixing)
+    # A file saved before the field existed loads with plain steps recorded.
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files if k != "history_mixing"}
+    old = tmp_path / "old.npz"
+    np.savez(old, **arrays)
+    assert np.all(sasc.Result.load(old).history.mixing == 0)

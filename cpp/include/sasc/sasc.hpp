@@ -84,6 +84,7 @@ struct IterationRecord {
   double dv;         ///< max_k |step on v(k)| (open loop: u(k)): the larger of the plain step (46) and the step taken
   double a1, a2;     ///< gains used
   double mse;        ///< mean squared error of y_hat against the measured y
+  int mixing;        ///< Anderson: earlier iterates mixed into the step taken (0: the plain step of eq. 46)
 };
 
 /// The buffers of one forward/backward pass, sized once.
@@ -177,6 +178,7 @@ class SascSolver {
   SmallVec aa_rhs_, aa_gamma_;
   Eigen::LDLT<SmallMat> aa_ldlt_;
   int aa_count_ = 0, aa_head_ = 0;
+  int aa_used_ = 0;  ///< columns mixed into the last step (0: plain)
   bool aa_has_prev_ = false;
   std::vector<IterationRecord> history_;
   int iterations_ = 0;
