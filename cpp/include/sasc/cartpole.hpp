@@ -128,6 +128,21 @@ SASC_ALWAYS_INLINE Derivatives<double> evaluate(const CartPoleParams& p, const S
   return evaluate<kWithJacobians, double>(p, x(0), x(1), u);
 }
 
+/// One Euler step, eqs. (15)-(18), from the accelerations at x.
+SASC_ALWAYS_INLINE State euler_next(const State& x, double h, double theta_ddot, double x_ddot) noexcept {
+  return State(x(0) + h * x(1), x(1) + h * theta_ddot, x(2) + h * x(3), x(3) + h * x_ddot);
+}
+
+/// A = I + h d xdot/dx and B = h d xdot/du of the Euler step, from the nonzero entries.
+SASC_ALWAYS_INLINE void euler_jacobians(double h, double j10, double j11, double j30, double j31, double b1, double b3,
+                                        MatXX& A, State& B) noexcept {
+  A << 1.0, h, 0.0, 0.0,                  //
+      h * j10, 1.0 + h * j11, 0.0, 0.0,   //
+      0.0, 0.0, 1.0, h,                   //
+      h * j30, h * j31, 0.0, 1.0;
+  B = State(0.0, h * b1, 0.0, h * b3);
+}
+
 }  // namespace detail
 
 inline State CartPole::continuous(const State& x, double u) const noexcept {
@@ -147,8 +162,8 @@ inline void CartPole::continuous_jacobians(const State& x, double u, MatXX& Jx, 
 SASC_ALWAYS_INLINE State CartPole::step(const State& x, double u) const noexcept {
   if (p_.integrator != Integrator::kEuler) return step_rk4(x, u);
   const double h = p_.tau;
-  const detail::Derivatives<double> d = detail::evaluate<false>(p_, x, u);  // eqs. (15)-(18)
-  return State(x(0) + h * x(1), x(1) + h * d.theta_ddot, x(2) + h * x(3), x(3) + h * d.x_ddot);
+  const detail::Derivatives<double> d = detail::evaluate<false>(p_, x, u);
+  return detail::euler_next(x, h, d.theta_ddot, d.x_ddot);  // eqs. (15)-(18)
 }
 
 SASC_ALWAYS_INLINE void CartPole::step_pair(const State& xa, const State& xb, double u, State& fa,
@@ -162,8 +177,8 @@ SASC_ALWAYS_INLINE void CartPole::step_pair(const State& xa, const State& xb, do
   const double h = p_.tau;
   const detail::Derivatives<Eigen::Array2d> d =
       detail::evaluate<false, Eigen::Array2d>(p_, Eigen::Array2d(xa(0), xb(0)), Eigen::Array2d(xa(1), xb(1)), u);
-  const State a(xa(0) + h * xa(1), xa(1) + h * d.theta_ddot(0), xa(2) + h * xa(3), xa(3) + h * d.x_ddot(0));
-  const State b(xb(0) + h * xb(1), xb(1) + h * d.theta_ddot(1), xb(2) + h * xb(3), xb(3) + h * d.x_ddot(1));
+  const State a = detail::euler_next(xa, h, d.theta_ddot(0), d.x_ddot(0));
+  const State b = detail::euler_next(xb, h, d.theta_ddot(1), d.x_ddot(1));
   fa = a;
   fb = b;
 }
@@ -179,13 +194,9 @@ SASC_ALWAYS_INLINE void CartPole::step_pair_jacobians(const State& xa, const Sta
   const double h = p_.tau;
   const detail::Derivatives<Eigen::Array2d> d =
       detail::evaluate<true, Eigen::Array2d>(p_, Eigen::Array2d(xa(0), xb(0)), Eigen::Array2d(xa(1), xb(1)), u);
-  const State a(xa(0) + h * xa(1), xa(1) + h * d.theta_ddot(0), xa(2) + h * xa(3), xa(3) + h * d.x_ddot(0));
-  const State b(xb(0) + h * xb(1), xb(1) + h * d.theta_ddot(1), xb(2) + h * xb(3), xb(3) + h * d.x_ddot(1));
-  Ab << 1.0, h, 0.0, 0.0,                           //
-      h * d.j10(1), 1.0 + h * d.j11(1), 0.0, 0.0,  //
-      0.0, 0.0, 1.0, h,                            //
-      h * d.j30(1), h * d.j31(1), 0.0, 1.0;
-  Bb = State(0.0, h * d.b1(1), 0.0, h * d.b3(1));
+  const State a = detail::euler_next(xa, h, d.theta_ddot(0), d.x_ddot(0));
+  const State b = detail::euler_next(xb, h, d.theta_ddot(1), d.x_ddot(1));
+  detail::euler_jacobians(h, d.j10(1), d.j11(1), d.j30(1), d.j31(1), d.b1(1), d.b3(1), Ab, Bb);
   fa = a;
   fb = b;
 }
@@ -195,12 +206,8 @@ SASC_ALWAYS_INLINE void CartPole::step_jacobians(const State& x, double u, State
   if (p_.integrator != Integrator::kEuler) return step_jacobians_rk4(x, u, next, A, B);
   const double h = p_.tau;
   const detail::Derivatives<double> d = detail::evaluate<true>(p_, x, u);
-  next = State(x(0) + h * x(1), x(1) + h * d.theta_ddot, x(2) + h * x(3), x(3) + h * d.x_ddot);
-  A << 1.0, h, 0.0, 0.0,                        //
-      h * d.j10, 1.0 + h * d.j11, 0.0, 0.0,     //
-      0.0, 0.0, 1.0, h,                         //
-      h * d.j30, h * d.j31, 0.0, 1.0;
-  B = State(0.0, h * d.b1, 0.0, h * d.b3);
+  next = detail::euler_next(x, h, d.theta_ddot, d.x_ddot);
+  detail::euler_jacobians(h, d.j10, d.j11, d.j30, d.j31, d.b1, d.b3, A, B);
 }
 
 }  // namespace sasc
