@@ -55,8 +55,8 @@ double Rng::normal_slow(std::uint64_t bits) noexcept {
   // path for the first `bits`, and trying it again here is harmless.
   const detail::Ziggurat& z = detail::kZiggurat;
   for (;; bits = next()) {
-    const int i = static_cast<int>(bits & 0x7F);
-    const double u = 2.0 * ((detail::top53(bits) + 0.5) * 0x1.0p-53) - 1.0;  // (-1, 1)
+    const int i = detail::ziggurat_layer(bits);
+    const double u = detail::ziggurat_u(bits);
     if (std::abs(u) < z.ratio[i]) return u * z.x[i];
     if (i == 0) {  // the tail beyond R (Marsaglia 1964)
       double t, y;

@@ -33,6 +33,33 @@ inline std::uint64_t rotl(std::uint64_t x, int k) noexcept { return (x << k) | (
 /// (the value is below 2^53, so the conversion is exact either way).
 inline double top53(std::uint64_t bits) noexcept { return static_cast<double>(static_cast<std::int64_t>(bits >> 11)); }
 
+/// One step of xoshiro256++ on its four state words; returns the output.
+inline std::uint64_t xoshiro(std::uint64_t& s0, std::uint64_t& s1, std::uint64_t& s2, std::uint64_t& s3) noexcept {
+  const std::uint64_t result = rotl(s0 + s3, 23) + s0;
+  const std::uint64_t t = s1 << 17;
+  s2 ^= s0;
+  s3 ^= s1;
+  s1 ^= s2;
+  s0 ^= s3;
+  s2 ^= t;
+  s3 = rotl(s3, 45);
+  return result;
+}
+
+/// The layer (low 7 bits) and the uniform on (-1, 1) (top 53 bits) of one ziggurat draw.
+inline int ziggurat_layer(std::uint64_t bits) noexcept { return static_cast<int>(bits & 0x7F); }
+inline double ziggurat_u(std::uint64_t bits) noexcept { return 2.0 * ((top53(bits) + 0.5) * 0x1.0p-53) - 1.0; }
+
+/// The ziggurat's fast path (99% of draws): a compare and a multiply. True with z set when the
+/// draw `bits` is accepted there; otherwise the tail or a wedge decides (Rng::normal_slow).
+inline bool ziggurat_fast(std::uint64_t bits, double& z) noexcept {
+  const int i = ziggurat_layer(bits);
+  const double u = ziggurat_u(bits);
+  if (!(std::abs(u) < kZiggurat.ratio[i])) return false;
+  z = u * kZiggurat.x[i];
+  return true;
+}
+
 }  // namespace detail
 
 /// xoshiro256++ seeded through splitmix64; normals by the ziggurat method. Written out so the same
@@ -42,26 +69,14 @@ inline double top53(std::uint64_t bits) noexcept { return static_cast<double>(st
 class Rng {
  public:
   explicit Rng(std::uint64_t seed) noexcept;
-  std::uint64_t next() noexcept {
-    const std::uint64_t result = detail::rotl(s_[0] + s_[3], 23) + s_[0];
-    const std::uint64_t t = s_[1] << 17;
-    s_[2] ^= s_[0];
-    s_[3] ^= s_[1];
-    s_[1] ^= s_[2];
-    s_[0] ^= s_[3];
-    s_[2] ^= t;
-    s_[3] = detail::rotl(s_[3], 45);
-    return result;
-  }
+  std::uint64_t next() noexcept { return detail::xoshiro(s_[0], s_[1], s_[2], s_[3]); }
   /// Uniform on the open interval (0, 1).
   double uniform() noexcept { return (detail::top53(next()) + 0.5) * 0x1.0p-53; }
-  /// Standard normal. The fast path (99% of draws) is one 64-bit draw, a compare and a multiply.
+  /// Standard normal: the ziggurat's fast path inline, the rest in normal_slow.
   double normal() noexcept {
     const std::uint64_t bits = next();
-    const int i = static_cast<int>(bits & 0x7F);
-    const double u = 2.0 * ((detail::top53(bits) + 0.5) * 0x1.0p-53) - 1.0;  // (-1, 1)
-    if (std::abs(u) < detail::kZiggurat.ratio[i]) return u * detail::kZiggurat.x[i];
-    return normal_slow(bits);
+    double z;
+    return detail::ziggurat_fast(bits, z) ? z : normal_slow(bits);
   }
   /// n standard normals into out, the same numbers as n calls of normal(), with the generator's
   /// state held in registers for the whole block (the Monte Carlo profile showed each inline
@@ -95,14 +110,8 @@ class NoiseModel {
     rng.normals(z.data(), kNx);
     return Lw_ * z;
   }
-  /// G w(k) drawn directly through the factor G L_w (one product instead of two; the Monte Carlo
-  /// episodes use it, the SASC draw keeps w itself).
-  State sample_Gw(Rng& rng) const noexcept {
-    State z;
-    rng.normals(z.data(), kNx);
-    return GLw_ * z;
-  }
-  /// G w(k) and then eta(k + 1) in one block of six normals (the order of sample_Gw, sample_eta).
+  /// G w(k) through the one factor G L_w, and then eta(k + 1), in one block of six normals (the
+  /// Monte Carlo episodes use it; the SASC draw keeps w itself).
   void sample_Gw_eta(Rng& rng, State& Gw, Output& eta) const noexcept {
     Eigen::Matrix<double, kNx + kNy, 1> z;
     rng.normals(z.data(), kNx + kNy);
@@ -146,21 +155,8 @@ void simulate(const CartPole& model, const MatXX& G, const NoiseDraw& draw, cons
 inline void Rng::normals(double* out, int n) noexcept {
   std::uint64_t s0 = s_[0], s1 = s_[1], s2 = s_[2], s3 = s_[3];
   for (int j = 0; j < n; ++j) {
-    // xoshiro256++ as in next(), on locals
-    const std::uint64_t bits = detail::rotl(s0 + s3, 23) + s0;
-    const std::uint64_t t = s1 << 17;
-    s2 ^= s0;
-    s3 ^= s1;
-    s1 ^= s2;
-    s0 ^= s3;
-    s2 ^= t;
-    s3 = detail::rotl(s3, 45);
-    const int i = static_cast<int>(bits & 0x7F);
-    const double u = 2.0 * ((detail::top53(bits) + 0.5) * 0x1.0p-53) - 1.0;
-    if (std::abs(u) < detail::kZiggurat.ratio[i]) {
-      out[j] = u * detail::kZiggurat.x[i];
-      continue;
-    }
+    const std::uint64_t bits = detail::xoshiro(s0, s1, s2, s3);
+    if (detail::ziggurat_fast(bits, out[j])) continue;
     s_[0] = s0, s_[1] = s1, s_[2] = s2, s_[3] = s3;
     out[j] = normal_slow(bits);
     s0 = s_[0], s1 = s_[1], s2 = s_[2], s3 = s_[3];
