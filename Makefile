@@ -11,8 +11,25 @@ SANITIZE_BUILD ?= build/sanitize
 FUZZ_BUILD ?= build/fuzz
 FUZZ_SECONDS ?= 30
 OUT ?= out
-APT_PACKAGES := libeigen3-dev libgtest-dev
+# What a minimal Debian 12 lacks for `make demo` and `make test`: a C++ compiler, the headers and
+# venv module of Debian's python3 (python3 -m venv, and Python.h for the extension), Eigen and
+# GoogleTest. cmake and ninja come from PyPI into the venv.
+APT_PACKAGES := g++ python3-dev python3-venv libeigen3-dev libgtest-dev
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+APT_GET ?= DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get
+
+# $(call apt_install,packages): install those of the packages that dpkg does not report installed,
+# saying which; an install that fails is retried once after `apt-get update` (a fresh image has no
+# package lists). tests/python/test_setup.py runs this with a dpkg that reports everything missing
+# and checks that apt-get is asked for every package, so a lost definition cannot pass as a no-op.
+define apt_install
+missing=""; for p in $(1); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+if [ -n "$$missing" ]; then \
+  echo "make: installing Debian packages:$$missing"; \
+  $(APT_GET) install -y --no-install-recommends $$missing || \
+    { $(APT_GET) update && $(APT_GET) install -y --no-install-recommends $$missing; }; \
+fi
+endef
 
 .PHONY: demo test deps fuzz-deps tools setup cpp-test py-test sanitize fuzz bench clean
 
@@ -24,7 +41,7 @@ fuzz-deps:
 	@$(call apt_install,clang)
 	@$(call apt_install,libclang-rt-$$(clang++ -dumpversion | cut -d. -f1)-dev)
 
-$(VENV)/bin/python:
+$(VENV)/bin/python: | deps
 	$(PYTHON) -m venv $(VENV)
 
 tools: deps $(VENV)/bin/python
