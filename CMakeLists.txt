@@ -90,6 +90,7 @@ if(SASC_BUILD_PYTHON)
   pybind11_add_module(_core
     cpp/bindings/module.cpp
     cpp/bindings/convert.cpp
+    cpp/bindings/gil.cpp
     cpp/bindings/bind_model.cpp
     cpp/bindings/bind_solvers.cpp
     cpp/bindings/bind_monte_carlo.cpp

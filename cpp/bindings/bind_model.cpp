@@ -6,6 +6,7 @@
 #include <string>
 
 #include "convert.hpp"
+#include "gil.hpp"
 #include "sasc/cartpole.hpp"
 #include "sasc/noise.hpp"
 #include "sasc/validate.hpp"
@@ -187,7 +188,7 @@ with integrator="rk4", one classical Runge-Kutta step of eq. (13).
         Trajectory<State> x;
         Trajectory<Output> y;
         {
-          py::gil_scoped_release release;
+          ReleasedGil released;
           simulate(model, nm.params().G, draw, uv, x, y);
         }
         if (const int k = first_nonfinite(x); k >= 0)

@@ -6,6 +6,7 @@
 #include <thread>
 
 #include "convert.hpp"
+#include "gil.hpp"
 #include "sasc/ekf.hpp"
 #include "sasc/linear_model.hpp"
 #include "sasc/lqr.hpp"
@@ -114,39 +115,53 @@ void bind_monte_carlo(py::module_& m) {
 
   m.def("hardware_threads", [] { return std::max(1u, std::thread::hardware_concurrency()); });
 
+  m.attr("MAX_EPISODES") = kMaxEpisodes;
+  m.attr("MAX_THREADS") = kMaxThreads;
+  m.def(
+      "monte_carlo_memory_bytes",
+      [](int N, long episodes, int threads) { return monte_carlo_memory_bytes(N, episodes, threads); },
+      py::arg("N"), py::arg("episodes"), py::arg("threads"),
+      "Bytes a Monte Carlo run holds in the core at its peak (the caller's copies of the results not counted).");
+
   m.def(
       "monte_carlo",
       [](const py::object& model, const py::object& G, const py::object& Q_w, const py::object& R_eta,
          const py::object& M0, const py::object& x0, int N, const py::object& Q, double R, const py::object& S,
-         const py::object& u_ff, const py::object& K, const py::object& x_ref, long episodes, long first_episode,
+         const py::object& u_ff, const py::object& K, const py::object& x_ref, long long episodes,
          std::uint64_t seed, int threads, bool noise, bool random_x0, double fall_limit,
-         const std::string& estimator) {
+         const std::string& estimator, const py::object& progress) {
         if (N < 1) throw std::invalid_argument("N must be >= 1, got " + std::to_string(N));
         SascProblem p = read_problem(CartPoleParams{}, x0, N, Q, R, S);  // the plant is `model`
         p.noise = read_noise(G, Q_w, R_eta, M0);
         AffinePolicy policy{as_vector(u_ff, "policy u_ff", N), read_rows(K, "policy K", N),
                             read_states(x_ref, "policy x_ref", N)};
+        require_in_range("episodes", episodes, 1, kMaxEpisodes);
         MonteCarloSettings s;
-        s.episodes = episodes;
-        s.first_episode = first_episode;
+        s.episodes = static_cast<long>(episodes);
         s.seed = seed;
         s.threads = threads;
         s.noise = noise;
         s.random_x0 = random_x0;
         s.fall_limit = fall_limit;
         s.estimator = parse_estimator_kind(estimator);
+        s.interrupt = python_interrupt();
+        // Progress only from the main thread: elsewhere the GIL is not taken during the run at all.
+        if (!progress.is_none() && in_main_thread())
+          s.progress = [&progress](long done) {
+            py::gil_scoped_acquire gil;
+            progress(done);
+          };
         MonteCarloResult r = with_model(model, [&](const auto& mdl) {
-          py::gil_scoped_release release;
+          ReleasedGil released;
           return run_monte_carlo(mdl, p, policy, s);
         });
+        if (r.interrupted) raise_interrupt();
         py::dict d;
         d["cost"] = to_array(r.cost);
         d["est_rmse"] = to_array(r.est_rmse);
-        py::array_t<bool> fell(episodes), finite(episodes);
-        for (long i = 0; i < episodes; ++i) {
-          fell.mutable_data()[i] = r.fell[i];
-          finite.mutable_data()[i] = r.finite[i];
-        }
+        py::array_t<bool> fell(s.episodes), finite(s.episodes);
+        std::copy(r.fell.begin(), r.fell.end(), fell.mutable_data());
+        std::copy(r.finite.begin(), r.finite.end(), finite.mutable_data());
         d["fell"] = fell;
         d["finite"] = finite;
         d["sum_x"] = to_array(r.sum_x);
@@ -158,8 +173,10 @@ void bind_monte_carlo(py::module_& m) {
       },
       py::kw_only(), py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"), py::arg("x0"),
       py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg("u_ff"), py::arg("K"), py::arg("x_ref"),
-      py::arg("episodes"), py::arg("first_episode"), py::arg("seed"), py::arg("threads"), py::arg("noise"),
-      py::arg("random_x0"), py::arg("fall_limit"), py::arg("estimator"));
+      py::arg("episodes"), py::arg("seed"), py::arg("threads"), py::arg("noise"), py::arg("random_x0"),
+      py::arg("fall_limit"), py::arg("estimator"), py::arg("progress") = py::none(),
+      "Run the episodes in the core with the GIL released; `progress(done)` is called about every 50 ms "
+      "(main thread only) and Ctrl-C raises KeyboardInterrupt within about 0.1 s.");
 }
 
 }  // namespace sasc::bind

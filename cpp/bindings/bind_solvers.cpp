@@ -4,6 +4,7 @@
 #include <pybind11/stl.h>
 
 #include "convert.hpp"
+#include "gil.hpp"
 #include "sasc/estimator.hpp"
 #include "sasc/ilqr.hpp"
 #include "sasc/lqr.hpp"
@@ -91,7 +92,7 @@ void bind_solvers(py::module_& m) {
           [](SascSolver& s) {
             SascStatus status;
             {
-              py::gil_scoped_release release;
+              ReleasedGil released;
               status = s.solve();
             }
             if (status == SascStatus::kInterrupted) raise_interrupt();
@@ -149,7 +150,7 @@ void bind_solvers(py::module_& m) {
             if (!u_init.is_none()) u = as_vector(u_init, "u_init", -1);
             SascStatus status;
             {
-              py::gil_scoped_release release;
+              ReleasedGil released;
               status = s.solve(u_init.is_none() ? nullptr : &u);
             }
             if (status == SascStatus::kInterrupted) raise_interrupt();
@@ -199,7 +200,7 @@ void bind_solvers(py::module_& m) {
         const State x0bar = as_state(x0, "x0");
         EstimateRun run;
         {
-          py::gil_scoped_release release;
+          ReleasedGil released;
           run = run_estimator(model, est, x0bar, yt, uv, g, eps, max_iter, SascSettings{}.explode, python_interrupt());
         }
         if (run.interrupted) raise_interrupt();

@@ -1,6 +1,5 @@
 #include "convert.hpp"
 
-#include <chrono>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -112,22 +111,6 @@ std::string values_str(const double* v, int n) {
   for (int i = 0; i < n; ++i) s << (i ? ", " : "") << v[i];
   s << (n == 1 ? ",)" : ")");
   return s.str();
-}
-
-InterruptCheck python_interrupt() {
-  using clock = std::chrono::steady_clock;
-  return [last = clock::now()]() mutable {
-    const auto now = clock::now();
-    if (now - last < std::chrono::milliseconds(50)) return false;
-    last = now;
-    py::gil_scoped_acquire gil;
-    return PyErr_CheckSignals() != 0;
-  };
-}
-
-void raise_interrupt() {
-  if (!PyErr_Occurred()) PyErr_SetString(PyExc_KeyboardInterrupt, "the solve was interrupted");
-  throw py::error_already_set();
 }
 
 NoiseParams read_noise(const py::object& G, const py::object& Q_w, const py::object& R_eta, const py::object& M0) {

@@ -36,13 +36,6 @@ std::string shape_str(const py::array& a);
 /// "(0.1, 2, ...)" for messages.
 std::string values_str(const double* v, int n);
 
-/// An InterruptCheck for solves that run with the GIL released: at most every 50 ms it takes the
-/// GIL and runs Python's signal handlers (PyErr_CheckSignals); true once one raised, e.g.
-/// KeyboardInterrupt on Ctrl-C. Only the main thread handles signals, so elsewhere it stays false.
-InterruptCheck python_interrupt();
-/// Call with the GIL held after a solve returned kInterrupted: raises the pending Python exception.
-[[noreturn]] void raise_interrupt();
-
 /// The noise fields of eqs. (21)-(24), each read as a finite matrix of its shape.
 NoiseParams read_noise(const py::object& G, const py::object& Q_w, const py::object& R_eta, const py::object& M0);
 /// Horizon, initial mean and cost of a problem (noise left at its defaults: set it with read_noise).

@@ -1,10 +1,20 @@
 #include "sasc/monte_carlo.hpp"
 
+#include <sys/resource.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <exception>
+#include <fstream>
 #include <limits>
+#include <mutex>
 #include <stdexcept>
+#include <string>
+#include <system_error>
 #include <thread>
 
 #include "sasc/linear_model.hpp"
@@ -26,6 +36,8 @@ std::uint64_t episode_seed(std::uint64_t seed, long episode) noexcept {
 namespace {
 
 constexpr long kChunk = 64;  ///< episodes per reduction chunk: sums are added chunk by chunk, in order
+constexpr int kStopCheckSteps = 1024;  ///< an episode looks at the stop flag every this many steps
+constexpr auto kPollInterval = std::chrono::milliseconds(50);
 
 /// One thread's buffers, sized once.
 struct Workspace {
@@ -40,7 +52,141 @@ struct ChunkSums {
   long finite = 0;
   explicit ChunkSums(int N)
       : x(N + 1, State::Zero()), x2(N + 1, State::Zero()), u(Eigen::VectorXd::Zero(N)), u2(Eigen::VectorXd::Zero(N)) {}
+  void clear() {
+    std::fill(x.begin(), x.end(), State::Zero());
+    std::fill(x2.begin(), x2.end(), State::Zero());
+    u.setZero();
+    u2.setZero();
+    finite = 0;
+  }
+  void add(const ChunkSums& s) {
+    for (std::size_t k = 0; k < x.size(); ++k) {
+      x[k] += s.x[k];
+      x2[k] += s.x2[k];
+    }
+    u += s.u;
+    u2 += s.u2;
+    finite += s.finite;
+  }
 };
+
+/// The chunks' sums, added into the total in chunk order whichever thread finishes first, with at
+/// most `window` chunks in flight: memory stays bounded (a run of N = 1e6 steps holds about 80 MB
+/// per slot) and the sums are bit-identical for any thread count.
+class OrderedSums {
+ public:
+  OrderedSums(int N, long window) : slots_(window, ChunkSums(N)), done_(window, 0), total_(N) {}
+
+  /// Waits until chunk c has a free slot and returns it cleared; nullptr once `stop` is set.
+  ChunkSums* acquire(long c, const std::atomic<bool>& stop) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    freed_.wait(lock, [&] { return c < reduced_ + window() || stop.load(); });
+    if (stop.load()) return nullptr;
+    ChunkSums& s = slots_[c % window()];
+    lock.unlock();
+    s.clear();
+    return &s;
+  }
+  /// Chunk c is complete: add every complete chunk that is next in order to the total.
+  void release(long c) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      done_[c % window()] = 1;
+      while (done_[reduced_ % window()]) {
+        total_.add(slots_[reduced_ % window()]);
+        done_[reduced_ % window()] = 0;
+        ++reduced_;
+      }
+    }
+    freed_.notify_all();
+  }
+  void wake() {
+    { std::lock_guard<std::mutex> lock(mutex_); }
+    freed_.notify_all();
+  }
+  ChunkSums& total() { return total_; }
+
+ private:
+  long window() const { return static_cast<long>(slots_.size()); }
+  std::mutex mutex_;
+  std::condition_variable freed_;
+  std::vector<ChunkSums> slots_;
+  std::vector<char> done_;
+  long reduced_ = 0;  ///< chunks [0, reduced_) are in the total
+  ChunkSums total_;
+};
+
+/// Worker threads that are stopped and joined on every way out (return, exception), so that no
+/// joinable std::thread is ever destroyed (which would call std::terminate).
+class WorkerPool {
+ public:
+  WorkerPool(std::atomic<bool>& stop, OrderedSums& sums) : stop_(stop), sums_(sums) {}
+  ~WorkerPool() {
+    stop_.store(true);
+    sums_.wake();
+    join();
+  }
+  /// Starts `count` threads running `work`; if one cannot be started, stops and joins the others and
+  /// throws std::runtime_error naming the thread count.
+  template <class Work>
+  void start(int count, Work&& work) {
+    threads_.reserve(count);
+    for (int t = 0; t < count; ++t) {
+      try {
+        threads_.emplace_back([this, &work] {
+          work();
+          {
+            std::lock_guard<std::mutex> lock(mutex_);
+            ++finished_;
+          }
+          finished_cv_.notify_all();
+        });
+      } catch (const std::system_error& e) {
+        stop_.store(true);
+        sums_.wake();
+        join();
+        throw std::runtime_error("threads: could not start worker thread " + std::to_string(t + 1) + " of " +
+                                 std::to_string(count) + " (" + e.what() + "); ask for fewer threads");
+      }
+    }
+  }
+  /// Waits up to `timeout` for all threads to finish; true when they have.
+  bool wait_for(std::chrono::milliseconds timeout) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    return finished_cv_.wait_for(lock, timeout, [&] { return finished_ == threads_.size(); });
+  }
+  void join() {
+    for (std::thread& th : threads_)
+      if (th.joinable()) th.join();
+  }
+
+ private:
+  std::atomic<bool>& stop_;
+  OrderedSums& sums_;
+  std::vector<std::thread> threads_;
+  std::mutex mutex_;
+  std::condition_variable finished_cv_;
+  std::size_t finished_ = 0;
+};
+
+std::string megabytes(double bytes) { return std::to_string(static_cast<long long>(std::ceil(bytes / 1e6))) + " MB"; }
+
+double available_memory_bytes() {
+  double avail = std::numeric_limits<double>::infinity();
+  std::ifstream meminfo("/proc/meminfo");
+  std::string key;
+  double kb = 0;
+  while (meminfo >> key >> kb) {
+    if (key == "MemAvailable:") {
+      avail = kb * 1024.0;
+      break;
+    }
+    meminfo.ignore(std::numeric_limits<std::streamsize>::max(), '\n');
+  }
+  rlimit lim{};
+  if (getrlimit(RLIMIT_AS, &lim) == 0 && lim.rlim_cur != RLIM_INFINITY) avail = std::min(avail, double(lim.rlim_cur));
+  return avail;
+}
 
 template <class Model>
 struct Runner {
@@ -52,7 +198,9 @@ struct Runner {
   const Estimator& sa;
 
   /// One episode; returns false if it went non-finite. Fills ws.x, ws.u; writes cost, rmse, fell.
-  bool episode(long index, Workspace& ws, Ekf& ekf, double& cost, double& rmse, bool& fell) const {
+  /// Returns false early, with nothing written, when `stop` is set (checked every kStopCheckSteps).
+  bool episode(long index, Workspace& ws, Ekf& ekf, double& cost, double& rmse, bool& fell,
+               const std::atomic<bool>& stop) const {
     const int N = problem.N;
     Rng rng(episode_seed(settings.seed, index));
     State x = settings.random_x0 ? noise.sample_x0(problem.x0bar, rng) : problem.x0bar;
@@ -64,6 +212,7 @@ struct Runner {
     double J = 0.0, err2 = 0.0;
     bool down = false;
     for (int k = 0; k < N; ++k) {
+      if (k % kStopCheckSteps == kStopCheckSteps - 1 && stop.load(std::memory_order_relaxed)) return false;
       const double u = policy(k, xhat);
       ws.x[k] = x;
       ws.u(k) = u;
@@ -102,14 +251,22 @@ struct Runner {
 
 }  // namespace
 
+double monte_carlo_memory_bytes(int N, long episodes, int threads) noexcept {
+  const double per_episode = 2 * sizeof(double) + 2 * sizeof(std::uint8_t);
+  const double chunk_sums = 2.0 * (N + 1) * sizeof(State) + 2.0 * N * sizeof(double);
+  const double workspace = (N + 1.0) * sizeof(State) + N * sizeof(double);
+  const long window = 2L * std::max(1, threads);
+  return episodes * per_episode + (window + 1) * chunk_sums + threads * workspace;
+}
+
 template <class Model>
 MonteCarloResult run_monte_carlo(const Model& model, const SascProblem& problem, const AffinePolicy& policy,
                                  const MonteCarloSettings& settings) {
   const int N = problem.N;
-  if (N < 1) throw std::invalid_argument("N must be >= 1, got " + std::to_string(N));
-  if (settings.episodes < 1) throw std::invalid_argument("episodes must be >= 1, got " + std::to_string(settings.episodes));
+  require_horizon("N", N);
+  require_in_range("episodes", settings.episodes, 1, kMaxEpisodes);
   if (settings.first_episode < 0) throw std::invalid_argument("first_episode must be >= 0");
-  if (settings.threads < 1) throw std::invalid_argument("threads must be >= 1, got " + std::to_string(settings.threads));
+  require_in_range("threads", settings.threads, 1, kMaxThreads);
   require_positive("fall_limit", settings.fall_limit);
   require_positive("explode", settings.explode);
   require_finite("x0", problem.x0bar);
@@ -119,66 +276,94 @@ MonteCarloResult run_monte_carlo(const Model& model, const SascProblem& problem,
     throw std::invalid_argument("S: the Monte Carlo runner needs the terminal weight itself (S_from_dare is not supported)");
   require_covariance("S", problem.S, kNx, false);
   policy.validate(N);
+  const long n = settings.episodes;
+  const long chunks = (n + kChunk - 1) / kChunk;
+  const int threads = static_cast<int>(std::min<long>(settings.threads, chunks));
+  // The caller keeps a copy of the per-episode results too: count them twice.
+  const double need = monte_carlo_memory_bytes(N, n, threads) + n * (2 * sizeof(double) + 2);
+  const double avail = available_memory_bytes();
+  if (need > avail)
+    throw std::invalid_argument("episodes, N: a run of " + std::to_string(n) + " episodes of N = " + std::to_string(N) +
+                                " steps on " + std::to_string(threads) + " threads needs about " + megabytes(need) +
+                                ", more than the " + megabytes(avail) + " available; run fewer episodes per call "
+                                "(36 bytes each) or fewer threads (about 200 bytes per time step each)");
   const NoiseModel noise(problem.noise);
   const Estimator sa(problem.noise.M0, problem.noise.R_eta, N, StepRule::kNewton);
   const MatXX Qp = problem.noise.G * problem.noise.Q_w * problem.noise.G.transpose();
   const Ekf ekf_prototype(problem.noise.M0, 0.5 * (Qp + Qp.transpose()), problem.noise.R_eta);
 
-  const long n = settings.episodes;
   MonteCarloResult out;
   out.cost = Eigen::VectorXd::Zero(n);
   out.est_rmse = Eigen::VectorXd::Zero(n);
   out.fell.assign(n, 0);
   out.finite.assign(n, 0);
-  const long chunks = (n + kChunk - 1) / kChunk;
-  std::vector<ChunkSums> sums(chunks, ChunkSums(N));
+  OrderedSums sums(N, 2L * threads);
   const Runner<Model> runner{model, problem, policy, settings, noise, sa};
-  std::atomic<long> next_chunk{0};
+  std::atomic<long> next_chunk{0}, episodes_done{0};
+  std::atomic<bool> stop{false};
+  std::mutex error_mutex;
+  std::exception_ptr error;
 
   const auto work = [&]() {
-    Workspace ws(N);
-    Ekf ekf = ekf_prototype;
-    for (long c = next_chunk++; c < chunks; c = next_chunk++) {
-      ChunkSums& s = sums[c];
-      for (long i = c * kChunk; i < std::min(n, (c + 1) * kChunk); ++i) {
-        double cost = 0.0, rmse = 0.0;
-        bool fell = false;
-        const bool ok = runner.episode(settings.first_episode + i, ws, ekf, cost, rmse, fell);
-        out.finite[i] = ok;
-        out.fell[i] = fell;
-        out.cost(i) = ok ? cost : std::numeric_limits<double>::infinity();
-        out.est_rmse(i) = ok ? rmse : std::numeric_limits<double>::infinity();
-        if (!ok) continue;
-        ++s.finite;
-        for (int k = 0; k <= N; ++k) {
-          s.x[k] += ws.x[k];
-          s.x2[k] += ws.x[k].cwiseAbs2();
+    try {
+      Workspace ws(N);
+      Ekf ekf = ekf_prototype;
+      for (long c = next_chunk++; c < chunks && !stop.load(); c = next_chunk++) {
+        ChunkSums* s = sums.acquire(c, stop);
+        if (s == nullptr) return;
+        const long last = std::min(n, (c + 1) * kChunk);
+        for (long i = c * kChunk; i < last; ++i) {
+          double cost = 0.0, rmse = 0.0;
+          bool fell = false;
+          const bool ok = runner.episode(settings.first_episode + i, ws, ekf, cost, rmse, fell, stop);
+          if (stop.load(std::memory_order_relaxed)) return;  // the run is abandoned: its numbers are not used
+          out.finite[i] = ok;
+          out.fell[i] = fell;
+          out.cost(i) = ok ? cost : std::numeric_limits<double>::infinity();
+          out.est_rmse(i) = ok ? rmse : std::numeric_limits<double>::infinity();
+          if (!ok) continue;
+          ++s->finite;
+          for (int k = 0; k <= N; ++k) {
+            s->x[k] += ws.x[k];
+            s->x2[k] += ws.x[k].cwiseAbs2();
+          }
+          s->u += ws.u;
+          s->u2 += ws.u.cwiseAbs2();
         }
-        s.u += ws.u;
-        s.u2 += ws.u.cwiseAbs2();
+        sums.release(c);
+        episodes_done.fetch_add(last - c * kChunk, std::memory_order_relaxed);
       }
+    } catch (...) {
+      {
+        std::lock_guard<std::mutex> lock(error_mutex);
+        if (!error) error = std::current_exception();
+      }
+      stop.store(true);
+      sums.wake();
     }
   };
-  const int threads = static_cast<int>(std::min<long>(settings.threads, chunks));
-  if (threads <= 1) {
+
+  if (threads == 1 && !settings.interrupt && !settings.progress) {
     work();
   } else {
-    std::vector<std::thread> pool;
-    pool.reserve(threads);
-    for (int t = 0; t < threads; ++t) pool.emplace_back(work);
-    for (auto& th : pool) th.join();
-  }
+    // The calling thread watches: Ctrl-C (through `interrupt`) and progress, about every 50 ms.
+    WorkerPool pool(stop, sums);
+    pool.start(threads, work);
+    if (settings.progress) settings.progress(0);
+    bool finished = false;
+    do {
+      finished = pool.wait_for(kPollInterval);
+      if (!finished && settings.interrupt && settings.interrupt()) {
+        out.interrupted = true;
+        break;
+      }
+      if (settings.progress) settings.progress(episodes_done.load());
+    } while (!finished);
+  }  // the pool stops and joins its threads here, on every way out
+  if (error) std::rethrow_exception(error);
+  if (out.interrupted) return out;
 
-  ChunkSums total(N);
-  for (const ChunkSums& s : sums) {  // fixed order: independent of which thread ran which chunk
-    for (int k = 0; k <= N; ++k) {
-      total.x[k] += s.x[k];
-      total.x2[k] += s.x2[k];
-    }
-    total.u += s.u;
-    total.u2 += s.u2;
-    total.finite += s.finite;
-  }
+  ChunkSums& total = sums.total();
   out.sum_x = std::move(total.x);
   out.sum_x2 = std::move(total.x2);
   out.sum_u = std::move(total.u);

@@ -58,7 +58,12 @@ class Comparison:
         lines = []
         for r in self.rows:
             def ci(mc: MonteCarloResult) -> str:
-                return "inf" if not math.isfinite(mc.mean) else f"{mc.mean:.2f} [{mc.ci95[0]:.2f}, {mc.ci95[1]:.2f}]"
+                if math.isfinite(mc.mean):
+                    return f"{mc.mean:.2f} [{mc.ci95[0]:.2f}, {mc.ci95[1]:.2f}]"
+                if not math.isfinite(mc.mean_finite):
+                    return "inf"
+                return (f"inf; finite: {mc.mean_finite:.2f} [{mc.ci95_finite[0]:.2f}, "
+                        f"{mc.ci95_finite[1]:.2f}]")
 
             def rmse(mc: MonteCarloResult) -> str:
                 ok = mc.est_rmse[mc.finite]
@@ -75,6 +80,9 @@ class Comparison:
                    f"{'~ N(x0_bar, M0)' if self.random_x0 else '= x0_bar'}; fall: |theta| > "
                    f"{self.rows[0].mc.fall_limit:.3f} rad; est. RMSE: median over episodes of the RMS of xhat - x; "
                    "solve time: wall time of the Python call.")
+        if any(not (r.mc.finite.all() and r.mc_ekf.finite.all()) for r in self.rows):
+            out.append("Expected cost (eq. 25): the mean over all episodes, inf when any episode blew up (non-finite); "
+                       "'finite:' is the mean over finite episodes only, E[J | no blow-up], not the expected cost.")
         return "\n".join(out)
 
 

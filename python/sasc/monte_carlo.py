@@ -14,17 +14,23 @@ import numpy as np
 from . import _core
 from ._rng import seed_from
 from .policy import Policy
-from .problem import Problem
+from .problem import Problem, _check_bool, _check_choice, _check_int, _check_real
+from .solvers import _noise_mode
 
-#: Episodes per call into the core. Fixed, so the sums (added batch by batch, in order) and hence
-#: every result are the same whatever the thread count or progress display.
-BATCH = 4096
 ESTIMATORS = ("sa", "ekf")
+#: Caps on one call, from the core: episodes (each keeps 36 bytes of results: 3.6 GB at the cap) and
+#: worker threads. `monte_carlo` also refuses a run that would not fit in the memory available.
+MAX_EPISODES = int(_core.MAX_EPISODES)
+MAX_THREADS = int(_core.MAX_THREADS)
 
 
 @dataclass(frozen=True)
 class MonteCarloResult:
     """Per-episode outcomes and their statistics.
+
+    The expected cost of eq. (25) is `mean`, over all episodes: +inf as soon as one episode went
+    non-finite (blew up), since that episode's cost is not a number to average. `mean_finite` is the
+    mean over the finite episodes only, E[J | finite]: a different quantity, named as such.
 
     Attributes
     ----------
@@ -37,18 +43,28 @@ class MonteCarloResult:
     finite : (episodes,) bool array
         The episode stayed finite (and below 1e10 in every state).
     mean, std : float
-        Mean and standard deviation of the cost over the finite episodes.
+        Estimate of the expected cost (25) and the standard deviation of the cost, over all
+        episodes; +inf when any episode is non-finite.
     ci95 : (float, float)
-        95% confidence interval of the expected cost: mean +- 1.96 std / sqrt(n).
+        95% confidence interval of the expected cost, mean +- 1.96 std / sqrt(episodes); (inf, inf)
+        when any episode is non-finite.
+    mean_finite, std_finite : float
+        The same over the finite episodes only (the conditional mean given no blow-up); +inf when
+        no episode is finite.
+    ci95_finite : (float, float)
+        mean_finite +- 1.96 std_finite / sqrt(number of finite episodes).
     fall_rate, nonfinite_rate : float
         Fractions of all episodes.
     x_mean, x_std : (N+1, 4) arrays
-        Mean and standard deviation of the true state over the finite episodes.
+        Mean and standard deviation of the true state over the finite episodes (zeros if none).
     u_mean, u_std : (N,) arrays
     episodes, threads : int
     fall_limit : float
     estimator : str
     elapsed_s : float
+
+    Every statistic is a number or +inf (the lower end of an interval may be -inf), never NaN,
+    even when the costs are finite but too large to add up in double precision.
     """
 
     cost: np.ndarray
@@ -58,6 +74,9 @@ class MonteCarloResult:
     mean: float
     std: float
     ci95: tuple[float, float]
+    mean_finite: float
+    std_finite: float
+    ci95_finite: tuple[float, float]
     fall_rate: float
     nonfinite_rate: float
     x_mean: np.ndarray
@@ -69,6 +88,25 @@ class MonteCarloResult:
     fall_limit: float
     estimator: str
     elapsed_s: float
+
+
+def _statistics(costs: np.ndarray) -> tuple[float, float, tuple[float, float]]:
+    """Mean, standard deviation and 95% interval of finite costs, scaled by their largest magnitude
+    so that huge finite costs neither overflow the sums nor give NaN; +inf when there are none."""
+    n = costs.size
+    if n == 0:
+        return math.inf, math.inf, (math.inf, math.inf)
+    scale = float(np.max(np.abs(costs)))
+    if scale == 0.0:
+        return 0.0, 0.0, (0.0, 0.0)
+    z = costs / scale
+    mean = float(np.mean(z)) * scale  # |mean(z)| <= 1: finite
+    sd = float(np.std(z, ddof=1)) if n > 1 else 0.0
+    # Python floats overflow to inf without a warning; sd <= sqrt(2) for |z| <= 1, so std is finite
+    # except within a factor 1.5 of DBL_MAX, and the interval's ends are then explicitly infinite.
+    std = sd * scale
+    half = 1.96 * (sd / math.sqrt(n)) * scale
+    return mean, std, (mean - half, mean + half)
 
 
 def _progress(total: int, enabled: bool | None) -> Any:
@@ -83,93 +121,113 @@ def _progress(total: int, enabled: bool | None) -> Any:
     return tqdm(total=total, unit="episode", unit_scale=True, leave=False)
 
 
-def monte_carlo(problem: Problem, policy: Policy, episodes: int = 10_000, rng: int | np.random.Generator = 0, *,
-                threads: int | None = None, estimator: str = "sa", random_x0: bool = False, noise: bool = True,
-                fall_limit: float = math.pi / 2, model: Any = None, progress: bool | None = None) -> MonteCarloResult:
+def _as_policy(policy: Any) -> Policy:
+    if isinstance(policy, Policy):
+        return policy
+    make = getattr(policy, "policy", None)
+    if callable(make):
+        made = make()
+        if isinstance(made, Policy):
+            return made
+    raise TypeError(f"policy must be a sasc.Policy or have a .policy() method that returns one (Result, IlqrResult, "
+                    f"Lqr), got {type(policy).__name__}")
+
+
+def monte_carlo(problem: Problem, policy: Any, episodes: int = 10_000, rng: int | np.random.Generator = 0, *,
+                threads: int | None = None, estimator: str = "sa", random_x0: bool = False,
+                noise: bool | str = True, fall_limit: float = math.pi / 2, model: Any = None,
+                progress: bool | None = None) -> MonteCarloResult:
     """Run `episodes` closed-loop episodes of `policy` on `problem`'s stochastic plant.
 
     Parameters
     ----------
     problem : Problem
         Plant, noise, x0_bar, N and the cost (Q, R, S).
-    policy : Policy
-        From `Result.policy()`, `IlqrResult.policy()`, `lqr(problem).policy()` or your own.
+    policy : Policy, or anything with a .policy() method
+        A `Policy`, or a `Result`, `IlqrResult` or `Lqr`, whose `.policy()` is used.
     episodes : int
+        1 <= episodes <= MAX_EPISODES (1e8). The core keeps 18 bytes per episode and Python another
+        18, plus about 80 bytes per time step for each of 2 * threads + 1 partial sums and 40 per
+        thread: a run that would not fit in the memory available is refused (ValueError) before
+        anything is allocated. `sasc.monte_carlo.MAX_EPISODES`.
     rng : int or numpy.random.Generator
         Episode i draws from a stream seeded by (seed, i): the result does not depend on `threads`.
     threads : int, optional
-        Worker threads in the core (default: all cores).
+        Worker threads in the core, 1 <= threads <= MAX_THREADS (default: all cores).
     estimator : {"sa", "ekf"}
         The SA estimator of eqs. (29)-(32) at its fixed point, or the extended Kalman filter.
     random_x0 : bool
         Draw x(0) from N(x0_bar, M0) (eq. 24); default: x(0) = x0_bar.
-    noise : bool
-        False runs every episode noise-free (all identical).
+    noise : bool or {"common", "fresh", "none"}
+        The vocabulary of `solve`: True, "common" or "fresh" run with the process and measurement
+        noise of eqs. (21)-(22), each episode drawing its own realisation (the same draws for the
+        same seed, whatever the policy: common random numbers across policies); False, None or
+        "none" run every episode noise-free (all identical).
     fall_limit : float
         An episode "fell" if |theta| exceeds this [rad] (default pi/2: the pendulum below horizontal).
     model : sasc.CartPole or sasc.LinearModel, optional
         The plant and the estimator's model (default: `problem.model()`).
     progress : bool, optional
-        Show a progress bar (default: when stderr is a terminal). Ctrl-C stops between batches and
-        raises KeyboardInterrupt.
+        Show a progress bar (default: when stderr is a terminal).
+
+    Raises
+    ------
+    ValueError, TypeError
+        Bad input, naming the parameter; ValueError also for a run that would not fit in memory.
+    RuntimeError
+        A worker thread could not be started (those that did are stopped and joined first).
+    KeyboardInterrupt
+        Ctrl-C: the core polls for it every 50 ms while the episodes run (in the main thread) and
+        stops its workers within a few thousand time steps.
     """
     if not isinstance(problem, Problem):
         raise TypeError(f"problem must be a sasc.Problem, got {type(problem).__name__}")
-    if not isinstance(policy, Policy):
-        raise TypeError(f"policy must be a sasc.Policy, got {type(policy).__name__}")
+    policy = _as_policy(policy)
     if policy.N != problem.N:
         raise ValueError(f"policy has N = {policy.N} steps but the problem has N = {problem.N}")
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
-    if estimator not in ESTIMATORS:
-        raise ValueError(f"estimator must be 'sa' or 'ekf', got {estimator!r}")
-    if threads is None:
-        threads = _core.hardware_threads()
-    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
-        raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
+    episodes = _check_int("episodes", episodes, minimum=1, maximum=MAX_EPISODES)
+    if not isinstance(estimator, str):
+        raise TypeError(f"estimator must be 'sa' or 'ekf', got {type(estimator).__name__}")
+    _check_choice("estimator", estimator, ESTIMATORS)
+    threads = _core.hardware_threads() if threads is None else _check_int("threads", threads, minimum=1,
+                                                                           maximum=MAX_THREADS)
+    random_x0 = _check_bool("random_x0", random_x0)
+    noisy = _noise_mode(noise) != "none"
+    fall_limit = _check_real("fall_limit", fall_limit, positive=True)
+    if progress is not None:
+        progress = _check_bool("progress", progress)
     seed = seed_from(rng)
     plant = problem.model() if model is None else model
     S = problem.terminal_weight()
-    N = problem.N
-    parts: dict[str, list[np.ndarray]] = {k: [] for k in ("cost", "est_rmse", "fell", "finite")}
-    sx, sx2, su, su2 = np.zeros((N + 1, 4)), np.zeros((N + 1, 4)), np.zeros(N), np.zeros(N)
-    n_finite = 0
     bar = _progress(episodes, progress)
+    update = None if bar is None else (lambda done: bar.update(done - bar.n))
     t0 = time.perf_counter()
     try:
-        for first in range(0, episodes, BATCH):
-            count = min(BATCH, episodes - first)
-            out = _core.monte_carlo(
-                model=plant, G=problem.G, Q_w=problem.Q_w, R_eta=problem.R_eta, M0=problem.M0, x0=problem.x0, N=N,
-                Q=problem.Q, R=problem.R, S=S, u_ff=policy.u_ff, K=policy.K, x_ref=policy.x_ref, episodes=count,
-                first_episode=first, seed=seed, threads=threads, noise=bool(noise), random_x0=bool(random_x0),
-                fall_limit=float(fall_limit), estimator=estimator)
-            for k in parts:
-                parts[k].append(out[k])
-            sx += out["sum_x"]
-            sx2 += out["sum_x2"]
-            su += out["sum_u"]
-            su2 += out["sum_u2"]
-            n_finite += out["finite_count"]
-            if bar is not None:
-                bar.update(count)
+        out = _core.monte_carlo(
+            model=plant, G=problem.G, Q_w=problem.Q_w, R_eta=problem.R_eta, M0=problem.M0, x0=problem.x0,
+            N=problem.N, Q=problem.Q, R=problem.R, S=S, u_ff=policy.u_ff, K=policy.K, x_ref=policy.x_ref,
+            episodes=episodes, seed=seed, threads=threads, noise=noisy, random_x0=random_x0,
+            fall_limit=fall_limit, estimator=estimator, progress=update)
+        if bar is not None:
+            bar.update(episodes - bar.n)
     finally:
         if bar is not None:
             bar.close()
     elapsed = time.perf_counter() - t0
-    arrays = {k: np.concatenate(v) for k, v in parts.items()}
-    ok = arrays["finite"]
-    costs = arrays["cost"][ok]
-    n = int(ok.sum())
-    mean = float(costs.mean()) if n else math.inf
-    std = float(costs.std(ddof=1)) if n > 1 else 0.0
-    half = 1.96 * std / math.sqrt(n) if n else 0.0  # no finite episode: mean and interval are +inf
+    ok = out["finite"]
+    n_finite = int(out["finite_count"])
+    mean_f, std_f, ci_f = _statistics(out["cost"][ok])
+    if n_finite == episodes:
+        mean, std, ci = mean_f, std_f, ci_f
+    else:  # an episode without a finite cost: the expected cost is not finite either
+        mean, std, ci = math.inf, math.inf, (math.inf, math.inf)
     denom = max(n_finite, 1)
-    x_mean, u_mean = sx / denom, su / denom
-    x_var = np.maximum(sx2 / denom - x_mean**2, 0.0)
-    u_var = np.maximum(su2 / denom - u_mean**2, 0.0)
+    x_mean, u_mean = out["sum_x"] / denom, out["sum_u"] / denom
+    x_var = np.maximum(out["sum_x2"] / denom - x_mean**2, 0.0)
+    u_var = np.maximum(out["sum_u2"] / denom - u_mean**2, 0.0)
     return MonteCarloResult(
-        cost=arrays["cost"], est_rmse=arrays["est_rmse"], fell=arrays["fell"], finite=ok, mean=mean, std=std,
-        ci95=(mean - half, mean + half), fall_rate=float(arrays["fell"].mean()), nonfinite_rate=float(1 - ok.mean()),
-        x_mean=x_mean, x_std=np.sqrt(x_var), u_mean=u_mean, u_std=np.sqrt(u_var), episodes=episodes, threads=threads,
-        fall_limit=float(fall_limit), estimator=estimator, elapsed_s=elapsed)
+        cost=out["cost"], est_rmse=out["est_rmse"], fell=out["fell"], finite=ok, mean=mean, std=std, ci95=ci,
+        mean_finite=mean_f, std_finite=std_f, ci95_finite=ci_f, fall_rate=float(out["fell"].mean()),
+        nonfinite_rate=1.0 - n_finite / episodes, x_mean=x_mean, x_std=np.sqrt(x_var), u_mean=u_mean,
+        u_std=np.sqrt(u_var), episodes=episodes, threads=threads, fall_limit=fall_limit, estimator=estimator,
+        elapsed_s=elapsed)

@@ -100,15 +100,16 @@ def _on_scale(comparison) -> tuple[list, list]:
     """Rows to draw and rows left out: a method that mostly fell or costs over ten times the best
     would squash the others onto one bin, so it is named in the title instead."""
     finite = [r for r in comparison.rows if r.mc.finite.any()]
-    best = min((r.mc.mean for r in finite), default=np.inf)
-    shown = [r for r in finite if r.mc.fall_rate <= 0.5 and r.mc.mean <= 10 * best]
+    best = min((r.mc.mean_finite for r in finite), default=np.inf)
+    shown = [r for r in finite if r.mc.fall_rate <= 0.5 and r.mc.mean_finite <= 10 * best]
     return shown, [r for r in comparison.rows if r not in shown]
 
 
 def _note_left_out(ax, rows) -> None:
     if rows:
         ax.set_title("off scale, not drawn: " + "; ".join(
-            f"{r.name} (mean cost {r.mc.mean:.3g}, fall rate {r.mc.fall_rate:.2f})" for r in rows), fontsize=8)
+            f"{r.name} (mean cost of the finite episodes {r.mc.mean_finite:.3g}, fall rate {r.mc.fall_rate:.2f})"
+            for r in rows), fontsize=8)
 
 
 def figure_cost_distributions(comparison) -> "Figure":
@@ -124,7 +125,9 @@ def figure_cost_distributions(comparison) -> "Figure":
         bins = np.linspace(lo, hi, 60) if hi > lo else 10
         for row, c in zip(shown, costs):
             ax.hist(c, bins=bins, histtype="step", lw=1.5,
-                    label=f"{row.name}: mean {row.mc.mean:.2f} [{row.mc.ci95[0]:.2f}, {row.mc.ci95[1]:.2f}]")
+                    label=f"{row.name}: mean {row.mc.mean_finite:.2f} [{row.mc.ci95_finite[0]:.2f}, "
+                          f"{row.mc.ci95_finite[1]:.2f}]" + ("" if row.mc.finite.all() else
+                                                              f" ({row.mc.nonfinite_rate:.1%} blew up, not drawn)"))
         ax.legend(fontsize=8)
     ax.set_xlabel("episode cost J (eq. 25 integrand on the true state)")
     ax.set_ylabel("episodes")

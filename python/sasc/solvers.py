@@ -18,11 +18,15 @@ NOISE_MODES = ("common", "fresh", "none")
 
 
 def _noise_mode(noise: Any) -> str:
+    """The noise vocabulary of `solve` and `monte_carlo`: True/"common", "fresh", False/None/"none"."""
     if isinstance(noise, (bool, np.bool_)):
         return "common" if noise else "none"
     if noise is None:
         return "none"
-    if isinstance(noise, str) and noise in NOISE_MODES:
+    if not isinstance(noise, str):
+        raise TypeError(f"noise must be True, False, None or one of {', '.join(map(repr, NOISE_MODES))}, got "
+                        f"{type(noise).__name__}")
+    if noise in NOISE_MODES:
         return noise
     raise ValueError(f"noise must be True, False or one of {', '.join(map(repr, NOISE_MODES))}, got {noise!r}")
 

@@ -1,7 +1,12 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
+#include <atomic>
+#include <chrono>
 #include <cmath>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 
 #include "sasc/ekf.hpp"
 #include "sasc/linear_model.hpp"
@@ -79,6 +84,109 @@ TEST(MonteCarlo, RejectsBadSettings) {
   short_pol.K.pop_back();
   EXPECT_THROW(run_monte_carlo(model, p, short_pol, MonteCarloSettings{}), std::invalid_argument);
 }
+
+TEST(MonteCarlo, RefusesEpisodesAndThreadsBeyondTheCaps) {
+  SascProblem p;
+  const CartPole model(p.model);
+  const AffinePolicy pol = lqr_policy(p, upright_gain(p));
+  MonteCarloSettings s;
+  s.episodes = kMaxEpisodes + 1;
+  EXPECT_THROW(run_monte_carlo(model, p, pol, s), std::invalid_argument);
+  s = {};
+  s.threads = kMaxThreads + 1;
+  EXPECT_THROW(run_monte_carlo(model, p, pol, s), std::invalid_argument);
+}
+
+TEST(MonteCarlo, WatchedRunsGiveTheSameNumbersAndReportProgress) {
+  // With an interrupt check or a progress callback the episodes run on worker threads while the
+  // calling thread watches; the numbers are those of the plain run.
+  SascProblem p;
+  const CartPole model(p.model);
+  const AffinePolicy pol = lqr_policy(p, upright_gain(p));
+  MonteCarloSettings s;
+  s.episodes = 3000;
+  s.seed = 5;
+  s.random_x0 = true;
+  const MonteCarloResult plain = run_monte_carlo(model, p, pol, s);
+  std::vector<long> seen;
+  s.threads = 2;
+  s.interrupt = [] { return false; };
+  s.progress = [&](long done) { seen.push_back(done); };
+  const MonteCarloResult watched = run_monte_carlo(model, p, pol, s);
+  EXPECT_FALSE(watched.interrupted);
+  EXPECT_EQ(plain.cost, watched.cost);
+  EXPECT_EQ(plain.finite_count, watched.finite_count);
+  for (int k = 0; k <= p.N; ++k) EXPECT_EQ(plain.sum_x2[k], watched.sum_x2[k]);
+  ASSERT_GE(seen.size(), 2u);
+  EXPECT_EQ(seen.front(), 0);
+  EXPECT_EQ(seen.back(), s.episodes);
+  EXPECT_TRUE(std::is_sorted(seen.begin(), seen.end()));
+}
+
+TEST(MonteCarlo, AnInterruptStopsTheWorkersInsideLongEpisodes) {
+  // N = 1e6 steps: one episode alone takes seconds; the workers look at the stop flag every 1024
+  // steps, so the run ends soon after the check says stop (the first poll, at about 50 ms).
+  SascProblem p;
+  p.N = 1'000'000;
+  const CartPole model(p.model);
+  AffinePolicy pol{Eigen::VectorXd::Zero(p.N), Trajectory<RowX>(p.N, RowX::Zero()), Trajectory<State>(p.N, State::Zero())};
+  MonteCarloSettings s;
+  s.episodes = 4;
+  s.threads = 2;
+  int polls = 0;
+  s.interrupt = [&] { return ++polls >= 1; };
+  const auto start = std::chrono::steady_clock::now();
+  const MonteCarloResult r = run_monte_carlo(model, p, pol, s);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  EXPECT_TRUE(r.interrupted);
+  EXPECT_EQ(polls, 1);
+  EXPECT_LT(seconds, 5.0);  // not a speed claim: 4 episodes of 1e6 steps would take several seconds each
+}
+
+TEST(MonteCarlo, AnExceptionInTheWatcherStopsAndJoinsTheWorkers) {
+  SascProblem p;
+  const CartPole model(p.model);
+  const AffinePolicy pol = lqr_policy(p, upright_gain(p));
+  MonteCarloSettings s;
+  s.episodes = 100000;
+  s.threads = 2;
+  s.progress = [](long done) {
+    if (done > 0) throw std::runtime_error("from the progress callback");
+  };
+  EXPECT_THROW(run_monte_carlo(model, p, pol, s), std::runtime_error);  // not std::terminate
+}
+
+// glibc's heap statistics; a sanitizer build has an allocator of its own that they do not see.
+#if defined(__GLIBC__) && (__GLIBC__ > 2 || __GLIBC_MINOR__ >= 33) && !defined(__SANITIZE_ADDRESS__)
+std::size_t heap_in_use() {
+  const struct mallinfo2 m = mallinfo2();
+  return m.uordblks + m.hblkhd;
+}
+
+TEST(MonteCarlo, MemoryDoesNotGrowWithTheNumberOfChunks) {
+  // The partial sums (80 bytes per time step each) are reduced in order through 2 * threads slots,
+  // not kept for every chunk of 64 episodes: 50 times the episodes cost only their 18 bytes each.
+  // (Before: one set of sums per chunk, 3.8 MB more here and past 4 GB for N = 1e6.)
+  SascProblem p;
+  p.N = 1000;
+  const CartPole model(p.model);
+  AffinePolicy pol{Eigen::VectorXd::Zero(p.N), Trajectory<RowX>(p.N, RowX::Zero()), Trajectory<State>(p.N, State::Zero())};
+  const auto peak_extra = [&](long episodes) {
+    MonteCarloSettings s;
+    s.episodes = episodes;
+    s.threads = 1;
+    s.noise = false;
+    const std::size_t before = heap_in_use();
+    std::size_t peak = 0;
+    s.progress = [&](long) { peak = std::max(peak, heap_in_use()); };
+    run_monte_carlo(model, p, pol, s);
+    return static_cast<double>(peak) - static_cast<double>(before);
+  };
+  const double small = peak_extra(64), large = peak_extra(64 * 50);
+  EXPECT_GT(small, 3 * 80.0 * p.N);  // the statistics see the run's buffers: 2 slots and the total
+  EXPECT_LT(large - small, 18.0 * 64 * 49 + 64 * 1024);
+}
+#endif
 
 TEST(Ekf, CovarianceStaysSymmetricPositiveAndShrinksWithMeasurements) {
   const SascProblem p;

@@ -94,9 +94,10 @@ def test_monte_carlo_does_not_depend_on_thread_count(paper, policies):
         np.testing.assert_array_equal(r.cost, runs[0].cost)
         np.testing.assert_array_equal(r.fell, runs[0].fell)
         np.testing.assert_array_equal(r.x_mean, runs[0].x_mean)
+        assert r.mean_finite == runs[0].mean_finite and r.ci95_finite == runs[0].ci95_finite
         assert r.mean == runs[0].mean and r.ci95 == runs[0].ci95
     other = sasc.monte_carlo(paper, pol, 5000, rng=12, threads=2, random_x0=True, progress=False)
-    assert other.mean != runs[0].mean
+    assert other.mean_finite != runs[0].mean_finite
 
 
 def test_monte_carlo_batches_are_one_stream(paper, policies):

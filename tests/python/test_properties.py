@@ -353,10 +353,14 @@ def test_monte_carlo(problem, data, episodes, threads, estimator, fall_limit):
     result = outcome(run)
     if result is None:
         return
-    # Documented: +inf marks a non-finite episode (and the statistics when no episode is finite);
+    # Documented: +inf marks a non-finite episode (and the expected cost then; the finite-episode
+    # statistics when no episode is finite);
     # NaN never appears, and finite episodes have finite numbers.
     for name in ("cost", "est_rmse", "x_mean", "x_std", "u_mean", "u_std"):
         assert not np.isnan(getattr(result, name)).any(), name
     assert np.all(np.isfinite(result.cost[result.finite])) and np.all(np.isinf(result.cost[~result.finite]))
-    assert not any(math.isnan(v) for v in (result.mean, result.std, *result.ci95, result.fall_rate, result.nonfinite_rate))
-    assert result.finite.any() == math.isfinite(result.mean)
+    assert not any(math.isnan(v) for v in (result.mean, result.std, *result.ci95, result.mean_finite,
+                                           result.std_finite, *result.ci95_finite, result.fall_rate,
+                                           result.nonfinite_rate))
+    assert result.finite.all() == math.isfinite(result.mean)  # the expected cost: inf once an episode blew up
+    assert result.finite.any() == math.isfinite(result.mean_finite)

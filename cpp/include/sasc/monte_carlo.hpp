@@ -6,6 +6,7 @@
 /// thread count.
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "sasc/ekf.hpp"
@@ -22,6 +23,11 @@ enum class EstimatorKind {
 };
 EstimatorKind parse_estimator_kind(const std::string& name);
 
+/// Caps on one run, refused before anything is allocated: episodes (each keeps 18 bytes of results,
+/// 1.8 GB at the cap, and takes about 10 us per 100 steps) and worker threads.
+inline constexpr long kMaxEpisodes = 100'000'000;
+inline constexpr int kMaxThreads = 256;
+
 struct MonteCarloSettings {
   long episodes = 10000;
   long first_episode = 0;  ///< index of the first episode (for running a long study in batches)
@@ -32,6 +38,12 @@ struct MonteCarloSettings {
   double fall_limit = 1.5707963267948966;  ///< an episode "fell" if |theta| exceeds this [rad]
   double explode = 1e10;                ///< |state| beyond this counts as non-finite
   EstimatorKind estimator = EstimatorKind::kSa;
+  /// Polled by the calling thread about every 50 ms while the workers run (and then `progress` is
+  /// called with the episodes finished so far). When it returns true the workers stop within a few
+  /// thousand time steps and the result comes back with `interrupted` set. With neither set and
+  /// threads = 1 the episodes run in the calling thread.
+  InterruptCheck interrupt;
+  std::function<void(long)> progress;
 };
 
 /// Per-episode results and fixed-order sums over the finite episodes.
@@ -42,14 +54,21 @@ struct MonteCarloResult {
   Trajectory<State> sum_x, sum_x2;  ///< sums over finite episodes of x(k) and x(k)^2 (N+1 entries)
   Eigen::VectorXd sum_u, sum_u2;    ///< sums of u(k) and u(k)^2 (N entries)
   long finite_count = 0;
+  bool interrupted = false;  ///< `interrupt` returned true: the numbers are incomplete, use none of them
 };
+
+/// Bytes a run holds at its peak, besides the caller's copies of the results: the per-episode
+/// results, the sums of the chunks in flight (at most 2 per thread) and each thread's buffers.
+double monte_carlo_memory_bytes(int N, long episodes, int threads) noexcept;
 
 /// The seed of episode i's noise stream.
 std::uint64_t episode_seed(std::uint64_t seed, long episode) noexcept;
 
 /// Runs `settings.episodes` episodes of N steps with policy(k, xhat) in the loop. `problem` gives
 /// x0bar, N, Q, R, S (the cost) and the noise; `model` is the plant and the estimator's model.
-/// Throws std::invalid_argument on a bad policy or settings.
+/// Throws std::invalid_argument on a bad policy or settings (episodes, threads beyond the caps),
+/// std::runtime_error when a worker thread cannot be started (after stopping and joining those that
+/// did) and std::bad_alloc when memory runs out; it never terminates the process.
 template <class Model>
 MonteCarloResult run_monte_carlo(const Model& model, const SascProblem& problem, const AffinePolicy& policy,
                                  const MonteCarloSettings& settings);

@@ -1,0 +1,220 @@
+"""Monte Carlo runs that must not abort the interpreter, hang, run out of memory unannounced or print a
+misleading number: threads at exit, failed thread starts, Ctrl-C, caps, argument vocabulary,
+statistics of huge costs, and what "expected cost" means when some episodes blow up."""
+
+from __future__ import annotations
+
+import math
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+import sasc
+from sasc.compare import compare
+from sasc.monte_carlo import MAX_EPISODES, MAX_THREADS
+
+
+def _python(script: str, *, limit_as: int | None = None, timeout: float = 60) -> subprocess.CompletedProcess[str]:
+    def limit() -> None:
+        if limit_as is not None:
+            import resource
+
+            resource.setrlimit(resource.RLIMIT_AS, (limit_as, limit_as))
+
+    return subprocess.run([sys.executable, "-c", textwrap.dedent(script)], capture_output=True, text=True,
+                          timeout=timeout, preexec_fn=limit)
+
+
+@pytest.mark.parametrize("call", [
+    "sasc.monte_carlo(p, pol, episodes=5_000_000, rng=0, threads=2, progress=False)",
+    "sasc.monte_carlo(p, pol, episodes=5_000_000, rng=0, threads=1, progress=False, estimator='ekf')",
+    "sasc.solve(p.replace(max_iter=1000000, eps=1e-300, anderson_depth=0), rng=0, noise='fresh')",
+    "sasc.ilqr(p.replace(N=20000), max_iter=1000000, tol=1e-300)",
+])
+def test_a_daemon_thread_computing_when_the_interpreter_exits_does_not_abort_it(call):
+    # Before: "terminate called without an active exception", exit code 134, every time.
+    run = _python(f"""
+        import threading, time, sasc
+        p = sasc.Problem.paper()
+        pol = sasc.lqr(p).policy(p.N)
+        started = threading.Event()
+        def work():
+            started.set()
+            {call}
+        threading.Thread(target=work, daemon=True).start()
+        started.wait()
+        time.sleep(0.3)
+        print("exiting", flush=True)
+    """)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == "exiting"
+    assert "terminate" not in run.stderr
+
+
+def test_a_thread_that_cannot_start_is_an_error_not_an_abort():
+    # 256 thread stacks (8 MB each) do not fit in 600 MB of address space (before: abort, rc 134).
+    run = _python("""
+        import sasc
+        p = sasc.Problem.paper()
+        pol = sasc.lqr(p).policy(p.N)
+        try:
+            sasc.monte_carlo(p, pol, episodes=256 * 64, threads=256, progress=False)
+        except (RuntimeError, MemoryError) as exc:
+            print(type(exc).__name__, exc)
+        # and the process goes on: a run that fits still works
+        print(sasc.monte_carlo(p, pol, episodes=100, threads=2, progress=False).episodes)
+    """, limit_as=600_000_000)
+    assert run.returncode == 0, run.stderr
+    first, second = run.stdout.strip().splitlines()
+    assert first.startswith("RuntimeError threads: could not start worker thread") or first.startswith("MemoryError")
+    assert second == "100"
+
+
+def test_ctrl_c_stops_a_long_monte_carlo_run_quickly():
+    # Before: checked between batches of 4096 episodes, 13 s with N = 2e5. The core now polls every
+    # 50 ms and its workers look at the stop flag every 1024 steps.
+    script = textwrap.dedent("""
+        import sys, sasc
+        p = sasc.Problem.paper().replace(N=200_000)
+        pol = sasc.Policy("zero", [0.0] * p.N, [[0.0] * 4] * p.N, [[0.0] * 4] * p.N)
+        print("ready", flush=True)
+        try:
+            sasc.monte_carlo(p, pol, episodes=1000, threads=2, progress=False)
+        except KeyboardInterrupt:
+            print("KeyboardInterrupt", flush=True)
+            sys.exit(0)
+        print("finished", flush=True)
+    """)
+    with subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                          text=True) as proc:
+        try:
+            assert proc.stdout.readline().strip() == "ready"
+            time.sleep(1.0)
+            sent = time.monotonic()
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=30)
+            seconds = time.monotonic() - sent
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        out, err = proc.communicate()
+    assert proc.returncode == 0, err
+    assert out.strip() == "KeyboardInterrupt"
+    assert seconds < 2.0  # generous for a loaded machine; measured about 0.05-0.1 s
+
+
+def test_a_run_that_would_not_fit_in_memory_is_refused_before_it_starts():
+    run = _python(f"""
+        import sasc
+        p = sasc.Problem.paper()
+        pol = sasc.lqr(p).policy(p.N)
+        try:
+            sasc.monte_carlo(p, pol, episodes={MAX_EPISODES}, threads=1, progress=False)
+        except ValueError as exc:
+            print(exc)
+    """, limit_as=1_500_000_000)
+    assert run.returncode == 0, run.stderr
+    assert "episodes, N: a run of 100000000 episodes" in run.stdout and "MB available" in run.stdout
+
+
+def test_the_core_memory_needed_grows_with_episodes_by_18_bytes_not_with_chunks():
+    per_episode = sasc._core.monte_carlo_memory_bytes(1000, 2_000_000, 2) - sasc._core.monte_carlo_memory_bytes(
+        1000, 1_000_000, 2)
+    assert per_episode == 18 * 1_000_000
+
+
+@pytest.mark.parametrize("bad, error, match", [
+    ({"episodes": 2**63}, ValueError, f"episodes must be <= {MAX_EPISODES}"),
+    ({"episodes": 0}, ValueError, "episodes must be >= 1"),
+    ({"episodes": 10.0}, TypeError, "episodes must be an integer"),
+    ({"threads": 2**31}, ValueError, f"threads must be <= {MAX_THREADS}"),
+    ({"threads": True}, TypeError, "threads must be an integer"),
+    ({"noise": "no"}, ValueError, "noise must be"),
+    ({"noise": 1}, TypeError, "noise must be"),
+    ({"random_x0": "no"}, TypeError, "random_x0 must be True or False"),
+    ({"fall_limit": True}, TypeError, "fall_limit must be a real number"),
+    ({"fall_limit": "1.5"}, TypeError, "fall_limit must be a real number"),
+    ({"fall_limit": -1.0}, ValueError, "fall_limit must be > 0"),
+    ({"estimator": 1}, TypeError, "estimator must be"),
+    ({"estimator": "kalman"}, ValueError, "estimator must be one of"),
+    ({"progress": "yes"}, TypeError, "progress must be True or False"),
+])
+def test_bad_arguments_are_refused_naming_the_parameter(paper, bad, error, match):
+    pol = sasc.lqr(paper).policy(paper.N)
+    args = {"episodes": 10, **bad}
+    episodes = args.pop("episodes")
+    with pytest.raises(error, match=match):
+        sasc.monte_carlo(paper, pol, episodes, progress=args.pop("progress", False), **args)
+
+
+def test_numpy_integers_are_integers(paper):
+    pol = sasc.lqr(paper).policy(paper.N)
+    a = sasc.monte_carlo(paper, pol, np.int64(10), threads=np.int32(1), progress=False)
+    b = sasc.monte_carlo(paper, pol, 10, threads=1, progress=False)
+    np.testing.assert_array_equal(a.cost, b.cost)
+    assert a.episodes == 10 and type(a.episodes) is int
+
+
+def test_noise_strings_mean_what_they_mean_in_solve(paper):
+    pol = sasc.lqr(paper).policy(paper.N)
+    run = {mode: sasc.monte_carlo(paper, pol, 20, rng=3, noise=mode, progress=False)
+           for mode in (True, False, None, "none", "common", "fresh")}
+    clean = run[False].cost
+    assert np.all(clean == clean[0])  # noise-free: every episode the same
+    for mode in (None, "none"):
+        np.testing.assert_array_equal(run[mode].cost, clean)
+    for mode in ("common", "fresh"):
+        np.testing.assert_array_equal(run[mode].cost, run[True].cost)
+    assert not np.array_equal(run[True].cost, clean)  # before: noise="none" ran with noise
+
+
+def test_anything_with_a_policy_method_is_a_policy(paper):
+    lq = sasc.lqr(paper)
+    il = sasc.ilqr(paper)
+    res = sasc.solve(paper)
+    for source in (lq, il, res):
+        direct = sasc.monte_carlo(paper, source.policy(), 50, rng=1, progress=False)
+        np.testing.assert_array_equal(sasc.monte_carlo(paper, source, 50, rng=1, progress=False).cost, direct.cost)
+    with pytest.raises(TypeError, match="policy must be a sasc.Policy or have a .policy"):
+        sasc.monte_carlo(paper, "lqr", 10, progress=False)
+
+
+def test_huge_finite_costs_give_finite_statistics_and_no_warning(paper):
+    # Each episode costs about 5e306: their sum overflows double precision. Before: mean = inf,
+    # ci95 = (nan, inf) and an overflow RuntimeWarning (an error under this suite's settings).
+    # (With Q = I the LQR episodes cost about 100 each.)
+    problem = paper.replace(Q=5e304 * np.eye(4), S=np.zeros((4, 4)))
+    mc = sasc.monte_carlo(problem, sasc.lqr(paper).policy(paper.N), 200, rng=0, progress=False)
+    assert mc.finite.all()
+    assert 1e306 < mc.mean < 1e308 and math.isfinite(mc.std)
+    assert mc.mean == pytest.approx(np.mean(mc.cost / 1e306) * 1e306, rel=1e-12)
+    assert mc.ci95[0] <= mc.mean <= mc.ci95[1] and not any(math.isnan(c) for c in mc.ci95)
+    assert (mc.mean, mc.std, mc.ci95) == (mc.mean_finite, mc.std_finite, mc.ci95_finite)
+
+
+def test_expected_cost_is_infinite_when_episodes_blow_up(paper):
+    # With x(0) ~ N(x0_bar, M0) about a quarter of the LQR episodes fall and blow up: the expected
+    # cost of eq. (25) is then not finite; the mean over the finite episodes has its own name.
+    mc = sasc.monte_carlo(paper, sasc.lqr(paper), 2000, rng=0, random_x0=True, progress=False)
+    assert 0 < mc.nonfinite_rate < 1
+    assert mc.mean == math.inf and mc.std == math.inf and mc.ci95 == (math.inf, math.inf)
+    finite = mc.cost[mc.finite]
+    assert mc.mean_finite == pytest.approx(finite.mean(), rel=1e-12)
+    assert mc.std_finite == pytest.approx(finite.std(ddof=1), rel=1e-12)
+    half = 1.96 * finite.std(ddof=1) / math.sqrt(finite.size)
+    assert mc.ci95_finite == pytest.approx((finite.mean() - half, finite.mean() + half), rel=1e-12)
+
+
+def test_compare_does_not_call_a_mean_over_finite_episodes_the_expected_cost(paper):
+    comparison = compare(paper, episodes=500, rng=0, random_x0=True, progress=False)
+    table = comparison.table()
+    lqr_line = next(line for line in table.splitlines() if line.startswith("LQR"))
+    assert "inf" in lqr_line  # the expected cost column
+    row = next(r for r in comparison.rows if r.name == "LQR")
+    assert f"{row.mc.mean_finite:.2f}" in lqr_line  # and the conditional mean beside it, labelled
+    assert "mean over finite episodes" in table.lower()
