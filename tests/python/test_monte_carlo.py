@@ -34,26 +34,56 @@ def _python(script: str, *, limit_as: int | None = None, timeout: float = 60) ->
     "sasc.monte_carlo(p, pol, episodes=5_000_000, rng=0, threads=2, progress=False)",
     "sasc.monte_carlo(p, pol, episodes=5_000_000, rng=0, threads=1, progress=False, estimator='ekf')",
     "sasc.solve(p.replace(max_iter=1000000, eps=1e-300, anderson_depth=0), rng=0, noise='fresh')",
-    "sasc.ilqr(p.replace(N=20000), max_iter=1000000, tol=1e-300)",
+    "sasc.estimate(p.replace(N=2000, estimator_step='gradient', a1=1e-9, eps=1e-300, max_iter=1000000), "
+    "np.zeros((2001, 2)), np.zeros(2000))",
 ])
 def test_a_daemon_thread_computing_when_the_interpreter_exits_does_not_abort_it(call):
     # Before: "terminate called without an active exception", exit code 134, every time.
     run = _python(f"""
-        import threading, time, sasc
+        import threading, time, numpy as np, sasc
         p = sasc.Problem.paper()
         pol = sasc.lqr(p).policy(p.N)
-        started = threading.Event()
+        started, finished = threading.Event(), threading.Event()
         def work():
             started.set()
             {call}
+            finished.set()
         threading.Thread(target=work, daemon=True).start()
         started.wait()
         time.sleep(0.3)
-        print("exiting", flush=True)
+        print("exiting", "while computing" if not finished.is_set() else "too late", flush=True)
     """)
     assert run.returncode == 0, run.stderr
-    assert run.stdout.strip() == "exiting"
+    assert run.stdout.strip() == "exiting while computing"
     assert "terminate" not in run.stderr
+
+
+def test_ctrl_c_in_join_on_a_computing_thread_exits_cleanly():
+    # Before: once, an abort (rc 134) when Ctrl-C interrupted Thread.join() on such a thread.
+    script = textwrap.dedent("""
+        import threading, sasc
+        p = sasc.Problem.paper()
+        pol = sasc.lqr(p).policy(p.N)
+        t = threading.Thread(target=lambda: sasc.monte_carlo(p, pol, 5_000_000, threads=2, progress=False),
+                             daemon=True)
+        t.start()
+        print("ready", flush=True)
+        t.join()
+    """)
+    with subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                          text=True) as proc:
+        try:
+            assert proc.stdout.readline().strip() == "ready"
+            time.sleep(0.5)
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        _, err = proc.communicate()
+    # Python ends an uncaught KeyboardInterrupt by re-raising SIGINT: -2, not SIGABRT (-6).
+    assert proc.returncode == -signal.SIGINT, err
+    assert err.strip().endswith("KeyboardInterrupt") and "terminate" not in err
 
 
 def test_a_thread_that_cannot_start_is_an_error_not_an_abort():
