@@ -2,32 +2,89 @@
 
 from __future__ import annotations
 
+import errno
 import os
+import stat
 import tempfile
 from typing import Callable
 
 
+def _umask() -> int:
+    # Linux reports the umask without changing it; os.umask(0) would, for a moment, for every thread.
+    try:
+        with open("/proc/self/status", encoding="ascii", errors="replace") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o077)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) -> None:
-    """Call `write(tmp_path)` and rename the temporary file onto `path`; no partial file is left."""
+    """Call `write(name)` so that `path` ends up with the new content or keeps the old one.
+
+    What happens depends on what `path` names:
+
+    - a regular file, or nothing yet: `write` fills a temporary file (``.tmp-*``) in the same
+      folder, which is then renamed onto `path`. An interrupted or failed write leaves the old
+      file and removes the temporary. An existing file keeps its permission bits (and, where the
+      caller may set them, its owner and group); a new one gets what open() gives, 0o666 & ~umask.
+      The rename makes a new inode, so other hard links to the old file keep the old content.
+    - a symbolic link (to any depth): it is followed and stays a link; its final target is
+      replaced as above, with the temporary in the target's folder. A dangling link creates its
+      target, as shell redirection does.
+    - something that is not a regular file (a FIFO, a character or block device, ...): `write`
+      is called on `path` itself, with no temporary and no rename, as `cp` and shell redirection
+      do; that write is not atomic. Errors are not swallowed: a full device (/dev/full) raises
+      OSError (ENOSPC) and the node is left as it was.
+    - a directory: IsADirectoryError.
+
+    Any other problem (no permission, a symlink loop, a missing folder) raises its OSError.
+    """
     path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.splitext(path)[1], dir=folder)
+    try:
+        st = os.stat(path)  # follows symlinks
+    except FileNotFoundError:
+        st = None  # nothing there, or a dangling link: create (the link's target)
+    if st is not None and stat.S_ISDIR(st.st_mode):
+        raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), path)
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        write(path)  # FIFO, device, ...: write through, as cp and shells do
+        return
+    target = os.path.realpath(path)
+    folder = os.path.dirname(target)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.splitext(target)[1], dir=folder)
     os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the permissions open() would
     try:
         write(tmp)
-        os.replace(tmp, path)
+        # Permissions last, so that a read-only original does not stop `write` opening the file.
+        if st is None:
+            os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600
+        else:
+            mine = os.stat(tmp)
+            if (st.st_uid, st.st_gid) != (mine.st_uid, mine.st_gid):
+                try:
+                    os.chown(tmp, st.st_uid, st.st_gid)
+                except PermissionError:
+                    pass  # only root (or the owner, for the group) may; the bits still carry over
+            os.chmod(tmp, stat.S_IMODE(st.st_mode))
+        os.replace(tmp, target)
     except BaseException:
-        if os.path.exists(tmp):
+        try:
             os.unlink(tmp)
+        except FileNotFoundError:
+            pass
         raise
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
-    def write(tmp: str) -> None:
-        with open(tmp, "w", encoding="utf-8") as fh:
+    """Write `text` (UTF-8) to `path` with `atomic_write`."""
+
+    def write(name: str) -> None:
+        with open(name, "w", encoding="utf-8") as fh:
             fh.write(text)
 
     atomic_write(path, write)
