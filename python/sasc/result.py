@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
+import math
 import os
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -180,12 +182,154 @@ class Result:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> "Result":
-        """Read a file written by `save`."""
-        with np.load(path) as data:
-            summary = json.loads(str(data["summary"]))
-            n_iter = len(data["history_cost"])
-            # Files written before `mixing` existed: no mixing recorded means plain steps.
-            history = History(**{f.name: data[f"history_{f.name}"] if f"history_{f.name}" in data.files
-                                 else np.zeros(n_iter, dtype=int) for f in dataclasses.fields(History)})
-            arrays = {k: data[k] for k in data.files if k != "summary" and not k.startswith("history_")}
-        return cls(history=history, **arrays, **summary)
+        """Read a file written by `save`, checking every field.
+
+        Raises
+        ------
+        ValueError
+            Naming the file, when it is not an npz written by `save` (truncated, corrupt, another
+            format, pickled arrays), when a key is missing or unexpected, or when a field is wrong:
+            arrays of float64 with shapes consistent with N (x_hat (N+1, 4), u (N,), each history
+            array (iterations,)), finite (except history.du[0], inf by definition, and a
+            diverged run's cost, which may be +inf), the status, variant, step rule and noise one
+            of their names, the scalars of the right type and range.
+        OSError
+            When the file cannot be read (absent, no permission, ...).
+        """
+        path = os.fspath(path)
+        with open(path, "rb") as fh:
+            raw = fh.read()
+        return _result_from_npz(raw, path)
+
+
+_SUMMARY_REALS = ("cost", "mse", "mse_true", "cost_mean", "cost_std", "elapsed_s", "tau")
+_SUMMARY_CHOICES = {"status": ("converged", "max_iterations", "diverged"), "variant": ("stabilized", "open_loop"),
+                    "step_rule": ("newton", "adam", "gradient"), "noise": ("common", "fresh", "none")}
+
+
+def _read_npz(raw: bytes, path: str) -> tuple[dict[str, np.ndarray], Any]:
+    """Every array of the npz in `raw`, and the parsed summary (None when absent)."""
+    if not raw.startswith(b"PK\x03\x04"):
+        raise ValueError(f"{path}: not a result file written by Result.save (not an npz file)")
+    try:
+        with np.load(io.BytesIO(raw), allow_pickle=False) as data:  # an NpzFile: the bytes start as a zip
+            arrays = {k: data[k] for k in data.files}
+    except MemoryError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - zipfile and numpy raise many types on corrupt bytes
+        raise ValueError(f"{path}: not a result file written by Result.save (corrupt or truncated npz: "
+                         f"{type(exc).__name__}: {exc})") from None
+    if "summary" not in arrays:
+        return arrays, None
+    summary = arrays.pop("summary")
+    if summary.shape != () or summary.dtype.kind != "U":
+        raise ValueError(f"{path}: summary must be one string (JSON), got an array of {summary.dtype} "
+                         f"with shape {summary.shape}")
+    try:
+        fields = json.loads(str(summary))
+    except (ValueError, RecursionError) as exc:
+        raise ValueError(f"{path}: summary is not JSON ({type(exc).__name__})") from None
+    if not isinstance(fields, dict):
+        raise ValueError(f"{path}: summary must be a JSON object, got {type(fields).__name__}")
+    return arrays, fields
+
+
+def _check_keys(path: str, what: str, found: set[str], expected: set[str], optional: set[str] = frozenset()) -> None:
+    missing, unexpected = expected - found - optional, found - expected
+    if missing:
+        raise ValueError(f"{path}: not a complete result file, {what} missing: {', '.join(sorted(missing))}")
+    if unexpected:
+        raise ValueError(f"{path}: not a result file written by Result.save, {what} unexpected: "
+                         f"{', '.join(sorted(unexpected))}")
+
+
+def _check_summary(path: str, fields: dict[str, Any]) -> dict[str, Any]:
+    expected = {f.name for f in dataclasses.fields(Result)
+                if f.name not in _ARRAY_SHAPES and f.name != "history"}
+    _check_keys(path, "summary key(s)", set(fields), expected)
+    for name in _SUMMARY_REALS:
+        v = fields[name]
+        if not isinstance(v, float):  # json gives float for every float save wrote
+            raise ValueError(f"{path}: {name} must be a real number, got {type(v).__name__}")
+        if name == "cost":
+            if math.isnan(v) or v == -math.inf:
+                raise ValueError(f"{path}: cost must be finite or +inf (a diverged run), got {v}")
+        elif not math.isfinite(v):
+            raise ValueError(f"{path}: {name} must be finite, got {v}")
+        if name == "tau" and not v > 0:
+            raise ValueError(f"{path}: tau must be > 0, got {v}")
+        if name in ("mse", "mse_true", "cost_std", "elapsed_s") and not v >= 0:
+            raise ValueError(f"{path}: {name} must be >= 0, got {v}")
+    for name, lo, hi in (("iterations", 0, None), ("seed", 0, 2**64)):
+        v = fields[name]
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise ValueError(f"{path}: {name} must be an integer, got {type(v).__name__}")
+        if v < lo or (hi is not None and v >= hi):
+            raise ValueError(f"{path}: {name} must be " + (f"in [0, 2**64)" if hi else f">= {lo}") + f", got {v}")
+    for name, choices in _SUMMARY_CHOICES.items():
+        if not isinstance(fields[name], str) or fields[name] not in choices:
+            raise ValueError(f"{path}: {name} must be one of {', '.join(map(repr, choices))}, "
+                             f"got {fields[name]!r:.80}")
+    if fields["cost"] == math.inf and fields["status"] != "diverged":
+        raise ValueError(f"{path}: cost is +inf but the status is {fields['status']!r}; only a diverged run's may be")
+    if not isinstance(fields["message"], str):
+        raise ValueError(f"{path}: message must be a string, got {type(fields['message']).__name__}")
+    return fields
+
+
+#: Rows of each array in units of N (None: a fixed length), and its columns.
+_ARRAY_SHAPES = {"x_true": (1, 4), "x_hat": (1, 4), "x_bar": (1, 4), "y": (1, 2), "y_hat": (1, 2), "u": (0, None),
+                 "v": (0, None), "dH_du": (0, None), "costate": (1, 4), "K": (None, 4)}
+
+
+def _result_from_npz(raw: bytes, path: str) -> Result:
+    arrays, fields = _read_npz(raw, path)
+    history_keys = {f"history_{f.name}" for f in dataclasses.fields(History)}
+    # Files written before `mixing` existed lack it: no mixing recorded means plain steps.
+    _check_keys(path, "array(s)", set(arrays) | ({"summary"} if fields is not None else set()),
+                set(_ARRAY_SHAPES) | history_keys | {"summary"}, optional={"history_mixing"})
+    fields = _check_summary(path, fields)
+
+    def check_float(name: str, a: np.ndarray) -> None:
+        if a.dtype != np.float64:
+            raise ValueError(f"{path}: {name} must be an array of float64, got {a.dtype}")
+
+    x_hat = arrays["x_hat"]
+    check_float("x_hat", x_hat)
+    if x_hat.ndim != 2 or x_hat.shape[1] != 4:
+        raise ValueError(f"{path}: x_hat must have shape (N+1, 4), got {x_hat.shape}")
+    if x_hat.shape[0] < 2:
+        raise ValueError(f"{path}: x_hat must have shape (N+1, 4) with N >= 1, got {x_hat.shape}")
+    N = x_hat.shape[0] - 1
+    for name, (rows, cols) in _ARRAY_SHAPES.items():
+        a = arrays[name]
+        check_float(name, a)
+        shape = (4,) if rows is None else (N + rows,) if cols is None else (N + rows, cols)
+        if a.shape != shape:
+            raise ValueError(f"{path}: {name} must have shape {shape} (N = {N} from x_hat), got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{path}: {name} must be finite")
+    n_iter = fields["iterations"]
+    if "history_mixing" not in arrays:
+        arrays["history_mixing"] = np.zeros(n_iter, dtype=np.int32)
+    for key in sorted(history_keys):
+        a = arrays[key]
+        if key == "history_mixing":
+            if a.dtype.kind not in "iu":
+                raise ValueError(f"{path}: {key} must be an array of integers, got {a.dtype}")
+        else:
+            check_float(key, a)
+        if a.shape != (n_iter,):
+            raise ValueError(f"{path}: {key} must have shape ({n_iter},) (iterations = {n_iter}), got {a.shape}")
+        if key == "history_du" and n_iter:
+            if a[0] != math.inf:
+                raise ValueError(f"{path}: history_du[0] must be +inf (no earlier control), got {a[0]}")
+            if not np.all(np.isfinite(a[1:])):
+                raise ValueError(f"{path}: history_du must be finite after the first iteration")
+        elif key == "history_mixing":
+            if np.any(a < 0):
+                raise ValueError(f"{path}: history_mixing must be >= 0")
+        elif not np.all(np.isfinite(a)):
+            raise ValueError(f"{path}: {key} must be finite")
+    history = History(**{f.name: arrays[f"history_{f.name}"] for f in dataclasses.fields(History)})
+    return Result(history=history, **{k: arrays[k] for k in _ARRAY_SHAPES}, **fields)
