@@ -345,10 +345,14 @@ class Problem:
                 kwargs["settings"] = Settings(**table)
             except (TypeError, ValueError) as exc:
                 raise ValueError(f"{source}: [settings] {exc}") from exc
+            except RecursionError:  # the repr of a value nested thousands deep, in a message
+                raise ValueError(f"{source}: [settings] a value is nested too deeply") from None
         try:
             return cls(**kwargs)
         except (TypeError, ValueError) as exc:
             raise ValueError(f"{source}: {exc}") from exc
+        except RecursionError:
+            raise ValueError(f"{source}: a value is nested too deeply") from None
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike[str]) -> "Problem":
@@ -361,6 +365,8 @@ class Problem:
             raise ValueError(f"{path}: not valid TOML: {exc}") from exc
         except UnicodeDecodeError as exc:
             raise ValueError(f"{path}: not valid TOML: the file is not UTF-8 ({exc})") from exc
+        except RecursionError:  # tomllib parses nested arrays and inline tables recursively
+            raise ValueError(f"{path}: arrays or inline tables nested too deeply to read") from None
         return cls.from_dict(data, source=path)
 
     def to_toml(self, path: str | os.PathLike[str]) -> None:

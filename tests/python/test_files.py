@@ -1,5 +1,5 @@
-"""Files: atomic writes that respect what the path names (symlink, FIFO, device, permissions) and
-`Result.load` that checks what it reads."""
+"""Files: atomic writes that respect what the path names (symlink, FIFO, device, permissions),
+`Result.load` that checks what it reads, and configuration files nested too deeply."""
 
 import dataclasses
 import json
@@ -370,3 +370,27 @@ def test_files_saved_before_mixing_existed_still_load(tmp_path, saved):
     back = sasc.Result.load(path)
     assert back.history.mixing.shape == (3,) and np.all(back.history.mixing == 0)
 
+
+# --- Problem.from_toml: nesting --------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("depth", [500, 5000])
+@pytest.mark.parametrize("text", ["Q = {open}{close}\n", "[settings]\nstep_rule = {open}{close}\n",
+                                  "x0 = {tables}\n"])
+def test_configuration_nested_too_deeply(tmp_path, depth, text):
+    path = tmp_path / "deep.toml"
+    path.write_text(text.format(open="[" * depth, close="]" * depth,
+                                tables="{a = " * depth + "1" + "}" * depth))
+    with pytest.raises(ValueError, match="nested too deeply") as info:
+        sasc.Problem.from_toml(path)
+    assert str(path) in str(info.value)
+
+
+def test_from_dict_nested_too_deeply():
+    value = []
+    for _ in range(5000):
+        value = [value]
+    with pytest.raises(ValueError, match="configuration: .*nested too deeply"):
+        sasc.Problem.from_dict({"settings": {"step_rule": value}})
+    with pytest.raises(ValueError, match="configuration: .*nested too deeply"):
+        sasc.Problem.from_dict({"tau": 0.05, "integrator": value})
