@@ -5,14 +5,59 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
+import threading
+from typing import Any
 
+from . import __version__
 from .problem import VARIANTS, Problem
 from .solvers import NOISE_MODES, solve
 
 
+class Terminated(BaseException):
+    """Raised by the SIGTERM handler of `main`, so that cleanups (atomic_write's) run on the way out.
+
+    A BaseException, like KeyboardInterrupt, so that no `except Exception` swallows it.
+    """
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: a second SIGTERM does not cut the cleanup short
+    raise Terminated
+
+
+def _drop_stdout() -> None:
+    """Stdout was closed by its reader (`sasc run | head -1`): send the rest to devnull, so that
+    neither later prints nor the interpreter's final flush fail (Python docs, "Note on SIGPIPE")."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, sys.stdout.fileno())
+        finally:
+            os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass  # no file descriptor behind sys.stdout (an in-process capture): nothing to redirect
+
+
+def _say(text: str) -> None:
+    """Print a line of output; a reader that went away loses the output, not the run."""
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:
+        _drop_stdout()
+
+
+def _flush_stdout() -> None:
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _drop_stdout()
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sasc", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"sasc {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="solve the paper's example and write the table and Figures 2-5")
     run.add_argument("--config", metavar="FILE", help="problem as TOML (see sasc.Problem.to_toml); default: the paper")
@@ -37,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     if args.variant:
         problem = problem.replace(variant=args.variant)
     result = solve(problem, rng=args.seed, noise=args.noise)
-    print(result.table())
+    _say(result.table())
     os.makedirs(args.out, exist_ok=True)
     problem.to_toml(os.path.join(args.out, "problem.toml"))
     result.save(os.path.join(args.out, "result.npz"))
@@ -46,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         from .plot import save_figures
 
         written += save_figures(result, args.out)
-    print("wrote " + ", ".join(written))
+    _say("wrote " + ", ".join(written))
     return 0 if result.status != "diverged" else 3
 
 
@@ -58,18 +103,32 @@ def compare_command(args: argparse.Namespace) -> int:
     comparison = compare(problem, episodes=args.episodes, rng=args.seed, threads=args.threads,
                          random_x0=args.random_x0)
     table = comparison.table()
-    print(table)
+    _say(table)
     os.makedirs(args.out, exist_ok=True)
     from ._io import atomic_write_text
 
     atomic_write_text(os.path.join(args.out, "compare.txt"), table + "\n")
     written = [os.path.join(args.out, "compare.txt")] + save_comparison_figures(comparison, args.out, problem.tau)
-    print("wrote " + ", ".join(written))
+    _say("wrote " + ", ".join(written))
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    """Run the command line; returns the exit status.
+
+    0: done; 3: `run` diverged; 2: bad input or a file error (the message on stderr);
+    130: interrupted (SIGINT); 143: terminated (SIGTERM). On 130 and 143 no temporary file is left
+    and a file being written keeps its old content. A closed stdout is no error: the output is
+    dropped and every file is still written.
+    """
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit:
+        _flush_stdout()  # --help, --version
+        raise
+    # Signal handlers can only be set from the main thread (a main() in another thread keeps its own).
+    handle = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if handle else None
     try:
         if args.command == "run":
             return run(args)
@@ -81,6 +140,13 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("sasc: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("sasc: terminated", file=sys.stderr)
+        return 143
+    finally:
+        if handle:  # None: a handler installed from C, which Python cannot put back
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+        _flush_stdout()
     return 1
 
 

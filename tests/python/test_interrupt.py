@@ -103,3 +103,67 @@ def test_results_are_saved_atomically(tmp_path, paper):
     result.save(path)
     np.testing.assert_array_equal(sasc.Result.load(path).u, result.u)
     assert [p.name for p in tmp_path.iterdir()] == ["r.npz"]
+
+
+# `sasc run` under SIGTERM. The script slows one write down (inside atomic_write's callback, so
+# the temporary exists and is complete) or announces the solve, and says so on stdout; the test
+# sends SIGTERM at that moment.
+TERM_SCRIPT = """
+import os, sys, time
+import sasc._io, sasc.cli, sasc.plot, sasc.result
+moment = sys.argv[1]
+original = sasc._io.atomic_write
+
+def atomic_write(path, write):
+    def slow(tmp):
+        write(tmp)
+        if os.path.basename(path) == moment:
+            print("at " + moment, flush=True)
+            time.sleep(60)
+    original(path, slow)
+
+for module in (sasc._io, sasc.result, sasc.plot):
+    module.atomic_write = atomic_write
+solve = sasc.cli.solve
+
+def announced(*args, **kwargs):
+    if moment == "solve":
+        print("at solve", flush=True)
+    return solve(*args, **kwargs)
+
+sasc.cli.solve = announced
+sys.exit(sasc.cli.main(sys.argv[2:]))
+"""
+
+
+@pytest.mark.parametrize("moment", ["solve", "problem.toml", "result.npz", "fig2_output.png", "fig5_stationary.png"])
+def test_cli_sigterm_exits_143_and_leaves_no_temporary(tmp_path, moment):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "result.npz").write_bytes(b"an earlier result")
+    args = [sys.executable, "-c", TERM_SCRIPT, moment, "run", "--out", str(out)]
+    if moment == "solve":
+        config = tmp_path / "long.toml"
+        eval(LONG, {"sasc": sasc}).to_toml(config)
+        args += ["--config", str(config)]
+    with subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as proc:
+        try:
+            for line in proc.stdout:
+                if line.strip() == "at " + moment:
+                    break
+            else:
+                pytest.fail(f"the run ended before {moment}: {proc.stderr.read()}")
+            if moment == "solve":
+                time.sleep(0.3)  # inside the C++ iteration
+            proc.send_signal(signal.SIGTERM)
+            proc.wait(timeout=20)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        _, err = proc.communicate()
+    assert proc.returncode == 143, err
+    assert err.strip() == "sasc: terminated"
+    names = sorted(p.name for p in out.iterdir())
+    assert not [n for n in names if n.startswith(".tmp-")], names
+    if moment in ("solve", "problem.toml", "result.npz"):
+        assert (out / "result.npz").read_bytes() == b"an earlier result"
