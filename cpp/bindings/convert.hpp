@@ -16,7 +16,11 @@ namespace sasc::bind {
 namespace py = pybind11;
 using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
-/// Converts to a C-contiguous float64 array; ValueError naming `name` if it cannot.
+/// Converts to a C-contiguous finite float64 array; ValueError naming `name` if it cannot, or if
+/// an entry is not a real number (a bool, complex, string or date, also inside a list numpy would
+/// make float64 or in an object array). Only a TypeError, ValueError or OverflowError of numpy's
+/// conversion becomes that ValueError; KeyboardInterrupt, MemoryError and any other exception
+/// raised by the argument (its __array__, __getitem__, __float__) propagate as themselves.
 Array as_array(const py::object& obj, const std::string& name);
 /// A finite float64 array with exactly the given shape (use -1 for any length).
 Array as_shaped(const py::object& obj, const std::string& name, std::initializer_list<py::ssize_t> shape);

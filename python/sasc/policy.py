@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
-from .problem import Problem
+from .problem import Problem, _check_array
 
 
 @dataclass(frozen=True)
@@ -31,19 +31,14 @@ class Policy:
     x_ref: np.ndarray
 
     def __post_init__(self) -> None:
-        u_ff = np.asarray(self.u_ff, dtype=float)
-        N = u_ff.shape[0] if u_ff.ndim == 1 else -1
+        # The checker Problem uses: bool, complex, string and date entries are refused, not cast.
+        u_ff = _check_array("policy u_ff", self.u_ff, ("N",))
+        N = u_ff.shape[0]
         if N < 1:
             raise ValueError(f"policy u_ff must have shape (N,) with N >= 1, got {u_ff.shape}")
-        for name, shape in (("K", (N, 4)), ("x_ref", (N, 4))):
-            a = np.asarray(getattr(self, name), dtype=float)
-            if a.shape != shape:
-                raise ValueError(f"policy {name} must have shape {shape}, got {a.shape}")
-            object.__setattr__(self, name, a)
         object.__setattr__(self, "u_ff", u_ff)
-        for name in ("u_ff", "K", "x_ref"):
-            if not np.all(np.isfinite(getattr(self, name))):
-                raise ValueError(f"policy {name} must be finite")
+        for name in ("K", "x_ref"):
+            object.__setattr__(self, name, _check_array(f"policy {name}", getattr(self, name), (N, 4)))
 
     @property
     def N(self) -> int:
@@ -52,9 +47,10 @@ class Policy:
     @classmethod
     def feedback(cls, name: str, u_ff: np.ndarray, K: np.ndarray) -> "Policy":
         """u(k) = u_ff(k) - K xhat(k) for a constant gain K (4,)."""
-        u_ff = np.asarray(u_ff, dtype=float)
+        u_ff = _check_array("u_ff", u_ff, ("N",))
+        K = _check_array("K", K, (4,))
         N = len(u_ff)
-        return cls(name, u_ff, -np.tile(np.asarray(K, dtype=float), (N, 1)), np.zeros((N, 4)))
+        return cls(name, u_ff, -np.tile(K, (N, 1)), np.zeros((N, 4)))
 
 
 @dataclass(frozen=True)

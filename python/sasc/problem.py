@@ -72,21 +72,81 @@ MAX_HORIZON = int(_core.MAX_HORIZON)
 MAX_ITERATIONS = int(_core.MAX_ITERATIONS)
 
 
-def _check_array(name: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
-    # Look at the dtype numpy picks before casting: booleans, complex numbers, strings and dates are
-    # refused rather than cast (a cast would drop an imaginary part or read True as 1.0).
+class EntryTypeError(TypeError, ValueError):
+    """An array argument whose entries are not real numbers: a wrong type (TypeError), and a
+    ValueError like the core's refusal of the same dtype (the documented error for bad arrays)."""
+
+
+def _not_real(entry: Any) -> str:
+    """Why an entry of an object array is not a real number ("a bool", "a str", ...), or ""."""
+    if type(entry) is float or type(entry) is int:  # the common case, first
+        return ""
+    if isinstance(entry, (bool, np.bool_, np.timedelta64)) or not isinstance(entry, numbers.Real):
+        return f"a {type(entry).__name__}"  # timedelta64 is an np.integer: it would be cast to its count
+    return ""
+
+
+def _hidden_entry(value: Any, raw: np.ndarray) -> str:
+    """Where an entry that is not a real number hides behind the dtype numpy chose, or "".
+
+    numpy makes [True, 0.5] float64, so a bool inside a list or tuple (a Python or numpy bool, or a
+    bool array) is looked for in the lists themselves; an object array casts bools, strings,
+    dates and durations to float, so its entries are looked at one by one. The entries of a
+    numeric ndarray are never visited: its dtype says what they are.
+    """
+    if raw.dtype.kind == "O":
+        for i, entry in enumerate(raw.flat):
+            why = _not_real(entry)
+            if why:
+                return f"{why} at flat index {i}"
+        return ""
+    if not isinstance(value, (list, tuple)):
+        return ""
+    stack: list[tuple[Any, tuple[int, ...]]] = [(value, ())]
+    while stack:  # no recursion: the nesting is as deep as the array's ndim (numpy allows 64)
+        seq, path = stack.pop()
+        for i, entry in enumerate(seq):
+            if type(entry) is float:
+                continue
+            if isinstance(entry, (list, tuple)):
+                stack.append((entry, path + (i,)))
+            elif isinstance(entry, (bool, np.bool_)):
+                return f"a bool ({entry}) at {list(path + (i,))}"
+            elif isinstance(entry, np.ndarray) and entry.dtype.kind == "b":
+                return f"a bool array at {list(path + (i,))}"
+    return ""
+
+
+def _shape_str(shape: tuple[int | str, ...]) -> str:
+    dims = [str(d) for d in shape]
+    return "(" + ", ".join(dims) + ("," if len(dims) == 1 else "") + ")"
+
+
+def _check_array(name: str, value: Any, shape: tuple[int | str, ...]) -> np.ndarray:
+    """A finite, read-only float64 copy of `value` with this shape (a name such as "N": any length).
+
+    Booleans, complex numbers, strings and dates are refused rather than cast (a cast would drop an
+    imaginary part or read True as 1.0), also when they hide in a list numpy makes float64: an
+    EntryTypeError, a TypeError and a ValueError naming `name`. A TypeError, ValueError or
+    OverflowError of the conversion is a ValueError naming `name`; anything else raised while
+    converting (KeyboardInterrupt, MemoryError, an error of the argument's own __array__) propagates.
+    """
+    want = f"{name} must be an array of real numbers with shape {_shape_str(shape)}"
     try:
         raw = np.asarray(value)
     except (TypeError, ValueError, OverflowError) as exc:
-        raise ValueError(f"{name} must be an array of real numbers with shape {shape}: {exc}") from None
+        raise ValueError(f"{want}: {exc}") from None
     if raw.dtype.kind not in "fiuO":
-        raise ValueError(f"{name} must be an array of real numbers with shape {shape}, got dtype {raw.dtype}")
+        raise EntryTypeError(f"{want}, got dtype {raw.dtype}")
+    hidden = _hidden_entry(value, raw)
+    if hidden:
+        raise EntryTypeError(f"{want}, found {hidden}")
     try:
         a = raw.astype(float)
     except (TypeError, ValueError, OverflowError) as exc:
-        raise ValueError(f"{name} must be an array of real numbers with shape {shape}: {exc}") from None
-    if a.shape != shape:
-        raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
+        raise ValueError(f"{want}: {exc}") from None
+    if a.ndim != len(shape) or any(isinstance(d, int) and d != n for d, n in zip(shape, a.shape)):
+        raise ValueError(f"{name} must have shape {_shape_str(shape)}, got {a.shape}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be finite")
     a.setflags(write=False)

@@ -1,5 +1,7 @@
 """Bad input raises ValueError (or TypeError for a wrong type) naming the parameter; nothing crashes."""
 
+import numbers
+
 import numpy as np
 import pytest
 
@@ -202,3 +204,199 @@ def test_anderson_depth_is_checked_by_name(paper):
         paper.replace(anderson_depth=-1)
     with pytest.raises(TypeError, match="anderson_depth must be an integer"):
         paper.replace(anderson_depth=2.5)
+
+
+# --- types that are not numbers, and exceptions raised while converting ------------------------
+
+POLICY_SHAPES = {"u_ff": (5,), "K": (5, 4), "x_ref": (5, 4)}
+
+
+def policy_args(**changes):
+    args = {name: np.zeros(shape) for name, shape in POLICY_SHAPES.items()}
+    args.update(changes)
+    return args
+
+
+@pytest.mark.parametrize("field", list(POLICY_SHAPES))
+@pytest.mark.parametrize(
+    "make, pattern",
+    [
+        (lambda s: np.zeros(s, dtype=bool), "got dtype bool"),  # used to be read as 0.0
+        (lambda s: np.full(s, "1.5"), "got dtype <U3"),  # used to be parsed as 1.5
+        (lambda s: np.full(s, 1j), "got dtype complex128"),  # used to drop the imaginary part with a warning
+        (lambda s: np.zeros(s, dtype="datetime64[D]"), "got dtype datetime64"),
+        (lambda s: np.zeros(s, dtype="timedelta64[D]"), "got dtype timedelta64"),
+        (lambda s: np.zeros(s).tolist()[:-1] + [np.zeros(s[1:]).tolist()[:-1] + [True]] if len(s) == 2
+         else [True] + np.zeros(s).tolist()[1:], "found a bool"),  # numpy makes this float64
+    ],
+)
+def test_policy_refuses_what_problem_refuses(field, make, pattern):
+    with pytest.raises(ValueError, match=rf"^policy {field} must be an array of real numbers.*{pattern}"):
+        sasc.Policy("p", **policy_args(**{field: make(POLICY_SHAPES[field])}))
+    with pytest.raises(ValueError, match=r"^policy u_ff must have shape \(N,\) with N >= 1, got \(0,\)"):
+        sasc.Policy("p", **policy_args(u_ff=np.zeros(0)))
+    with pytest.raises(ValueError, match=r"^policy K must have shape \(5, 4\), got \(4, 4\)"):
+        sasc.Policy("p", **policy_args(K=np.zeros((4, 4))))
+    with pytest.raises(ValueError, match="^u_ff must be an array of real numbers"):
+        sasc.Policy.feedback("p", [True, 0.0], np.zeros(4))
+    with pytest.raises(ValueError, match="^K must be an array of real numbers"):
+        sasc.Policy.feedback("p", np.zeros(2), np.zeros(4, dtype=bool))
+
+
+HIDDEN = [
+    ([True, 0.0, -1.0, 0.0], r"a bool \(True\) at \[0\]"),  # numpy picks float64: used to become x0 = (1, 0, -1, 0)
+    ((0.0, np.True_, -1.0, 0.0), r"a bool \(True\) at \[1\]"),
+    ([0.0, 0.0, -1.0, np.array(False)], r"a bool array at \[3\]"),
+    (np.array([True, 0.0, -1.0, 0.0], dtype=object), r"a bool at flat index 0"),
+    (np.array(["1.5", 0.0, -1.0, 0.0], dtype=object), r"a str at flat index 0"),  # used to be parsed as 1.5
+    (np.array([0.0, np.timedelta64(3, "D"), 0.0, 0.0], dtype=object), r"a timedelta64 at flat index 1"),
+    (np.array([0.0, 0.0, np.datetime64("2020-01-01"), 0.0], dtype=object), r"a datetime64 at flat index 2"),
+    (np.array([0.0, 0.0, 0.0, np.complex128(1j)], dtype=object), r"a complex128 at flat index 3"),
+]
+
+
+@pytest.mark.parametrize("value, where", HIDDEN)
+def test_entries_that_are_not_real_numbers_are_refused_in_python(paper, value, where):
+    # A TypeError (a wrong type) that is also a ValueError, like every dtype refusal of _check_array.
+    with pytest.raises(TypeError, match=rf"^x0 must be an array of real numbers with shape \(4,\), found {where}"):
+        paper.replace(x0=value)
+    rows = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+    rows[2][2] = True
+    with pytest.raises(ValueError, match=r"^G must be an array of real numbers with shape \(4, 4\), found a bool "
+                                         r"\(True\) at \[2, 2\]"):
+        paper.replace(G=rows)
+    with pytest.raises(ValueError, match=r"^G .* found a bool array at \[3\]"):
+        paper.replace(G=[np.eye(4)[0], np.eye(4)[1], np.eye(4)[2], np.array([False, False, False, True])])
+
+
+@pytest.mark.parametrize("value, where", HIDDEN)
+def test_entries_that_are_not_real_numbers_are_refused_in_cpp(paper, value, where):
+    with pytest.raises(ValueError, match=rf"^x must be an array of real numbers, found {where}"):
+        sasc.CartPole().step(value, 0.0)
+    u = [0.0] * paper.N
+    u[7] = True
+    with pytest.raises(ValueError, match=r"^u must be an array of real numbers, found a bool \(True\) at \[7\]"):
+        sasc.simulate(paper, u)
+    with pytest.raises(ValueError, match=r"^u must be an array of real numbers, found a bool \(True\) at \[7\]"):
+        sasc.estimate(paper, np.zeros((paper.N + 1, 2)), u)
+    with pytest.raises(ValueError, match=r"^v must be an array of real numbers, found a bool"):
+        sasc.cost_and_gradient(paper, u)
+    with pytest.raises(ValueError, match=r"^u_init must be an array of real numbers, found a bool"):
+        sasc.ilqr(paper, u, max_iter=1)
+    y = np.zeros((paper.N + 1, 2)).tolist()
+    y[3][1] = np.True_
+    for estimator in (sasc.estimate, sasc.ekf):
+        with pytest.raises(ValueError, match=r"^y must be an array of real numbers, found a bool \(True\) at \[3, 1\]"):
+            estimator(paper, y, np.zeros(paper.N))
+    with pytest.raises(ValueError, match=r"^u must be an array of real numbers, found a bool \(True\) at \[1\]"):
+        sasc.CartPole().step(np.zeros((2, 4)), [0.0, True])
+
+
+def test_a_bool_in_a_toml_array_is_refused(tmp_path):
+    path = tmp_path / "problem.toml"
+    path.write_text("x0 = [true, 0.0, -1.0, 0.0]\n")
+    with pytest.raises(ValueError, match=r"problem\.toml: x0 must be an array of real numbers .* a bool \(True\) at \[0\]"):
+        sasc.Problem.from_toml(path)
+
+
+class NotWalked(np.ndarray):
+    """A numeric array whose elements must not be visited one by one (that would be slow)."""
+
+    def __iter__(self):
+        raise AssertionError("a numeric ndarray was walked element by element")
+
+    def __getitem__(self, index):
+        raise AssertionError("a numeric ndarray was walked element by element")
+
+
+def test_numeric_arrays_are_not_walked(paper):
+    # Only Python lists/tuples and object arrays are scanned entry by entry; a numeric ndarray
+    # (alone or inside a list) is judged by its dtype.
+    row = np.zeros(4).view(NotWalked)
+    assert paper.replace(x0=row).x0.tolist() == [0.0] * 4
+    assert paper.replace(G=[row, row, row, row]).G.tolist() == [[0.0] * 4] * 4
+    np.testing.assert_array_equal(sasc.CartPole().step(row, 0.0), sasc.CartPole().step(np.zeros(4), 0.0))
+    np.testing.assert_array_equal(sasc.CartPole().step([row, row], [0.0, 0.0]),
+                                  sasc.CartPole().step(np.zeros((2, 4)), np.zeros(2)))
+
+
+class RaisesInArray:
+    """An argument whose conversion to an array raises `exc`."""
+
+    def __init__(self, exc):
+        self.exc = exc
+
+    def __array__(self, dtype=None, copy=None):
+        raise self.exc
+
+
+class RaisesInGetitem:
+    """A sequence of length 4 whose items raise `exc`."""
+
+    def __init__(self, exc):
+        self.exc = exc
+
+    def __len__(self):
+        return 4
+
+    def __getitem__(self, i):
+        raise self.exc
+
+
+class RaisesInFloat:
+    """A real number (registered as numbers.Real) whose conversion to float raises `exc`."""
+
+    def __init__(self, exc):
+        self.exc = exc
+
+    def __float__(self):
+        raise self.exc
+
+
+numbers.Real.register(RaisesInFloat)
+
+
+def conversions(paper, make):
+    """Every entry point that converts an array argument, with `make()` as that argument."""
+    y, u = np.zeros((paper.N + 1, 2)), np.zeros(paper.N)
+    return {
+        "Problem x0": lambda: paper.replace(x0=make()),
+        "Policy u_ff": lambda: sasc.Policy("p", **policy_args(u_ff=make())),
+        "CartPole.step x": lambda: sasc.CartPole().step(make(), 0.0),
+        "simulate u": lambda: sasc.simulate(paper, u=make()),
+        "estimate y": lambda: sasc.estimate(paper, make(), u),
+        "estimate u": lambda: sasc.estimate(paper, y, make()),
+        "ekf y": lambda: sasc.ekf(paper, make(), u),
+        "ekf u": lambda: sasc.ekf(paper, y, make()),
+    }
+
+
+@pytest.mark.parametrize("exc", [KeyboardInterrupt, MemoryError, SystemExit, RecursionError, RuntimeError])
+@pytest.mark.parametrize("kind", [RaisesInArray, RaisesInGetitem])
+def test_exceptions_raised_while_converting_propagate(paper, exc, kind):
+    # Only TypeError, ValueError and OverflowError are conversion failures (a ValueError naming the
+    # argument); anything else, Ctrl-C above all, is the caller's and propagates as itself.
+    for where, call in conversions(paper, lambda: kind(exc("raised by the argument"))).items():
+        with pytest.raises(exc, match="raised by the argument"):
+            call()
+            pytest.fail(where)
+
+
+@pytest.mark.parametrize("exc", [KeyboardInterrupt, MemoryError])
+def test_exceptions_raised_by_an_entry_propagate(paper, exc):
+    entry = RaisesInFloat(exc("raised by the entry"))
+    for where, call in conversions(paper, lambda: np.array([entry, 0.0, 0.0, 0.0], dtype=object)).items():
+        with pytest.raises(exc, match="raised by the entry"):
+            call()
+            pytest.fail(where)
+    with pytest.raises(exc, match="raised by the entry"):
+        sasc.CartPole(M=entry)  # a scalar read by the core
+
+
+@pytest.mark.parametrize("exc, pattern", [(TypeError, "no array here"), (ValueError, "no array here"),
+                                          (OverflowError, "no array here")])
+def test_conversion_failures_are_value_errors_naming_the_argument(paper, exc, pattern):
+    for where, call in conversions(paper, lambda: RaisesInArray(exc(pattern))).items():
+        name = where.split()[-1]
+        with pytest.raises(ValueError, match=rf"^(policy )?{name} must be an array of real numbers.*{pattern}"):
+            call()

@@ -49,8 +49,25 @@ def arrays(draw, shapes):
     if dtype is np.float64:
         return draw(hnp.arrays(np.float64, shape, elements=floats))
     if dtype is object:
-        return draw(hnp.arrays(object, shape, elements=st.one_of(floats, st.integers(-10**400, 10**400), st.none())))
+        return draw(hnp.arrays(object, shape, elements=st.one_of(floats, st.integers(-10**400, 10**400), st.none(),
+                                                                 BOOLS, st.sampled_from(["1.5", b"2"]))))
     return draw(hnp.arrays(dtype, shape))
+
+
+BOOLS = st.sampled_from([True, False, np.True_, np.False_])
+
+
+@st.composite
+def with_a_bool(draw, shape):
+    """A nested list of floats of `shape` with one entry a bool (Python or numpy): numpy makes it
+    float64, so only a look at the entries tells (it used to be read as 1.0 or 0.0)."""
+    a = draw(hnp.arrays(np.float64, shape, elements=st.floats(-10.0, 10.0))).tolist()
+    index = draw(st.tuples(*(st.integers(0, n - 1) for n in shape)))
+    row = a
+    for i in index[:-1]:
+        row = row[i]
+    row[index[-1]] = draw(BOOLS)
+    return draw(st.sampled_from([a, tuple(a)]))
 
 
 def shapes_near(*shapes):
@@ -60,7 +77,8 @@ def shapes_near(*shapes):
 def inputs(*shapes):
     """Anything a caller might pass where an array of one of `shapes` is expected."""
     good = st.one_of(*(hnp.arrays(np.float64, s, elements=floats) for s in shapes))
-    return st.one_of(good, good.map(lambda a: a.tolist()), arrays(shapes_near(*shapes)), scalars)
+    mixed = [with_a_bool(s) for s in shapes if s and all(s)]
+    return st.one_of(good, good.map(lambda a: a.tolist()), *mixed, arrays(shapes_near(*shapes)), scalars)
 
 
 @st.composite
@@ -199,6 +217,31 @@ def test_problem_and_settings_fields(changes):
                 assert value.shape == ARRAY_FIELDS[name] and np.all(np.isfinite(value)) and not value.flags.writeable
         assert 1 <= problem.N <= sasc.problem.MAX_HORIZON
         assert 1 <= problem.settings.max_iter <= sasc.problem.MAX_ITERATIONS
+
+
+@given(field=st.sampled_from(list(ARRAY_FIELDS)), data=st.data())
+def test_a_bool_among_numbers_is_refused(field, data):
+    value = data.draw(with_a_bool(ARRAY_FIELDS[field]))
+    with pytest.raises(TypeError, match=rf"^{field} must be an array of real numbers with shape .*, found a bool"):
+        PAPER.replace(**{field: value})
+    N = data.draw(st.integers(1, 3))
+    parts = {"u_ff": np.zeros(N), "K": np.zeros((N, 4)), "x_ref": np.zeros((N, 4))}
+    name = data.draw(st.sampled_from(list(parts)))
+    parts[name] = data.draw(with_a_bool(parts[name].shape))
+    with pytest.raises(TypeError, match=rf"^policy {name} must be an array of real numbers.*, (found a bool|got dtype bool)"):
+        sasc.Policy("p", **parts)
+
+
+@given(x=st.one_of(with_a_bool((4,)), with_a_bool((3, 4))), data=st.data())
+def test_a_bool_among_numbers_is_refused_by_the_core(x, data):
+    u = 0.0 if len(x) == 4 else np.zeros(3)
+    with pytest.raises(ValueError, match=r"^x must be an array of real numbers, found a bool \((True|False)\) at \["):
+        sasc.CartPole().step(x, u)
+    N = PAPER.N
+    with pytest.raises(ValueError, match=r"^u must be an array of real numbers, found a bool"):
+        sasc.simulate(PAPER, data.draw(with_a_bool((N,))))
+    with pytest.raises(ValueError, match=r"^y must be an array of real numbers, found a bool"):
+        sasc.estimate(PAPER, data.draw(with_a_bool((N + 1, 2))), np.zeros(N))
 
 
 @given(kwargs=st.fixed_dictionaries({}, optional={k: v for k, v in SETTINGS.items()}))
