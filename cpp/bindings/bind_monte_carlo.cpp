@@ -30,20 +30,18 @@ Trajectory<State> read_states(const py::object& obj, const std::string& name, in
   return out;
 }
 
-Trajectory<Output> read_outputs(const py::object& obj, const std::string& name, int rows) {
-  const Eigen::MatrixXd m = as_matrix(obj, name, rows, kNy);
-  Trajectory<Output> out(rows);
-  for (int k = 0; k < rows; ++k) out[k] = m.row(k).transpose();
-  return out;
-}
-
+/// The filter's estimates xhat(0..N) and its priors xbar(0) = x0bar, xbar(k) = f(xhat(k-1), u(k-1)).
 template <class Model>
-py::array_t<double> ekf_run(const Model& model, Ekf& ekf, const State& x0bar, const Trajectory<Output>& y,
-                            const Eigen::VectorXd& u) {
-  Trajectory<State> xhat(y.size());
+std::pair<Trajectory<State>, Trajectory<State>> ekf_run(const Model& model, Ekf& ekf, const State& x0bar,
+                                                         const Trajectory<Output>& y, const Eigen::VectorXd& u) {
+  Trajectory<State> xhat(y.size()), xbar(y.size());
+  xbar[0] = x0bar;
   xhat[0] = ekf.start(x0bar, y[0]);
-  for (std::size_t k = 1; k < y.size(); ++k) xhat[k] = ekf.step(model, u(k - 1), y[k]);
-  return to_array(xhat);
+  for (std::size_t k = 1; k < y.size(); ++k) {
+    xbar[k] = model.step(xhat[k - 1], u(k - 1));
+    xhat[k] = ekf.step(model, u(k - 1), y[k]);
+  }
+  return {xhat, xbar};
 }
 
 template <class Fn>
@@ -99,18 +97,26 @@ void bind_monte_carlo(py::module_& m) {
   m.def(
       "run_ekf",
       [](const py::object& model, const py::object& M0, const py::object& Q_proc, const py::object& R_eta,
-         const py::object& x0, const py::object& y, const py::object& u) {
-        const Eigen::VectorXd uv = as_vector(u, "u", -1);
-        const int N = static_cast<int>(uv.size());
-        if (N < 1) throw std::invalid_argument("u must have at least one entry (N >= 1), got 0");
-        const Trajectory<Output> yt = read_outputs(y, "y", N + 1);
-        for (int k = 0; k <= N; ++k) require_bounded("y(" + std::to_string(k) + ")", yt[k], SascSettings{}.explode);
-        Ekf ekf(as_matrix(M0, "M0", 4, 4), as_matrix(Q_proc, "Q_proc", 4, 4), as_matrix(R_eta, "R_eta", 2, 2));
+         const py::object& x0, const py::object& y, const py::object& u, long long N) {
+        const MeasuredRun data = read_measured_run(y, u, N);
+        for (std::size_t k = 0; k < data.y.size(); ++k)
+          require_bounded("y(" + std::to_string(k) + ")", data.y[k], SascSettings{}.explode);
+        // Q_proc is the user's G Q_w G', named so in the messages.
+        Ekf ekf(as_matrix(M0, "M0", 4, 4), as_matrix(Q_proc, "G Q_w G'", 4, 4), as_matrix(R_eta, "R_eta", 2, 2));
         const State x0bar = as_state(x0, "x0");
-        return with_model(model, [&](const auto& mdl) { return ekf_run(mdl, ekf, x0bar, yt, uv); });
+        const auto [xhat, xbar] =
+            with_model(model, [&](const auto& mdl) { return ekf_run(mdl, ekf, x0bar, data.y, data.u); });
+        py::dict d;
+        d["x_hat"] = to_array(xhat);
+        d["x_bar"] = to_array(xbar);
+        d["y"] = data.y_array;
+        return d;
       },
       py::kw_only(), py::arg("model"), py::arg("M0"), py::arg("Q_proc"), py::arg("R_eta"), py::arg("x0"), py::arg("y"),
-      py::arg("u"), "EKF estimates x_hat (N+1, 4) of the outputs y (N+1, 2) under controls u (N,).");
+      py::arg("u"), py::arg("N") = -1,
+      "EKF of the outputs y (N+1, 2) under controls u (N,), process noise Q_proc = G Q_w G': dict of x_hat and "
+      "x_bar (N+1, 4) and y (as read). N, when given (the problem's horizon), only decides which of y and u a "
+      "length mismatch blames.");
 
   m.def("hardware_threads", [] { return std::max(1u, std::thread::hardware_concurrency()); });
 

@@ -185,27 +185,23 @@ void bind_solvers(py::module_& m) {
       "estimate",
       [](const CartPole& model, const py::object& M0, const py::object& R_eta, const py::object& x0,
          const py::object& y, const py::object& u, const std::string& step_rule, const std::string& gain_schedule,
-         double a1, double spall_A, double spall_alpha, double eps, int max_iter) {
-        const Eigen::VectorXd uv = as_vector(u, "u", -1);
-        const auto N = static_cast<py::ssize_t>(uv.size());
-        if (N < 1) throw std::invalid_argument("u must have at least one entry (N >= 1), got 0");
-        require_horizon("N (the length of u)", N);
-        Array ya = as_shaped(y, "y", {N + 1, 2});
-        Trajectory<Output> yt(N + 1);
-        for (py::ssize_t k = 0; k <= N; ++k) yt[k] = Output(ya.at(k, 0), ya.at(k, 1));
-        Estimator est(as_matrix(M0, "M0", 4, 4), as_matrix(R_eta, "R_eta", 2, 2), static_cast<int>(N),
+         double a1, double spall_A, double spall_alpha, double eps, int max_iter, long long N) {
+        const MeasuredRun data = read_measured_run(y, u, N);
+        Estimator est(as_matrix(M0, "M0", 4, 4), as_matrix(R_eta, "R_eta", 2, 2), static_cast<int>(data.u.size()),
                       parse_step_rule(step_rule));
         const GainSequence g = gain(gain_schedule, a1, spall_A, spall_alpha);
         const State x0bar = as_state(x0, "x0");
         EstimateRun run;
         {
           py::gil_scoped_release release;
-          run = run_estimator(model, est, x0bar, yt, uv, g, eps, max_iter, SascSettings{}.explode, python_interrupt());
+          run = run_estimator(model, est, x0bar, data.y, data.u, g, eps, max_iter, SascSettings{}.explode,
+                              python_interrupt());
         }
         if (run.interrupted) raise_interrupt();
         py::dict d;
         d["x_hat"] = to_array(run.x_hat);
         d["x_bar"] = to_array(run.x_bar);
+        d["y"] = data.y_array;
         d["dx"] = run.dx;
         d["iterations"] = run.iterations;
         d["status"] = run.diverged ? "diverged" : (run.converged ? "converged" : "max_iterations");
@@ -214,7 +210,10 @@ void bind_solvers(py::module_& m) {
       },
       py::kw_only(), py::arg("model"), py::arg("M0"), py::arg("R_eta"), py::arg("x0"), py::arg("y"), py::arg("u"),
       py::arg("step_rule"), py::arg("gain"), py::arg("a1"), py::arg("spall_A"), py::arg("spall_alpha"),
-      py::arg("eps"), py::arg("max_iter"));
+      py::arg("eps"), py::arg("max_iter"), py::arg("N") = -1,
+      "SA estimation alone (eqs. 29-32) of y (N+1, 2) under u (N,); N, when given (the problem's horizon), only "
+      "decides which of y and u a length mismatch blames. Returns x_hat, x_bar, y (as read), dx, iterations, "
+      "status, message.");
 }
 
 }  // namespace sasc::bind

@@ -244,6 +244,31 @@ SascProblem read_problem(const CartPoleParams& model, const py::object& x0, int 
   return p;
 }
 
+MeasuredRun read_measured_run(const py::object& y, const py::object& u, long long N) {
+  MeasuredRun run;
+  run.u = as_vector(u, "u", -1);
+  run.y_array = as_shaped(y, "y", {-1, 2});
+  const py::ssize_t rows = run.y_array.shape(0);
+  if (rows < 2)
+    throw std::invalid_argument("y must have at least 2 rows (y(0), ..., y(N) with N >= 1), got shape " +
+                                shape_str(run.y_array));
+  const auto len = static_cast<py::ssize_t>(run.u.size());
+  if (len != rows - 1) {
+    // Either can be the wrong one: y(0..N) has one row more than u(0..N-1) has entries. Blame
+    // the one that disagrees with the problem's N when that is known, u otherwise.
+    if (len == N)
+      throw std::invalid_argument("y must have shape (" + std::to_string(len + 1) + ", 2) (len(u) + 1 = " +
+                                  std::to_string(len + 1) + " rows), got " + shape_str(run.y_array));
+    throw std::invalid_argument("u must have length len(y) - 1 = " + std::to_string(rows - 1) + " (y has " +
+                                std::to_string(rows) + " rows), got " + std::to_string(len));
+  }
+  require_horizon("N (the length of u)", len);
+  run.y.resize(rows);
+  const auto v = run.y_array.unchecked<2>();
+  for (py::ssize_t k = 0; k < rows; ++k) run.y[k] = Output(v(k, 0), v(k, 1));
+  return run;
+}
+
 py::array_t<double> to_array(const Eigen::VectorXd& v) {
   py::array_t<double> out(v.size());
   std::copy(v.data(), v.data() + v.size(), out.mutable_data());

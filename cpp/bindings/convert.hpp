@@ -53,6 +53,16 @@ NoiseParams read_noise(const py::object& G, const py::object& Q_w, const py::obj
 SascProblem read_problem(const CartPoleParams& model, const py::object& x0, int N, const py::object& Q, double R,
                          const py::object& S);
 
+/// Measured outputs y(0..N) (N+1, 2) and the controls u(0..N-1) (N,) they were taken under.
+struct MeasuredRun {
+  Trajectory<Output> y;
+  Eigen::VectorXd u;
+  Array y_array;  ///< y as read (finite float64), for results computed from it in Python
+};
+/// Reads y and u, finite, with 1 <= N <= kMaxHorizon. When the lengths disagree, the one that
+/// disagrees with `N` (the problem's horizon; -1 when there is none) is named, u otherwise.
+MeasuredRun read_measured_run(const py::object& y, const py::object& u, long long N);
+
 /// Copies a trajectory of fixed-size vectors into a new (T, n) array.
 template <class Vec>
 py::array_t<double> to_array(const Trajectory<Vec>& traj) {

@@ -92,8 +92,8 @@ def lqr(problem: Problem) -> Lqr:
     """Infinite- and finite-horizon LQR of `problem`'s linearisation at the upright equilibrium."""
     if not isinstance(problem, Problem):
         raise TypeError(f"problem must be a sasc.Problem, got {type(problem).__name__}")
+    dare = problem.lqr()  # refuses, naming M, m, l, g, tau, a model whose Jacobians are not finite
     A, B = problem.model().jacobians(np.zeros(4), 0.0)
-    dare = _core.solve_dare(A, B, problem.Q, 2.0 * problem.R)
     finite = _core.solve_finite_horizon(A, B, problem.Q, 2.0 * problem.R, problem.terminal_weight(), problem.N)
     return Lqr(K=dare["K"], P=dare["P"], K_t=finite["K"], P_t=finite["P"], iterations=dare["iterations"],
                converged=dare["converged"])

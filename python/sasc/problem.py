@@ -10,6 +10,7 @@ import dataclasses
 import math
 import numbers
 import os
+import sys
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -292,6 +293,9 @@ class Problem:
     def __post_init__(self) -> None:
         for name in ("M", "m", "l", "g", "tau", "R"):
             object.__setattr__(self, name, _check_real(name, getattr(self, name), positive=True))
+        if not math.isfinite(2.0 * self.R):
+            raise ValueError(f"R must be <= {sys.float_info.max / 2!r} (the solvers use 2R, the curvature of R u^2, "
+                             f"which must be finite in double precision), got {self.R!r}")
         object.__setattr__(self, "N", _check_int("N", self.N, minimum=1, maximum=MAX_HORIZON,
                                                  why=" (the solvers hold about 1 kB per time step)"))
         for name, shape in _ARRAY_SHAPES.items():

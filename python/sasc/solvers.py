@@ -148,34 +148,47 @@ def estimate(problem: Problem, y: np.ndarray, u: np.ndarray) -> Estimate:
     s = problem.settings
     out = _core.estimate(model=problem.model(), M0=problem.M0, R_eta=problem.R_eta, x0=problem.x0, y=y, u=u,
                          step_rule=s.estimator_step, gain=s.estimator_gain, a1=s.a1, spall_A=s.spall_A,
-                         spall_alpha=s.spall_alpha, eps=s.eps, max_iter=s.max_iter)
+                         spall_alpha=s.spall_alpha, eps=s.eps, max_iter=s.max_iter, N=problem.N)
     y_hat = out["x_hat"][:, [0, 2]]
-    y_arr = np.asarray(y, dtype=float)  # validated by the core: finite, (N+1, 2), |y| <= 1e10
-    return Estimate(x_hat=out["x_hat"], x_bar=out["x_bar"], y_hat=y_hat, mse=float(np.mean((y_arr - y_hat) ** 2)),
+    # out["y"] is y as the core read it (finite, (N+1, 2), |y| <= 1e10): y is not converted twice.
+    return Estimate(x_hat=out["x_hat"], x_bar=out["x_bar"], y_hat=y_hat, mse=float(np.mean((out["y"] - y_hat) ** 2)),
                     dx=np.asarray(out["dx"]), iterations=out["iterations"], status=out["status"],
                     message=out["message"])
+
+
+def _process_noise(problem: Problem) -> np.ndarray:
+    """G Q_w G', symmetrised; ValueError naming G and Q_w when it is not finite in double precision."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        Q_proc = problem.G @ problem.Q_w @ problem.G.T
+        Q_proc = 0.5 * Q_proc + 0.5 * Q_proc.T  # not 0.5 (Q + Q'), which overflows near DBL_MAX
+    if not np.all(np.isfinite(Q_proc)):
+        raise ValueError("G, Q_w: the process noise in state coordinates, G Q_w G', overflows double precision")
+    _core.require_covariance("G, Q_w: the process noise G Q_w G'", Q_proc, 4, False)  # its eigenvalues too
+    return Q_proc
 
 
 def ekf(problem: Problem, y: np.ndarray, u: np.ndarray, *, model: Any = None) -> Estimate:
     """Extended Kalman filter estimates of the states from outputs y (N+1, 2) under controls u (N,):
     the baseline beside `estimate`, with the same prior N(x0_bar, M0) and noise G Q_w G', R_eta.
-    `model` (a CartPole or LinearModel) defaults to `problem.model()`."""
+    `model` (a CartPole or LinearModel) defaults to `problem.model()`.
+
+    y must be finite with entries of magnitude <= 1e10; an estimate or prior beyond 1e10 (or not
+    finite) gives status "diverged" with arrays of zeros.
+    """
     problem = _check_problem(problem)
     plant = problem.model() if model is None else model
+    out = _core.run_ekf(model=plant, M0=problem.M0, Q_proc=_process_noise(problem), R_eta=problem.R_eta,
+                        x0=problem.x0, y=y, u=u, N=problem.N)
+    x_hat, x_bar, y_arr = out["x_hat"], out["x_bar"], out["y"]  # y as the core read it: |y| <= 1e10
     with np.errstate(over="ignore", invalid="ignore"):
-        Q_proc = problem.G @ problem.Q_w @ problem.G.T
-    if not np.all(np.isfinite(Q_proc)):
-        raise ValueError("G Q_w G' (the process noise in state coordinates) overflows: G or Q_w is too large")
-    x_hat = _core.run_ekf(model=plant, M0=problem.M0, Q_proc=0.5 * (Q_proc + Q_proc.T),
-                          R_eta=problem.R_eta, x0=problem.x0, y=y, u=u)
-    y_hat = x_hat[:, [0, 2]]
-    y_arr = np.asarray(y, dtype=float)  # validated by the core: finite, (N+1, 2), |y| <= 1e10
-    if not np.all(np.isfinite(x_hat)) or np.max(np.abs(x_hat)) > 1e10:
+        bounded = all(np.all(np.isfinite(a)) and np.max(np.abs(a)) <= 1e10 for a in (x_hat, x_bar))
+    if not bounded:
         zeros = np.zeros_like(x_hat)
         return Estimate(x_hat=zeros, x_bar=zeros.copy(), y_hat=zeros[:, [0, 2]], mse=float(np.mean(y_arr**2)),
                         dx=np.zeros(0), iterations=1, status="diverged",
-                        message="the EKF estimate became non-finite or exceeded 1e10; the arrays returned are zeros")
-    x_bar = np.vstack([problem.x0] + [plant.step(x_hat[k], float(u[k])) for k in range(len(u))])
+                        message="the EKF estimate or prior became non-finite or exceeded 1e10; the arrays returned "
+                                "are zeros")
+    y_hat = x_hat[:, [0, 2]]
     return Estimate(x_hat=x_hat, x_bar=x_bar, y_hat=y_hat, mse=float(np.mean((y_arr - y_hat) ** 2)),
                     dx=np.zeros(0), iterations=1, status="converged", message="one filter pass")
 

@@ -400,3 +400,68 @@ def test_conversion_failures_are_value_errors_naming_the_argument(paper, exc, pa
         name = where.split()[-1]
         with pytest.raises(ValueError, match=rf"^(policy )?{name} must be an array of real numbers.*{pattern}"):
             call()
+
+
+# --- messages name the user's parameter ----------------------------------------------------------
+
+def test_a_control_weight_whose_double_overflows_is_refused_as_R(paper):
+    # The solvers use 2R (the curvature of R u^2): R = 1e308 used to fail later as "r must be finite".
+    with pytest.raises(ValueError, match=r"^R must be <= 8\.988465674311579e\+307 \(the solvers use 2R"):
+        paper.replace(R=1e308)
+    big = paper.replace(R=np.finfo(float).max / 2)
+    for call in (big.terminal_weight, big.lqr, lambda: sasc.lqr(big), lambda: sasc.solve(big, max_iter=2)):
+        try:
+            call()
+        except ValueError as exc:
+            assert not str(exc).startswith("r "), str(exc)
+
+
+def test_ekf_process_noise_overflow_names_G_and_Q_w(paper):
+    # G Q_w G' = 1.69e308 I is finite, its symmetrisation 0.5 (Q + Q') used to overflow with a
+    # RuntimeWarning and then fail as "Q_proc must be finite".
+    p = paper.replace(G=1.3e154 * np.eye(4), Q_w=np.eye(4))
+    with pytest.raises(ValueError, match=r"^G, Q_w: "):
+        sasc.ekf(p, np.zeros((p.N + 1, 2)), np.zeros(p.N))
+    with pytest.raises(ValueError, match=r"^G, Q_w: the process noise in state coordinates, G Q_w G', overflows"):
+        sasc.ekf(paper.replace(G=1e300 * np.eye(4)), np.zeros((paper.N + 1, 2)), np.zeros(paper.N))
+    # Finite but so large that the covariance overflows in the filter: a status, and no warning.
+    p = paper.replace(G=5e153 * np.eye(4), Q_w=np.eye(4))
+    assert sasc.ekf(p, np.zeros((p.N + 1, 2)), np.zeros(p.N)).status == "diverged"
+
+
+def test_lqr_names_the_model_parameters(paper):
+    # sasc.lqr used to call CartPole.jacobians itself and fail as "x, u: ...".
+    with pytest.raises(ValueError, match=r"^M, m, l, g, tau: the model's Jacobians at the upright equilibrium"):
+        sasc.lqr(paper.replace(M=1e-20))
+
+
+@pytest.mark.parametrize("estimator", [sasc.estimate, sasc.ekf], ids=["estimate", "ekf"])
+def test_estimators_say_which_length_is_inconsistent(paper, estimator):
+    y = np.zeros((101, 2))
+    with pytest.raises(ValueError, match=r"^u must have length len\(y\) - 1 = 100 \(y has 101 rows\), got 99"):
+        estimator(paper, y, np.zeros(99))
+    with pytest.raises(ValueError, match=r"^u must have length len\(y\) - 1 = 100 \(y has 101 rows\), got 0"):
+        estimator(paper, y, np.zeros(0))
+    with pytest.raises(ValueError, match=r"^y must have shape \(n, 2\), got \(101,\)"):
+        estimator(paper, np.zeros(101), np.zeros(100))
+    with pytest.raises(ValueError, match=r"^y must have at least 2 rows \(y\(0\), \.\.\., y\(N\) with N >= 1\), "
+                                         r"got shape \(1, 2\)"):
+        estimator(paper, np.zeros((1, 2)), np.zeros(0))
+
+
+def test_ekf_names_no_internal_argument(paper):
+    # x_bar used to be rebuilt in Python from u[k] (a second read of the argument, and a failure
+    # naming "x, u" of CartPole.step); an object with only __array__ must do.
+    class OnlyArray:
+        def __init__(self, a):
+            self.a = a
+
+        def __array__(self, dtype=None, copy=None):
+            return np.asarray(self.a, dtype=dtype)
+
+    sim = sasc.simulate(paper, np.zeros(paper.N))
+    est = sasc.ekf(paper, OnlyArray(sim.y), OnlyArray(np.zeros(paper.N)))
+    ref = sasc.ekf(paper, sim.y, np.zeros(paper.N))
+    np.testing.assert_array_equal(est.x_bar, ref.x_bar)
+    np.testing.assert_array_equal(est.x_bar[1:], sasc.CartPole().step(est.x_hat[:-1], np.zeros(paper.N)))
+    assert est.mse == ref.mse
