@@ -16,7 +16,11 @@ namespace sasc::bind {
 namespace py = pybind11;
 using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
-/// Converts to a C-contiguous float64 array; ValueError naming `name` if it cannot.
+/// Converts to a C-contiguous finite float64 array; ValueError naming `name` if it cannot, or if
+/// an entry is not a real number (a bool, complex, string or date, also inside a list numpy would
+/// make float64 or in an object array). Only a TypeError, ValueError or OverflowError of numpy's
+/// conversion becomes that ValueError; KeyboardInterrupt, MemoryError and any other exception
+/// raised by the argument (its __array__, __getitem__, __float__) propagate as themselves.
 Array as_array(const py::object& obj, const std::string& name);
 /// A finite float64 array with exactly the given shape (use -1 for any length).
 Array as_shaped(const py::object& obj, const std::string& name, std::initializer_list<py::ssize_t> shape);
@@ -41,6 +45,16 @@ NoiseParams read_noise(const py::object& G, const py::object& Q_w, const py::obj
 /// Horizon, initial mean and cost of a problem (noise left at its defaults: set it with read_noise).
 SascProblem read_problem(const CartPoleParams& model, const py::object& x0, int N, const py::object& Q, double R,
                          const py::object& S);
+
+/// Measured outputs y(0..N) (N+1, 2) and the controls u(0..N-1) (N,) they were taken under.
+struct MeasuredRun {
+  Trajectory<Output> y;
+  Eigen::VectorXd u;
+  Array y_array;  ///< y as read (finite float64), for results computed from it in Python
+};
+/// Reads y and u, finite, with 1 <= N <= kMaxHorizon. When the lengths disagree, the one that
+/// disagrees with `N` (the problem's horizon; -1 when there is none) is named, u otherwise.
+MeasuredRun read_measured_run(const py::object& y, const py::object& u, long long N);
 
 /// Copies a trajectory of fixed-size vectors into a new (T, n) array.
 template <class Vec>
