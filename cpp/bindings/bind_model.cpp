@@ -192,9 +192,11 @@ with integrator="rk4", one classical Runge-Kutta step of eq. (13).
           simulate(model, nm.params().G, draw, uv, x, y);
         }
         if (const int k = first_nonfinite(x); k >= 0)
-          throw std::invalid_argument("u, x0: the simulated state is not finite in double precision from k = " +
-                                      std::to_string(k) + " (the model overflows under this control; simulate "
-                                      "returns finite trajectories only)");
+          throw std::invalid_argument(std::string(noise ? "u, x0, G, Q_w" : "u, x0") +
+                                      ": the simulated state is not finite in double precision from k = " +
+                                      std::to_string(k) + " (the model overflows under this control" +
+                                      (noise ? " or this noise G w" : "") +
+                                      "; simulate returns finite trajectories only)");
         py::dict out;
         out["x"] = to_array(x);
         out["y"] = to_array(y);

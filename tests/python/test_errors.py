@@ -148,8 +148,13 @@ def test_model_overflow_is_an_error_not_inf(method, x, u):
 
 
 def test_simulate_overflow_is_an_error(paper):
-    with pytest.raises(ValueError, match=r"u, x0: the simulated state is not finite in double precision from k = 2"):
+    with pytest.raises(ValueError, match=r"u, x0, G, Q_w: the simulated state is not finite in double precision "
+                                         r"from k = 2"):
         sasc.simulate(paper, np.full(paper.N, 1e300))
+    with pytest.raises(ValueError, match=r"^u, x0: the simulated state is not finite .* under this control;"):
+        sasc.simulate(paper, np.full(paper.N, 1e300), noise=False)
+    with pytest.raises(ValueError, match=r"u, x0, G, Q_w: .* or this noise G w"):  # the noise alone overflows
+        sasc.simulate(paper.replace(G=1e300 * np.eye(4)), np.zeros(paper.N))
     with pytest.raises(TypeError, match="random_x0 must be True or False"):
         sasc.simulate(paper, random_x0="yes")
     with pytest.raises(TypeError, match="noise must be True or False"):
