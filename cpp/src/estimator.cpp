@@ -119,6 +119,7 @@ EstimateRun run_estimator(const CartPole& model, Estimator& estimator, const Sta
       run.message = "interrupted before iteration " + std::to_string(i + 1) + "; the estimates are the last iterate";
       return run;
     }
+    run.iterations = i + 1;  // started: a message naming "iteration i" names this one
     double dx = 0.0;
     State prediction = x0bar;
     for (int k = 0; k <= N; ++k) {
@@ -141,7 +142,6 @@ EstimateRun run_estimator(const CartPole& model, Estimator& estimator, const Sta
     std::swap(run.x_hat, x_hat);
     std::swap(run.x_bar, x_bar);
     run.dx.push_back(dx);
-    run.iterations = i + 1;
     run.converged = dx < eps;
   }
   run.message = run.converged ? "converged in " + std::to_string(run.iterations) + " iterations"

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 #include "sasc/lqr.hpp"
@@ -162,83 +163,97 @@ SascStatus IlqrSolver::solve(const Eigen::VectorXd* u_init) {
     status_ = SascStatus::kDiverged;
     message_ = std::string("diverged before the first iteration: the initial rollout (") +
                (u_init ? "from u_init" : "of the upright LQR policy") + ") overflows: " + where +
-               "; no finite iterate to report: x, u and K are zeros";
+               "; no finite iterate to report: x, u and K are zeros and the cost is inf";
     for (auto& x : x_) x.setZero();
     u_.setZero();
-    cost_ = 0.0;
+    cost_ = std::numeric_limits<double>::infinity();  // no iterate: no cost, rather than a zero
   } else {
     history_.push_back(cost_);
     linearize();  // later linearisations come with the accepted line-search rollout
   }
+  // One iteration is the search for one accepted step: the backward pass and the line search,
+  // repeated with a tenfold regularisation until a step lowers J, no step above tol is left, or
+  // mu exceeds mu_max (diverged in this iteration, which then adds nothing to the history).
   while (status_ == SascStatus::kMaxIterations && iterations_ < settings_.max_iter) {
     if (settings_.interrupt && settings_.interrupt()) {
       status_ = SascStatus::kInterrupted;
-      message_ = "interrupted after " + std::to_string(iterations_) + " iterations; the result is the last iterate";
+      message_ = "interrupted before iteration " + std::to_string(iterations_ + 1) + "; the result is the last iterate";
       break;
     }
-    const int failed_at = backward(mu);
-    if (failed_at >= 0) {
-      mu *= 10.0;
-      if (mu > settings_.mu_max) {
-        status_ = SascStatus::kDiverged;
-        message_ = "diverged at iteration " + std::to_string(iterations_ + 1) + ": the backward pass failed (" +
-                   (failed_at < N ? "Q_uu + mu was not positive and finite at k = " + std::to_string(failed_at)
-                                  : std::string("the value function became non-finite")) +
-                   ") even with regularisation mu = " + std::to_string(mu) +
-                   "; the result is the last accepted iterate";
-      }
-      continue;
-    }
-    std::swap(Kfb_, Kfb_new_);
-    ++iterations_;
-    bool accepted = false;
-    double alpha = 1.0;
-    for (int ls = 0; ls < settings_.line_search_steps; ++ls, alpha *= 0.5) {
-      x_new_[0] = problem_.x0bar;
-      double J = 0.0;
-      for (int k = 0; k < N; ++k) {
-        u_new_(k) = u_(k) + alpha * kff_(k) + Kfb_[k].dot(x_new_[k] - x_[k]);
-        J += 0.5 * x_new_[k].dot(problem_.Q * x_new_[k]) + problem_.R * u_new_(k) * u_new_(k);
-        // The Jacobians (and curvature) come with the rollout: if it is accepted they are the
-        // next iteration's linearisation, so there is no separate pass.
-        model_.step_jacobians(x_new_[k], u_new_(k), x_new_[k + 1], A_new_[k], B_new_[k]);
-        if (settings_.second_order) H_new_[k] = model_.euler_curvature(x_new_[k], u_new_(k));
-      }
-      J += 0.5 * x_new_[N].dot(problem_.S * x_new_[N]);
-      const double expected = -(alpha * dV1_ + alpha * alpha * dV2_);
-      // Late in the iteration the predicted decrease falls below what double precision resolves
-      // in J (about 1e-13 of it here); such a step is accepted when J did not rise beyond that
-      // level, instead of halving it twenty times and raising mu on rounding noise.
-      const double resolution = 1e-12 * std::abs(cost_);
-      const bool decreased = J <= cost_ && cost_ - J >= 1e-4 * expected;
-      const bool below_resolution = expected <= resolution && J <= cost_ + resolution;
-      if (std::isfinite(J) && (decreased || below_resolution)) {
-        cost_ = J;
-        accepted = true;
+    ++iterations_;  // started: a message naming "iteration i" names this one
+    bool completed = false;
+    for (bool retry = false; !completed && status_ == SascStatus::kMaxIterations; retry = true) {
+      if (retry && settings_.interrupt && settings_.interrupt()) {
+        status_ = SascStatus::kInterrupted;
+        message_ = "interrupted in iteration " + std::to_string(iterations_) +
+                   " before it accepted a step; the result is the last iterate";
         break;
       }
-    }
-    const double step = alpha * kff_.cwiseAbs().maxCoeff();
-    if (accepted) {
-      std::swap(x_, x_new_);
-      std::swap(u_, u_new_);
-      std::swap(A_, A_new_);
-      std::swap(B_, B_new_);
-      std::swap(H_, H_new_);
-      history_.push_back(cost_);
-      mu = std::max(settings_.mu_init, mu / 10.0);
-      if (step < settings_.tol) status_ = SascStatus::kConverged;
-    } else if (kff_.cwiseAbs().maxCoeff() < settings_.tol) {
-      status_ = SascStatus::kConverged;  // no descent left to find at this precision
-    } else {
-      mu *= 10.0;
-      if (mu > settings_.mu_max) {
-        status_ = SascStatus::kDiverged;
-        message_ = "diverged at iteration " + std::to_string(iterations_) +
-                   ": the line search found no decrease of the cost J even with regularisation mu = " +
-                   std::to_string(mu) + "; the result is the last accepted iterate";
+      const int failed_at = backward(mu);
+      if (failed_at >= 0) {
+        mu *= 10.0;
+        if (mu > settings_.mu_max) {
+          status_ = SascStatus::kDiverged;
+          message_ = "diverged at iteration " + std::to_string(iterations_) + ": the backward pass failed (" +
+                     (failed_at < N ? "Q_uu + mu was not positive and finite at k = " + std::to_string(failed_at)
+                                    : std::string("the value function became non-finite")) +
+                     ") even with regularisation mu = " + std::to_string(mu) +
+                     "; the result is the last accepted iterate";
+        }
+        continue;
+      }
+      std::swap(Kfb_, Kfb_new_);
+      bool accepted = false;
+      double alpha = 1.0;
+      for (int ls = 0; ls < settings_.line_search_steps; ++ls, alpha *= 0.5) {
+        x_new_[0] = problem_.x0bar;
+        double J = 0.0;
+        for (int k = 0; k < N; ++k) {
+          u_new_(k) = u_(k) + alpha * kff_(k) + Kfb_[k].dot(x_new_[k] - x_[k]);
+          J += 0.5 * x_new_[k].dot(problem_.Q * x_new_[k]) + problem_.R * u_new_(k) * u_new_(k);
+          // The Jacobians (and curvature) come with the rollout: if it is accepted they are the
+          // next iteration's linearisation, so there is no separate pass.
+          model_.step_jacobians(x_new_[k], u_new_(k), x_new_[k + 1], A_new_[k], B_new_[k]);
+          if (settings_.second_order) H_new_[k] = model_.euler_curvature(x_new_[k], u_new_(k));
+        }
+        J += 0.5 * x_new_[N].dot(problem_.S * x_new_[N]);
+        const double expected = -(alpha * dV1_ + alpha * alpha * dV2_);
+        // Late in the iteration the predicted decrease falls below what double precision resolves
+        // in J (about 1e-13 of it here); such a step is accepted when J did not rise beyond that
+        // level, instead of halving it twenty times and raising mu on rounding noise.
+        const double resolution = 1e-12 * std::abs(cost_);
+        const bool decreased = J <= cost_ && cost_ - J >= 1e-4 * expected;
+        const bool below_resolution = expected <= resolution && J <= cost_ + resolution;
+        if (std::isfinite(J) && (decreased || below_resolution)) {
+          cost_ = J;
+          accepted = true;
+          break;
+        }
+      }
+      const double step = alpha * kff_.cwiseAbs().maxCoeff();
+      if (accepted) {
+        std::swap(x_, x_new_);
+        std::swap(u_, u_new_);
+        std::swap(A_, A_new_);
+        std::swap(B_, B_new_);
+        std::swap(H_, H_new_);
+        mu = std::max(settings_.mu_init, mu / 10.0);
+        if (step < settings_.tol) status_ = SascStatus::kConverged;
+        completed = true;
+      } else if (kff_.cwiseAbs().maxCoeff() < settings_.tol) {
+        status_ = SascStatus::kConverged;  // no descent left to find at this precision; the iterate stays
+        completed = true;
+      } else {
+        mu *= 10.0;
+        if (mu > settings_.mu_max) {
+          status_ = SascStatus::kDiverged;
+          message_ = "diverged at iteration " + std::to_string(iterations_) +
+                     ": the line search found no decrease of the cost J even with regularisation mu = " +
+                     std::to_string(mu) + "; the result is the last accepted iterate";
+        }
       }
     }
+    if (completed) history_.push_back(cost_);  // J after this iteration
   }
   if (status_ == SascStatus::kConverged)
     message_ = "converged in " + std::to_string(iterations_) + " iterations";

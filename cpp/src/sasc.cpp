@@ -46,7 +46,7 @@ void SascPass::resize(int N) {
   v = Eigen::VectorXd::Zero(N);
   u = Eigen::VectorXd::Zero(N);
   grad = Eigen::VectorXd::Zero(N);
-  cost = 0.0;
+  cost = std::numeric_limits<double>::infinity();
 }
 
 void SascPass::reset(const State& x0bar) {
@@ -59,7 +59,7 @@ void SascPass::reset(const State& x0bar) {
   v.setZero();
   u.setZero();
   grad.setZero();
-  cost = 0.0;
+  cost = std::numeric_limits<double>::infinity();  // no pass was run: there is no cost to report
 }
 
 namespace {
@@ -329,13 +329,14 @@ SascStatus SascSolver::solve() {
   status_ = SascStatus::kMaxIterations;
   message_.clear();
   iterations_ = 0;
-  const char* no_iterate = "; no finite iterate to report: the result is the initial iterate (x_hat = x0, u = 0, the rest zeros)";
+  const char* no_iterate = "; no finite iterate to report: the result is the initial iterate (x_hat = x0, u = 0, the rest zeros) and the cost is inf";
   for (int i = 0; i < settings_.max_iter; ++i) {
     if (settings_.interrupt && settings_.interrupt()) {
       status_ = SascStatus::kInterrupted;
       message_ = "interrupted before iteration " + std::to_string(i + 1) + "; the result is the last iterate";
       break;
     }
+    iterations_ = i + 1;  // started: a message naming "iteration i" names this one
     if (settings_.noise == NoiseMode::kFresh && i > 0) set_noise(false, &rng);
     const double a1 = settings_.a1.at(i), a2 = settings_.a2.at(i);
     forward(&last().x_hat, i, a1, work());
@@ -375,8 +376,7 @@ SascStatus SascSolver::solve() {
     }
     v_ -= step_;  // eq. (46)
     last_ = 1 - last_;
-    iterations_ = i + 1;
-    history_.push_back(IterationRecord{last().cost, grad_norm, dx, du, dv, a1, a2, mse_measured(), aa_used_});
+    history_.push_back(IterationRecord{last().cost, grad_norm, dx, du, dv, a1, a2, measured_mse(last()), aa_used_});
     if (settings_.noise != NoiseMode::kFresh && dx < settings_.eps && du < settings_.eps && dv < settings_.eps) {
       status_ = SascStatus::kConverged;
       break;
@@ -390,7 +390,8 @@ SascStatus SascSolver::solve() {
     message_ = "converged in " + std::to_string(iterations_) + " iterations";
   // Cost statistics over the second half of the iterations (the SA estimate of eq. 25 in fresh mode),
   // as a running mean and a scaled sum of squares so that costs near the double range do not overflow.
-  cost_mean_ = cost_std_ = 0.0;
+  // No completed iteration (the first one diverged): no cost to average, +inf rather than a zero.
+  cost_mean_ = cost_std_ = history_.empty() ? std::numeric_limits<double>::infinity() : 0.0;
   const std::size_t n = history_.size(), first = n / 2;
   if (n > 0) {
     for (std::size_t i = first; i < n; ++i) cost_mean_ += (history_[i].cost - cost_mean_) / double(i - first + 1);
@@ -421,13 +422,19 @@ double SascSolver::cost_and_gradient(const Eigen::VectorXd& v, Eigen::VectorXd& 
   return work().cost;
 }
 
-double SascSolver::mse_measured() const noexcept {
+double SascSolver::measured_mse(const SascPass& pass) noexcept {
   double s = 0.0;
-  for (std::size_t k = 0; k < last().y.size(); ++k) s += (last().y[k] - last().y_hat[k]).squaredNorm();
-  return s / double(kNy * last().y.size());
+  for (std::size_t k = 0; k < pass.y.size(); ++k) s += (pass.y[k] - pass.y_hat[k]).squaredNorm();
+  return s / double(kNy * pass.y.size());
+}
+
+double SascSolver::mse_measured() const noexcept {
+  // Without a completed iteration pass() is the initial iterate, whose y and y_hat were never formed.
+  return history_.empty() ? std::numeric_limits<double>::infinity() : measured_mse(last());
 }
 
 double SascSolver::mse_true() const noexcept {
+  if (history_.empty()) return std::numeric_limits<double>::infinity();
   double s = 0.0;
   for (std::size_t k = 0; k < last().y.size(); ++k)
     s += (CartPole::output(last().x_true[k]) - last().y_hat[k]).squaredNorm();

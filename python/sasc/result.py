@@ -21,7 +21,10 @@ PAPER_TABLE3 = {"cost": 700.6111, "mse": 2.8634e-6, "iterations": 45, "elapsed_s
 
 @dataclass(frozen=True)
 class History:
-    """Per-iteration numbers of a SASC run, each an (iterations,) array.
+    """Per-iteration numbers of a SASC run: one entry per completed iteration.
+
+    Each array has `Result.iterations` entries, one fewer for a diverged run (the iteration that
+    diverged completed nothing to record); entry i - 1 belongs to iteration i.
 
     Attributes
     ----------
@@ -76,23 +79,33 @@ class Result:
     K : (4,) array
         Feedback gain of the stabilized variant (zeros for open loop).
     history : History
+        One entry per completed iteration; ``history.cost[-1] == cost`` when it is not empty.
     cost : float
-        J of eq. (33) at the returned iterate.
+        J of eq. (33) at the returned iterate. For a diverged run that is the last finite iterate
+        (the one the arrays show), never a solution's cost; +inf when there is none (the first
+        iteration diverged).
     mse : float
-        Mean squared error of y_hat against the measured y (what the paper's Table 3 calls MSE).
+        Mean squared error of y_hat against the measured y (what the paper's Table 3 calls MSE),
+        at the returned iterate; +inf when the first iteration diverged.
     mse_true : float
-        Mean squared error of y_hat against the noise-free output h(x_true).
+        Mean squared error of y_hat against the noise-free output h(x_true), likewise.
     cost_mean, cost_std : float
-        Mean and standard deviation of J over the second half of the iterations: with
-        noise="fresh", the SA estimate of the expected cost (25) and its spread.
+        Mean and standard deviation of J over the second half of the completed iterations (std 0
+        when that half holds one): with noise="fresh", the SA estimate of the expected cost (25)
+        and its spread. Both +inf when the first iteration diverged.
     iterations : int
+        The number of iterations started. A message naming "iteration i" counts from 1 and names
+        the iteration the run stopped in, so i == iterations; ``len(history.cost)`` is
+        `iterations`, or ``iterations - 1`` when the run diverged.
     elapsed_s : float
         Wall time of the C++ solve [s].
     status : str
         "converged", "max_iterations" or "diverged". Only "converged" met the tolerance. Whatever
-        the status, every array and number is finite (history.du[0] is inf by definition): a
-        diverged run carries the last finite iterate, or the initial one (x_hat = x0, u = 0, the
-        rest zeros) when the first iteration already diverged.
+        the status every array is finite (history.du[0] is inf by definition), and so is every
+        number of a converged or max_iterations run. A diverged run carries the last finite
+        iterate and its numbers, or, when the first iteration already diverged, the initial
+        iterate (x_hat = x0, u = 0, the rest zeros) with cost, mse, mse_true, cost_mean and
+        cost_std +inf and an empty history. No number is NaN.
     message : str
         What happened, in words (for "diverged": the iteration and the quantity).
     variant, step_rule, noise : str
@@ -142,12 +155,19 @@ class Result:
         return Policy.feedback(f"SASC ({self.variant})", self.v, self.K)
 
     def table(self) -> str:
-        """Table 3 of the paper beside this run's numbers."""
+        """Table 3 of the paper beside this run's numbers.
+
+        A diverged run has no optimal cost: its row shows "- (diverged)" for the cost and "-" for
+        the MSEs (the last finite iterate's numbers stay in `cost`, `mse`, `mse_true`), so that
+        nothing in the table can be read as a solution's cost.
+        """
+        diverged = self.status == "diverged"
+        ours = ("- (diverged)", "-", "-") if diverged else (f"{self.cost:.4f}", f"{self.mse:.4e}", f"{self.mse_true:.4e}")
         rows = [
             ("SASC, paper (Table 3)", f"{PAPER_TABLE3['cost']:.4f}", f"{PAPER_TABLE3['mse']:.4e}", "-",
              str(PAPER_TABLE3["iterations"]), f"{PAPER_TABLE3['elapsed_s']:.3f}", "-"),
-            (f"SASC, sasc ({self.variant}, {self.step_rule})", f"{self.cost:.4f}", f"{self.mse:.4e}",
-             f"{self.mse_true:.4e}", str(self.iterations), f"{self.elapsed_s:.6f}", self.status),
+            (f"SASC, sasc ({self.variant}, {self.step_rule})", *ours, str(self.iterations), f"{self.elapsed_s:.6f}",
+             self.status),
         ]
         head = ("Algorithm", "Optimal cost", "MSE (y)", "MSE (h(x))", "Iterations", "Elapsed time (s)", "Status")
         widths = [max(len(r[i]) for r in (head, *rows)) for i in range(len(head))]
@@ -155,7 +175,7 @@ class Result:
         lines = [fmt.format(*head), fmt.format(*("-" * w for w in widths))] + [fmt.format(*r) for r in rows]
         lines.append(f"noise: {self.noise}, seed {self.seed}; {self.message}.")
         lines.append("MSE (y): y_hat against the measured output; MSE (h(x)): against the noise-free output.")
-        if self.noise == "fresh":
+        if self.noise == "fresh" and not diverged:
             lines.append(f"expected cost (eq. 25), SA estimate over the last half: {self.cost_mean:.4f} "
                          f"+- {self.cost_std:.4f} (std)")
         return "\n".join(lines)

@@ -68,7 +68,10 @@ def solve(problem: Problem, rng: int | np.random.Generator = 0, *, noise: bool |
     -------
     Result
         Check `result.status`: only "converged" met the tolerance; "diverged" says where in
-        `result.message` and carries the last finite iterate. Every array is finite.
+        `result.message` and carries the last finite iterate, whose cost is `result.cost` (+inf
+        when the first iteration diverged: there is none). Every array is finite, no number is
+        NaN. `result.iterations` counts the iterations started; the message's "iteration i" is
+        that count (1-based), and the history has one entry per completed iteration.
 
     Raises
     ------
@@ -120,8 +123,11 @@ class Estimate:
     mse : float
         Mean squared error of y_hat against the given y.
     dx : (iterations,) array
-        max_k |change of xhat(k)| per iteration.
+        max_k |change of xhat(k)| per completed iteration ((iterations - 1,) when diverged; empty
+        for `ekf`, one filter pass that is not an iteration of eq. 31).
     iterations : int
+        The number of iterations started; a message naming "iteration i" (1-based) names the one
+        the run stopped in, i == iterations.
     status : str
         "converged", "max_iterations" or "diverged".
     message : str
@@ -191,11 +197,21 @@ class IlqrResult:
     K : (N, 4) array
         Feedback gains: u = u(k) + K(k) (x - x(k)).
     cost : float
+        J of the returned iterate (x, u): the last accepted one, also for a diverged run (never
+        a solution's cost then); +inf when there is none (the initial rollout overflowed: x, u, K
+        are zeros).
     cost_history : (iterations + 1,) array
-        Empty when the initial rollout overflowed.
+        J of the initial rollout, then J after each completed iteration; ``cost_history[-1] ==
+        cost``. A diverged run's last iteration completed nothing: (iterations,) then, and empty
+        when the initial rollout overflowed (iterations 0).
     iterations : int
+        The number of iterations started; one iteration is the search for one accepted step (the
+        backward pass and line search, retried with a larger regularisation). A message naming
+        "iteration i" (1-based) names the one the run stopped in, i == iterations.
     elapsed_s : float
     status, message : str
+        Every array is finite and no number is NaN whatever the status; only the cost of a run
+        without an iterate is +inf.
     """
 
     x: np.ndarray
@@ -226,8 +242,9 @@ def ilqr(problem: Problem, u_init: np.ndarray | None = None, *, max_iter: int = 
     (the same optimum; Euler integrator only, ValueError otherwise).
     iLQR accepts only steps that lower the cost (to within 1e-12 of it once the predicted decrease
     is below that resolution), so every array of the result is finite.
-    "diverged" means no descent was found even at the largest regularisation, or the initial
-    rollout overflowed (then x, u, K are zeros and cost_history is empty); the message says which.
+    "diverged" means no descent was found even at the largest regularisation (the result is the
+    last accepted iterate and its cost), or the initial rollout overflowed (then x, u, K are
+    zeros, cost is +inf and cost_history is empty); the message says which.
     max_iter must be in [1, MAX_ITERATIONS] and tol > 0.
     """
     problem = _check_problem(problem)

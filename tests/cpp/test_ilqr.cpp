@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
 #include <string>
 
 #include "sasc/ilqr.hpp"
@@ -7,6 +9,7 @@
 namespace sasc {
 namespace {
 
+/// Every array finite; the cost finite too, or +inf when there is no iterate (empty history).
 bool all_finite(const IlqrSolver& s) {
   for (const auto& x : s.x())
     if (!x.allFinite()) return false;
@@ -14,7 +17,28 @@ bool all_finite(const IlqrSolver& s) {
     if (!K.allFinite()) return false;
   for (double c : s.cost_history())
     if (!std::isfinite(c)) return false;
-  return s.u().allFinite() && std::isfinite(s.cost());
+  const bool cost_ok = s.cost_history().empty() ? s.cost() == std::numeric_limits<double>::infinity()
+                                                : std::isfinite(s.cost()) && s.cost() == s.cost_history().back();
+  return s.u().allFinite() && cost_ok;
+}
+
+/// The iteration a message says the run stopped in (1-based; 0 before the first), -1 for none.
+int stopped_in(const std::string& message) {
+  if (message.find("before the first iteration") != std::string::npos) return 0;
+  for (const char* prefix : {"diverged at iteration ", "converged in ", "max_iter = ", "interrupted before iteration "}) {
+    const std::size_t at = message.find(prefix);
+    if (at != std::string::npos) return std::stoi(message.substr(at + std::string(prefix).size()));
+  }
+  return -1;
+}
+
+/// The counting rule: the message names iteration iterations() (interrupted: the next one), and
+/// cost_history holds the initial J and one per completed iteration (a diverged one completes none).
+void expect_counted(const IlqrSolver& s) {
+  const bool diverged = s.status() == SascStatus::kDiverged;
+  EXPECT_EQ(stopped_in(s.message()), s.iterations() + (s.status() == SascStatus::kInterrupted)) << s.message();
+  EXPECT_EQ(static_cast<int>(s.cost_history().size()), s.iterations() + 1 - diverged) << s.message();
+  EXPECT_TRUE(all_finite(s)) << s.message();
 }
 
 TEST(Ilqr, SecondOrderDdpLandsOnTheSameOptimumQuadratically) {
@@ -78,6 +102,9 @@ TEST(Ilqr, NonFiniteInitialRolloutIsDivergedWithoutNaN) {
   EXPECT_TRUE(all_finite(solver));
   EXPECT_TRUE(solver.cost_history().empty());
   EXPECT_EQ(solver.iterations(), 0);
+  EXPECT_EQ(solver.cost(), std::numeric_limits<double>::infinity());  // no iterate; it used to say 0.0
+  EXPECT_NE(solver.message().find("the cost is inf"), std::string::npos) << solver.message();
+  expect_counted(solver);
   // The same solver then solves a good start normally: nothing of the failed run shows through.
   EXPECT_EQ(solver.solve(), SascStatus::kConverged);
   EXPECT_TRUE(all_finite(solver));
@@ -108,8 +135,50 @@ TEST(Ilqr, InterruptStopsWithTheLastIterate) {
   EXPECT_EQ(solver.solve(), SascStatus::kInterrupted);
   EXPECT_EQ(std::string(status_name(solver.status())), "interrupted");
   EXPECT_EQ(solver.iterations(), 2);
-  EXPECT_NE(solver.message().find("interrupted after 2 iterations"), std::string::npos) << solver.message();
+  EXPECT_NE(solver.message().find("interrupted before iteration 3"), std::string::npos) << solver.message();
   EXPECT_TRUE(all_finite(solver));
+  expect_counted(solver);
+}
+
+TEST(Ilqr, IterationsCountTheIterationsStartedWhateverTheStatus) {
+  const SascProblem p;
+  const Eigen::VectorXd overflow = Eigen::VectorXd::Constant(p.N, 1e300);
+  const Eigen::VectorXd far = Eigen::VectorXd::Constant(p.N, 30.0);
+  for (bool second_order : {false, true}) {
+    IlqrSettings s;
+    s.second_order = second_order;
+    IlqrSolver solver(p, s);
+    SCOPED_TRACE(second_order ? "DDP" : "iLQR");
+    ASSERT_EQ(solver.solve(), SascStatus::kConverged) << solver.message();
+    expect_counted(solver);
+    ASSERT_EQ(solver.solve(&overflow), SascStatus::kDiverged);
+    expect_counted(solver);
+    IlqrSettings capped = s;
+    capped.max_iter = 3;
+    IlqrSolver short_run(p, capped);
+    ASSERT_EQ(short_run.solve(), SascStatus::kMaxIterations) << short_run.message();
+    EXPECT_EQ(short_run.iterations(), 3);
+    expect_counted(short_run);
+  }
+  // DDP from u = 30: no descent even at the largest regularisation, in iteration 67. The diverged
+  // iteration's retries (backward failures and failed line searches) belong to that one
+  // iteration, and its result is the last accepted iterate with that iterate's cost.
+  IlqrSettings s;
+  s.second_order = true;
+  IlqrSolver ddp(p, s);
+  ASSERT_EQ(ddp.solve(&far), SascStatus::kDiverged) << ddp.message();
+  EXPECT_NE(ddp.message().find("diverged at iteration "), std::string::npos) << ddp.message();
+  expect_counted(ddp);
+  Trajectory<State> x(p.N + 1);
+  x[0] = p.x0bar;
+  const CartPole model(p.model);
+  double J = 0.0;
+  for (int k = 0; k < p.N; ++k) {
+    J += 0.5 * x[k].dot(p.Q * x[k]) + p.R * ddp.u()(k) * ddp.u()(k);
+    x[k + 1] = model.step(x[k], ddp.u()(k));
+  }
+  J += 0.5 * x[p.N].dot(p.S * x[p.N]);
+  EXPECT_NEAR(ddp.cost(), J, 1e-12 * J);
 }
 
 }  // namespace

@@ -2,8 +2,11 @@
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <limits>
 #include <random>
 #include <stdexcept>
+#include <string>
+#include <vector>
 
 #include "sasc/ilqr.hpp"
 #include "sasc/lqr.hpp"
@@ -210,6 +213,7 @@ TEST(Sasc, RejectsBadSettings) {
   EXPECT_THROW(SascSolver(q, defaults()), std::invalid_argument);
 }
 
+/// Every array of the pass finite; the cost finite too, or +inf for the initial iterate (no pass run).
 bool pass_finite(const SascPass& pass) {
   for (const auto* traj : {&pass.x_true, &pass.x_hat, &pass.x_bar, &pass.p})
     for (const auto& x : *traj)
@@ -217,7 +221,40 @@ bool pass_finite(const SascPass& pass) {
   for (const auto* traj : {&pass.y, &pass.y_hat})
     for (const auto& y : *traj)
       if (!y.allFinite()) return false;
-  return pass.v.allFinite() && pass.u.allFinite() && pass.grad.allFinite() && std::isfinite(pass.cost);
+  return pass.v.allFinite() && pass.u.allFinite() && pass.grad.allFinite() &&
+         (std::isfinite(pass.cost) || pass.cost == std::numeric_limits<double>::infinity());
+}
+
+/// The iteration a message says the run stopped in (1-based), or -1 when it names none.
+int stopped_in(const std::string& message) {
+  for (const char* prefix : {"diverged at iteration ", "converged in ", "max_iter = ", "ran ", "interrupted before iteration "}) {
+    const std::size_t at = message.find(prefix);
+    if (at != std::string::npos) return std::stoi(message.substr(at + std::string(prefix).size()));
+  }
+  return -1;
+}
+
+/// The counting rule: iterations() started, the message names iteration iterations() (interrupted:
+/// the one it did not start), one history record per completed iteration (none for a diverged
+/// one); the cost is the last record's, or +inf with all the statistics when there is none.
+void expect_counted(const SascSolver& s) {
+  const bool diverged = s.status() == SascStatus::kDiverged;
+  const int named = stopped_in(s.message());
+  EXPECT_EQ(named, s.iterations() + (s.status() == SascStatus::kInterrupted)) << s.message();
+  EXPECT_EQ(static_cast<int>(s.history().size()), s.iterations() - diverged) << s.message();
+  if (s.history().empty()) {
+    const double inf = std::numeric_limits<double>::infinity();
+    EXPECT_EQ(s.pass().cost, inf);
+    EXPECT_EQ(s.mse_measured(), inf);
+    EXPECT_EQ(s.mse_true(), inf);
+    EXPECT_EQ(s.cost_mean(), inf);
+    EXPECT_EQ(s.cost_std(), inf);
+  } else {
+    EXPECT_EQ(s.pass().cost, s.history().back().cost);
+    EXPECT_EQ(s.mse_measured(), s.history().back().mse);
+    for (double x : {s.pass().cost, s.mse_measured(), s.mse_true(), s.cost_mean(), s.cost_std()})
+      EXPECT_TRUE(std::isfinite(x)) << s.message();
+  }
 }
 
 TEST(Sasc, ReturnedControlParametersBelongToTheReturnedPass) {
@@ -255,7 +292,7 @@ TEST(Sasc, ExplodingMeasurementsAreDivergence) {
   EXPECT_EQ(solver.solve(), SascStatus::kDiverged);
   EXPECT_NE(solver.message().find("the measured output y exploded at k = "), std::string::npos) << solver.message();
   EXPECT_TRUE(pass_finite(solver.pass()));
-  EXPECT_TRUE(std::isfinite(solver.mse_measured()));
+  expect_counted(solver);
 }
 
 TEST(Sasc, FirstIterationDivergenceReportsTheInitialIterate) {
@@ -263,10 +300,78 @@ TEST(Sasc, FirstIterationDivergenceReportsTheInitialIterate) {
   p.x0bar = State(1e11, 0, 0, 0);
   SascSolver solver(p, defaults());
   EXPECT_EQ(solver.solve(), SascStatus::kDiverged);
+  EXPECT_NE(solver.message().find("diverged at iteration 1: "), std::string::npos) << solver.message();
   EXPECT_NE(solver.message().find("no finite iterate to report"), std::string::npos) << solver.message();
   for (const auto& x : solver.pass().x_hat) EXPECT_EQ(x, p.x0bar);
   EXPECT_EQ(solver.pass().u, Eigen::VectorXd::Zero(p.N));
-  EXPECT_EQ(solver.pass().cost, 0.0);
+  // No iterate, no cost: +inf, where it used to be 0.0 (below any real cost), and so the MSEs
+  // (0.0 from never-formed outputs) and the cost statistics.
+  EXPECT_EQ(solver.pass().cost, std::numeric_limits<double>::infinity());
+  EXPECT_EQ(solver.mse_measured(), std::numeric_limits<double>::infinity());
+  EXPECT_EQ(solver.mse_true(), std::numeric_limits<double>::infinity());
+  EXPECT_EQ(solver.cost_mean(), std::numeric_limits<double>::infinity());
+  EXPECT_EQ(solver.cost_std(), std::numeric_limits<double>::infinity());
+  EXPECT_EQ(solver.iterations(), 1);
+  EXPECT_TRUE(solver.history().empty());
+  expect_counted(solver);
+}
+
+TEST(Sasc, DivergedCostIsTheReturnedIteratesOwn) {
+  // The paper's open-loop form diverges in iteration 2: the result is iteration 1's iterate, with
+  // its cost (J of eq. 33 on the returned x_bar and u), not the exploded pass's or a zero.
+  const SascProblem p = paper_problem();
+  SascSettings s = defaults();
+  s.variant = Variant::kOpenLoop;
+  SascSolver solver(p, s);
+  ASSERT_EQ(solver.solve(), SascStatus::kDiverged);
+  EXPECT_NE(solver.message().find("diverged at iteration 2: "), std::string::npos) << solver.message();
+  const SascPass& pass = solver.pass();
+  double J = 0.0;
+  for (int k = 0; k < p.N; ++k) J += 0.5 * pass.x_bar[k].dot(p.Q * pass.x_bar[k]) + p.R * pass.u(k) * pass.u(k);
+  J += 0.5 * pass.x_bar[p.N].dot(p.S * pass.x_bar[p.N]);
+  EXPECT_NEAR(pass.cost, J, 1e-12 * J);
+  EXPECT_GT(pass.cost, 1e3);
+  EXPECT_EQ(solver.iterations(), 2);  // it said 1 beside "diverged at iteration 2"
+  expect_counted(solver);
+}
+
+TEST(Sasc, IterationsCountTheIterationsStartedWhateverTheStatus) {
+  const SascProblem p = paper_problem();
+  struct Case {
+    SascSettings s;
+    SascStatus status;
+  };
+  std::vector<Case> cases;
+  cases.push_back({defaults(), SascStatus::kConverged});
+  SascSettings capped = defaults();
+  capped.max_iter = 3;
+  cases.push_back({capped, SascStatus::kMaxIterations});
+  SascSettings fresh = defaults();
+  fresh.noise = NoiseMode::kFresh;
+  fresh.max_iter = 4;
+  cases.push_back({fresh, SascStatus::kMaxIterations});
+  SascSettings open_loop = defaults();
+  open_loop.variant = Variant::kOpenLoop;
+  cases.push_back({open_loop, SascStatus::kDiverged});  // in iteration 2
+  SascSettings step = defaults();
+  step.step_rule = StepRule::kGradient;
+  step.a2.a = 1e300;
+  cases.push_back({step, SascStatus::kDiverged});  // in iteration 1, after the control step
+  SascSettings plain_small_r = defaults();
+  plain_small_r.anderson_depth = 0;
+  cases.push_back({plain_small_r, SascStatus::kDiverged});  // R = 0.01 below: in iteration 12
+  SascSettings interrupted = defaults();
+  int calls = 0;
+  interrupted.interrupt = [&calls] { return ++calls == 3; };
+  cases.push_back({interrupted, SascStatus::kInterrupted});
+  for (std::size_t c = 0; c < cases.size(); ++c) {
+    SascProblem q = p;
+    if (c == 5) q.R = 0.01;
+    SascSolver solver(q, cases[c].s);
+    EXPECT_EQ(solver.solve(), cases[c].status) << "case " << c << ": " << solver.message();
+    SCOPED_TRACE("case " + std::to_string(c));
+    expect_counted(solver);
+  }
 }
 
 TEST(Sasc, CostAndGradientRefusesAnOverflowingRollout) {
@@ -354,12 +459,36 @@ TEST(Estimator, DivergenceReturnsTheLastWholeFiniteIterate) {
   EXPECT_NE(run.message.find("the state estimate x_hat exploded at k = "), std::string::npos) << run.message;
   EXPECT_NE(run.message.find("the estimates are the last finite iterate"), std::string::npos) << run.message;
   EXPECT_GT(run.iterations, 1);
+  // The counting rule: the message names iteration `iterations`, which completed nothing.
+  EXPECT_NE(run.message.find("diverged at iteration " + std::to_string(run.iterations) + ": "), std::string::npos)
+      << run.iterations << ": " << run.message;
+  EXPECT_EQ(run.dx.size(), static_cast<std::size_t>(run.iterations - 1));
   expect_one_iterate(model, run, u, x0);
   // The same inputs give the same run bit for bit.
   const EstimateRun again = run_estimator(model, est, x0, y, u, GainSequence{GainSchedule::kConstant, 3e-5}, 1e-12, 5000);
   EXPECT_EQ(again.iterations, run.iterations);
   EXPECT_EQ(again.dx, run.dx);
   for (int k = 0; k <= N; ++k) EXPECT_EQ(again.x_hat[k], run.x_hat[k]);
+}
+
+TEST(Estimator, CountsItsIterationsLikeSasc) {
+  // Converged and capped runs: the message names iteration `iterations`, each with a dx entry.
+  const CartPole model{CartPoleParams{}};
+  const int N = 20;
+  const Trajectory<Output> y(N + 1, Output(0.01, -1.0));
+  const Eigen::VectorXd u = Eigen::VectorXd::Zero(N);
+  const State x0(0.01, 0.0, -1.0, 0.0);
+  Estimator newton(0.2 * MatXX::Identity(), 1e-5 * MatYY::Identity(), N, StepRule::kNewton);
+  const EstimateRun converged = run_estimator(model, newton, x0, y, u, GainSequence{}, 1e-8, 100);
+  ASSERT_TRUE(converged.converged) << converged.message;
+  EXPECT_EQ(stopped_in(converged.message), converged.iterations) << converged.message;
+  EXPECT_EQ(converged.dx.size(), static_cast<std::size_t>(converged.iterations));
+  Estimator plain(0.2 * MatXX::Identity(), 1e-5 * MatYY::Identity(), N, StepRule::kGradient);
+  const EstimateRun capped = run_estimator(model, plain, x0, y, u, GainSequence{GainSchedule::kConstant, 1e-6}, 1e-12, 4);
+  ASSERT_FALSE(capped.converged || capped.diverged) << capped.message;
+  EXPECT_EQ(stopped_in(capped.message), 4) << capped.message;
+  EXPECT_EQ(capped.iterations, 4);
+  EXPECT_EQ(capped.dx.size(), 4u);
 }
 
 TEST(Estimator, OverflowingPriorIsDivergence) {
@@ -373,6 +502,8 @@ TEST(Estimator, OverflowingPriorIsDivergence) {
   ASSERT_TRUE(run.diverged);
   EXPECT_NE(run.message.find("diverged at iteration 1: the prior x_bar exploded at k = 3"), std::string::npos)
       << run.message;
+  EXPECT_EQ(run.iterations, 1);
+  EXPECT_TRUE(run.dx.empty());
   for (int k = 0; k <= N; ++k) EXPECT_EQ(run.x_hat[k], State::Zero());
   for (int k = 0; k <= N; ++k) EXPECT_EQ(run.x_bar[k], State::Zero());
 }
@@ -386,6 +517,7 @@ TEST(Estimator, InterruptIsReported) {
                                         1e-12, 100, 1e10, [&calls] { return ++calls > 2; });
   EXPECT_TRUE(run.interrupted);
   EXPECT_EQ(run.iterations, 2);
+  EXPECT_EQ(run.dx.size(), 2u);
   EXPECT_NE(run.message.find("interrupted before iteration 3"), std::string::npos) << run.message;
 }
 

@@ -1,3 +1,5 @@
+import re
+
 import numpy as np
 import pytest
 
@@ -5,9 +7,14 @@ import sasc
 
 
 def assert_finite(result):
+    """Every array finite; the cost too, and the last of cost_history, unless there is no
+    iterate at all (the initial rollout overflowed): then +inf, never NaN or 0."""
     for name in ("x", "u", "K", "cost_history"):
         assert np.all(np.isfinite(getattr(result, name))), name
-    assert np.isfinite(result.cost)
+    if result.cost_history.size:
+        assert np.isfinite(result.cost) and result.cost == result.cost_history[-1]
+    else:
+        assert result.status == "diverged" and result.iterations == 0 and result.cost == np.inf
 
 
 def test_same_inputs_bit_identical(paper):
@@ -28,6 +35,15 @@ def test_overflowing_start_is_diverged_without_nan(paper, scale):
     assert_finite(result)
     assert result.cost_history.size == 0
     assert not np.any(result.x) and not np.any(result.u) and not np.any(result.K)
+    assert result.cost == np.inf  # it used to be 0.0, below every real cost
+
+
+def test_overflowing_lqr_start_has_no_cost_rather_than_zero(paper):
+    # The issue's example: from x0 = (1, 0, 0, 0) the upright LQR policy's rollout overflows.
+    result = sasc.ilqr(paper.replace(x0=[1.0, 0.0, 0.0, 0.0]))
+    assert result.status == "diverged" and "of the upright LQR policy" in result.message
+    assert result.cost == np.inf and "the cost is inf" in result.message
+    assert_finite(result)
 
 
 def test_capped_run_is_finite_and_says_so(paper):
@@ -58,3 +74,35 @@ def test_ddp_refuses_rk4_by_name(paper):
         sasc.ilqr(paper.replace(integrator="rk4"), second_order=True)
     with pytest.raises(TypeError, match="second_order must be True or False"):
         sasc.ilqr(paper, second_order=1)
+
+
+def stopped_in(message):
+    """The iteration a message says the run stopped in (1-based; 0 before the first)."""
+    if "before the first iteration" in message:
+        return 0
+    for pattern in (r"diverged at iteration (\d+)", r"converged in (\d+) iterations", r"max_iter = (\d+)"):
+        m = re.search(pattern, message)
+        if m:
+            return int(m.group(1))
+    raise AssertionError(f"no iteration named in {message!r}")
+
+
+@pytest.mark.parametrize(
+    "second_order, u_init, max_iter, status",
+    [
+        (False, None, 200, "converged"),
+        (True, None, 200, "converged"),
+        (False, None, 3, "max_iterations"),
+        (True, None, 3, "max_iterations"),
+        (False, np.full(100, 1e300), 200, "diverged"),  # the initial rollout overflows
+        (True, np.full(100, 1e300), 200, "diverged"),
+        (True, np.full(100, 30.0), 200, "diverged"),  # DDP: no descent even at the largest mu
+    ],
+)
+def test_iterations_is_the_iteration_the_message_names(paper, second_order, u_init, max_iter, status):
+    result = sasc.ilqr(paper, u_init, max_iter=max_iter, second_order=second_order)
+    assert result.status == status, result.message
+    assert stopped_in(result.message) == result.iterations
+    # The initial rollout's J, then one per completed iteration; a diverged iteration completes none.
+    assert result.cost_history.shape == (result.iterations + 1 - (status == "diverged"),)
+    assert_finite(result)

@@ -1,7 +1,8 @@
 """Property-based tests over the Python API (hypothesis): random shapes, dtypes, values (NaN, inf,
 huge, tiny, negative) and configurations. The only outcomes allowed are a result whose status is
-converged / max_iterations / diverged and whose arrays and numbers are all finite, or a
-ValueError / TypeError with a message. Anything else (another exception, a warning, which pytest
+converged / max_iterations / diverged and whose arrays and numbers are all finite (except the
+numbers of a diverged run without a finite iterate, which are +inf), or a ValueError / TypeError
+with a message. Anything else (another exception, a warning, which pytest
 turns into an error here, a crash, a NaN in a result) fails the test.
 
 The profile (conftest.py) is derandomized, so CI runs the same examples every time."""
@@ -91,8 +92,16 @@ def outcome(fn):
     return result
 
 
+#: Per result type: the numbers that are +inf when there is no finite iterate, and how to tell.
+NO_ITERATE_NUMBERS = {
+    sasc.Result: (("cost", "mse", "mse_true", "cost_mean", "cost_std"), lambda r: r.history.cost.size == 0),
+    sasc.IlqrResult: (("cost",), lambda r: r.cost_history.size == 0),
+}
+
+
 def assert_finite(value, where="result"):
-    """Every array and number reachable in a result is finite (History.du[0] is inf by definition)."""
+    """Every array and number reachable in a result is finite (History.du[0] is inf by definition),
+    except the NO_ITERATE_NUMBERS of a diverged run without a finite iterate, which are +inf."""
     if isinstance(value, (bool, str, int)) or value is None:
         return
     if isinstance(value, float):
@@ -120,8 +129,14 @@ def assert_finite(value, where="result"):
         if hasattr(value, "status"):
             assert value.status in STATUSES, value.status
             assert value.message
+        no_iterate = NO_ITERATE_NUMBERS.get(type(value), ((), None))
         for f in dataclasses.fields(value):
-            assert_finite(getattr(value, f.name), f"{where}.{f.name}")
+            field = getattr(value, f.name)
+            if f.name in no_iterate[0] and no_iterate[1](value):
+                # A diverged run with no finite iterate has no cost (or MSE): +inf, never NaN or 0.
+                assert value.status == "diverged" and field == math.inf, f"{where}.{f.name}"
+                continue
+            assert_finite(field, f"{where}.{f.name}")
     else:
         raise AssertionError(f"{where}: unexpected {type(value).__name__}")
 
@@ -280,6 +295,9 @@ def test_solve(problem, rng, noise, random_x0):
         assert result.iterations <= problem.settings.max_iter
         assert result.u.shape == (problem.N,) and result.x_hat.shape == (problem.N + 1, 4)
         assert_finite(result)
+        # One entry per completed iteration; a diverged iteration completes none.
+        assert result.history.cost.size == result.iterations - (result.status == "diverged") >= 0
+        assert result.history.cost.size == 0 or result.cost == result.history.cost[-1]
 
 
 @pytest.mark.parametrize("estimator", [sasc.estimate, sasc.ekf], ids=["estimate", "ekf"])
@@ -319,6 +337,8 @@ def test_ilqr(problem, data, max_iter, tol):
     if result is not None:
         assert result.x.shape == (problem.N + 1, 4) and result.K.shape == (problem.N, 4)
         assert_finite(result)
+        assert result.cost_history.size == result.iterations + 1 - (result.status == "diverged")
+        assert result.cost_history.size == 0 or result.cost == result.cost_history[-1]
 
 
 @given(problem=small_problems(), data=st.data())

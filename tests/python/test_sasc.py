@@ -1,3 +1,5 @@
+import re
+
 import numpy as np
 import pytest
 
@@ -200,6 +202,8 @@ RESULT_ARRAYS = ("x_true", "x_hat", "x_bar", "y", "y_hat", "u", "v", "dH_du", "c
 
 
 def assert_all_finite(result):
+    """Every array finite; the numbers too, except that without a completed iteration (the first
+    one diverged) they are +inf: never NaN, never a zero that reads as a result."""
     for name in RESULT_ARRAYS:
         assert np.all(np.isfinite(getattr(result, name))), name
     history = {k: v for k, v in vars(result.history).items()}
@@ -208,7 +212,13 @@ def assert_all_finite(result):
     for name, values in history.items():
         assert np.all(np.isfinite(values)), name
     for name in ("cost", "mse", "mse_true", "cost_mean", "cost_std"):
-        assert np.isfinite(getattr(result, name)), name
+        value = getattr(result, name)
+        if result.history.cost.size:
+            assert np.isfinite(value), name
+        else:
+            assert result.status == "diverged" and value == np.inf, name
+    if result.history.cost.size:
+        assert result.cost == result.history.cost[-1]
 
 
 @pytest.mark.parametrize("variant", ["stabilized", "open_loop"])
@@ -291,3 +301,101 @@ def test_history_records_the_anderson_mixing_and_old_files_still_load(paper, tmp
     old = tmp_path / "old.npz"
     np.savez(old, **arrays)
     assert np.all(sasc.Result.load(old).history.mixing == 0)
+
+
+# --- a diverged run's numbers, and the counting rule ---------------------------------------------
+
+def cost_of_arrays(problem, result):
+    """J of eqs. (33), (41), (42) recomputed from the returned arrays (x_bar and u)."""
+    xb, u = result.x_bar, result.u
+    stage = 0.5 * np.einsum("ki,ij,kj->", xb[:-1], problem.Q, xb[:-1]) + problem.R * u @ u
+    return stage + 0.5 * xb[-1] @ problem.terminal_weight() @ xb[-1]
+
+
+@pytest.mark.parametrize("variant", ["stabilized", "open_loop"])
+def test_diverged_cost_is_the_shown_iterates_or_inf_never_zero(paper, variant):
+    # A diverged run used to report cost 0.0 (and mse 0.0), below any converged run's cost.
+    problem = paper.replace(x0=[1.0, 0.0, 0.0, 0.0])
+    result = sasc.solve(problem, variant=variant)
+    assert result.status == "diverged"
+    assert_all_finite(result)
+    if variant == "stabilized":  # iteration 1 diverges: no finite iterate, so no cost
+        assert result.history.cost.size == 0 and "the cost is inf" in result.message
+        for name in ("cost", "mse", "mse_true", "cost_mean", "cost_std"):
+            assert getattr(result, name) == np.inf, name
+    else:  # the iterate of iteration 1 is shown, with its own cost
+        assert result.history.cost.size >= 1
+        assert result.cost == pytest.approx(cost_of_arrays(problem, result), rel=1e-12)
+        assert result.cost > sasc.solve(problem.replace(x0=paper.x0)).cost
+        assert result.mse > 0 and result.mse_true > 0 and result.cost_mean > 0
+
+
+def test_paper_open_loop_cost_is_its_last_finite_iterate(paper):
+    result = sasc.solve(paper, variant="open_loop")
+    assert result.status == "diverged"
+    assert result.cost == result.history.cost[-1] == pytest.approx(cost_of_arrays(paper, result), rel=1e-12)
+
+
+@pytest.mark.parametrize("changes", [{"x0": [1.0, 0.0, 0.0, 0.0]}, {"variant": "open_loop"},
+                                     {"x0": [1.0, 0.0, 0.0, 0.0], "noise": "fresh"}])
+def test_table_shows_the_status_not_a_cost_for_a_diverged_run(paper, changes):
+    noise = changes.pop("noise", True)
+    result = sasc.solve(paper.replace(**changes), noise=noise)
+    assert result.status == "diverged"
+    row = result.table().splitlines()[3]
+    assert row.startswith("SASC, sasc") and row.rstrip().endswith("diverged")
+    cells = row.split()
+    assert "- (diverged)" in row
+    for text in ("0.0000", "inf", f"{result.cost:.4f}", f"{result.mse:.4e}", f"{result.mse_true:.4e}"):
+        assert text not in cells, text
+    assert "expected cost" not in result.table()  # no SA estimate of eq. (25) from a failure
+    converged = sasc.solve(paper).table().splitlines()[3]
+    assert f"{sasc.solve(paper).cost:.4f}" in converged.split() and "(diverged)" not in converged
+
+
+def stopped_in(message):
+    """The iteration a message says the run stopped in (1-based)."""
+    for pattern in (r"diverged at iteration (\d+)", r"converged in (\d+) iterations", r"max_iter = (\d+)",
+                    r"ran (\d+) iterations"):
+        m = re.search(pattern, message)
+        if m:
+            return int(m.group(1))
+    raise AssertionError(f"no iteration named in {message!r}")
+
+
+@pytest.mark.parametrize(
+    "changes, noise, status",
+    [
+        ({}, True, "converged"),
+        ({"max_iter": 3}, True, "max_iterations"),
+        ({"max_iter": 5}, "fresh", "max_iterations"),
+        ({"variant": "open_loop"}, True, "diverged"),  # iteration 2: said "Iterations 1" beside it
+        ({"x0": [1.0, 0.0, 0.0, 0.0]}, True, "diverged"),  # iteration 1
+        ({"step_rule": "gradient", "a2": 1e300}, True, "diverged"),  # the control step of iteration 1
+    ],
+)
+def test_iterations_is_the_iteration_the_message_names(paper, changes, noise, status):
+    result = sasc.solve(paper.replace(**changes), noise=noise)
+    assert result.status == status, result.message
+    assert stopped_in(result.message) == result.iterations
+    completed = result.iterations - (status == "diverged")
+    for name, values in vars(result.history).items():
+        assert len(values) == completed, name
+    assert f"  {result.iterations}  " in result.table().splitlines()[3]
+
+
+@pytest.mark.parametrize(
+    "changes, status",
+    [
+        ({}, "converged"),
+        ({"estimator_step": "gradient", "a1": 1e-6, "max_iter": 4}, "max_iterations"),
+        ({"estimator_step": "gradient", "a1": 3e-5, "eps": 1e-14, "max_iter": 5000}, "diverged"),
+    ],
+)
+def test_estimate_counts_like_solve(paper, changes, status):
+    u = np.zeros(paper.N)
+    y = sasc.simulate(paper, u, rng=4).y
+    est = sasc.estimate(paper.replace(**changes), y, u)
+    assert est.status == status, est.message
+    assert stopped_in(est.message) == est.iterations
+    assert len(est.dx) == est.iterations - (status == "diverged")

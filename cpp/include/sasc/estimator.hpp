@@ -58,7 +58,10 @@ class Estimator {
 /// (x0bar everywhere when the first sweep already failed).
 struct EstimateRun {
   Trajectory<State> x_hat, x_bar;
-  std::vector<double> dx;  ///< max_k |xhat change| per iteration
+  std::vector<double> dx;  ///< max_k |xhat change| per completed iteration
+  /// Iterations started; a message naming "iteration i" (1-based) names the one the run stopped
+  /// in, i == iterations. Every iteration but a diverged one completes and adds one entry to dx:
+  /// dx.size() == iterations, or iterations - 1 when diverged.
   int iterations = 0;
   bool converged = false;
   bool diverged = false;     ///< an estimate or prior became non-finite or exceeded `explode`

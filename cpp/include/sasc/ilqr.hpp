@@ -5,6 +5,7 @@
 /// `second_order` it is DDP proper: the backward pass adds the dynamics' curvature weighted by the
 /// value gradient, and converges quadratically instead of linearly near the optimum.
 
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -39,15 +40,26 @@ class IlqrSolver {
 
   /// Starts from u_init (size N, finite) or, when null, from the rollout of the upright LQR policy
   /// u = -K x (std::invalid_argument if that Riccati equation did not converge). When the initial
-  /// rollout is not finite the status is kDiverged with no iterate: x, u, K are zeros, cost 0 and
-  /// cost_history empty. Otherwise x, u, K and cost are the last accepted, finite iterate.
+  /// rollout is not finite the status is kDiverged with no iterate: x, u, K are zeros, cost +inf,
+  /// iterations 0 and cost_history empty. Otherwise x, u, K and cost are the last accepted, finite
+  /// iterate, and cost == cost_history().back().
+  ///
+  /// Counting: an iteration is the search for one accepted step (the backward pass and the line
+  /// search, retried with a tenfold regularisation until a step is accepted, none above tol is
+  /// left, or mu exceeds mu_max). iterations() is the number of iterations started; a message
+  /// naming "iteration i" (1-based) names the one the run stopped in, i == iterations(). Each
+  /// iteration that does not diverge completes and appends J to cost_history(), after the initial
+  /// rollout's J: cost_history().size() == iterations() + 1, or iterations() when the status is
+  /// kDiverged (kInterrupted: the completed iterations, iterations() + 1 or iterations()).
   SascStatus solve(const Eigen::VectorXd* u_init = nullptr);
 
   const Trajectory<State>& x() const noexcept { return x_; }
   const Eigen::VectorXd& u() const noexcept { return u_; }
   /// Time-varying feedback gains: u = u(k) + K(k) (x - x(k)); row k of an N x 4 matrix.
   const Trajectory<RowX>& K() const noexcept { return Kfb_; }
+  /// J of the returned iterate; +inf when there is none (the initial rollout overflowed).
   double cost() const noexcept { return cost_; }
+  /// Iterations started (see solve() for the counting rule).
   int iterations() const noexcept { return iterations_; }
   const std::vector<double>& cost_history() const noexcept { return history_; }
   SascStatus status() const noexcept { return status_; }
@@ -74,7 +86,7 @@ class IlqrSolver {
   Trajectory<RowX> Kfb_, Kfb_new_;
   Eigen::VectorXd u_, u_new_, kff_;
   double dV1_ = 0.0, dV2_ = 0.0;
-  double cost_ = 0.0;
+  double cost_ = std::numeric_limits<double>::infinity();
   int iterations_ = 0;
   double elapsed_s_ = 0.0;
   std::vector<double> history_;

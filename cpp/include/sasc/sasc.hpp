@@ -6,6 +6,7 @@
 
 #include <Eigen/Cholesky>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -96,9 +97,10 @@ struct SascPass {
   Trajectory<State> Q_xbar;  ///< Q xbar(k), shared by the cost (42) and the costate (38)
   Eigen::VectorXd v;  ///< the control parameters this pass was computed with
   Eigen::VectorXd u, grad;
-  double cost = 0.0;
+  /// J of eq. (33) for this pass; +inf for the initial iterate, for which no pass was run.
+  double cost = std::numeric_limits<double>::infinity();
   void resize(int N);
-  /// The initial iterate without allocating: x_hat = x0bar, everything else zero.
+  /// The initial iterate without allocating: x_hat = x0bar, cost +inf, everything else zero.
   void reset(const State& x0bar);
 };
 
@@ -112,6 +114,14 @@ class SascSolver {
   /// Runs the iteration from v = 0 and xhat(k) = x0bar; returns the status. Every array of
   /// pass() is finite afterwards, whatever the status: on divergence it is the last finite
   /// iterate (the initial one, x_hat = x0bar and zeros, when the first iteration diverged).
+  /// pass().cost, mse_measured(), mse_true(), cost_mean() and cost_std() are those of that
+  /// iterate (finite), or +inf when there is none (history() empty: no iteration completed).
+  ///
+  /// Counting: iterations() is the number of iterations started; a message naming "iteration i"
+  /// (1-based) names the one the run stopped in, i == iterations(). Each iteration that does not
+  /// diverge completes and adds one record to history(), so history().size() == iterations(),
+  /// or iterations() - 1 when the status is kDiverged (kInterrupted: the iterations completed
+  /// before the check, == iterations()).
   SascStatus solve();
 
   /// Noise-free cost J(v) and its costate gradient dJ/dv for a given control parameter sequence,
@@ -126,14 +136,17 @@ class SascSolver {
   const std::vector<IterationRecord>& history() const noexcept { return history_; }
   const LqrSolution& lqr() const noexcept { return lqr_; }
   RowX K() const noexcept { return K_; }
+  /// Iterations started (see solve() for the counting rule).
   int iterations() const noexcept { return iterations_; }
   double elapsed_s() const noexcept { return elapsed_s_; }
   SascStatus status() const noexcept { return status_; }
   const std::string& message() const noexcept { return message_; }
-  /// Mean squared error of y_hat against the measured y and against the noise-free output h(x_true).
+  /// Mean squared error of y_hat against the measured y and against the noise-free output h(x_true),
+  /// at pass(); +inf when no iteration completed.
   double mse_measured() const noexcept;
   double mse_true() const noexcept;
-  /// Noise mode "fresh": mean and standard deviation of J over the second half of the iterations.
+  /// Noise mode "fresh": mean and standard deviation of J over the second half of the completed
+  /// iterations (std 0 when that half holds one); both +inf when no iteration completed.
   double cost_mean() const noexcept { return cost_mean_; }
   double cost_std() const noexcept { return cost_std_; }
 
@@ -147,6 +160,7 @@ class SascSolver {
   /// max_k |step_|. Restarts (plain step) when the residual grew or the mixing is not finite.
   double anderson_step();
   bool anderson_active() const noexcept;
+  static double measured_mse(const SascPass& pass) noexcept;
   /// Empty when every entry is finite and within `limit`, otherwise what went wrong.
   std::string check(const SascPass& pass, double limit) const;
   /// Redraws the noise (or clears it) and forms G_w_.
@@ -183,7 +197,7 @@ class SascSolver {
   std::vector<IterationRecord> history_;
   int iterations_ = 0;
   double elapsed_s_ = 0.0;
-  double cost_mean_ = 0.0, cost_std_ = 0.0;
+  double cost_mean_ = std::numeric_limits<double>::infinity(), cost_std_ = std::numeric_limits<double>::infinity();
   SascStatus status_ = SascStatus::kMaxIterations;
   std::string message_;
 };
