@@ -112,15 +112,20 @@ void check_sasc(const SascSolver& s, int max_iter) {
   if (st != SascStatus::kConverged && st != SascStatus::kMaxIterations && st != SascStatus::kDiverged)
     finding("SASC status", s.message());
   if (s.message().empty()) finding("SASC without a message");
-  if (s.iterations() > max_iter || s.iterations() != static_cast<int>(s.history().size()))
+  // Counting: iterations started; one history record per completed iteration (a diverged one completes none).
+  const int completed = s.iterations() - (st == SascStatus::kDiverged);
+  if (s.iterations() > max_iter || completed < 0 || completed != static_cast<int>(s.history().size()))
     finding("SASC iteration count", s.message());
   const SascPass& p = s.pass();
   if (!finite(p.x_true) || !finite(p.x_hat) || !finite(p.x_bar) || !finite(p.p) || !finite(p.y) || !finite(p.y_hat))
     finding("SASC trajectory not finite", s.message());
-  if (!p.v.allFinite() || !p.u.allFinite() || !p.grad.allFinite() || !std::isfinite(p.cost) || !s.v().allFinite())
+  // Numbers: finite, or +inf (never NaN) when no iteration completed and there is no iterate.
+  const auto number_ok = [&](double x) {
+    return s.history().empty() ? x == std::numeric_limits<double>::infinity() : std::isfinite(x);
+  };
+  if (!p.v.allFinite() || !p.u.allFinite() || !p.grad.allFinite() || !number_ok(p.cost) || !s.v().allFinite())
     finding("SASC control, gradient or cost not finite", s.message());
-  if (!std::isfinite(s.mse_measured()) || !std::isfinite(s.mse_true()) || !std::isfinite(s.cost_mean()) ||
-      !std::isfinite(s.cost_std()))
+  if (!number_ok(s.mse_measured()) || !number_ok(s.mse_true()) || !number_ok(s.cost_mean()) || !number_ok(s.cost_std()))
     finding("SASC statistics not finite", s.message());
   for (std::size_t i = 0; i < s.history().size(); ++i) {
     const IterationRecord& r = s.history()[i];
@@ -136,8 +141,12 @@ void check_ilqr(const IlqrSolver& s, int max_iter) {
   if (st != SascStatus::kConverged && st != SascStatus::kMaxIterations && st != SascStatus::kDiverged)
     finding("iLQR status", s.message());
   if (s.message().empty()) finding("iLQR without a message");
-  if (s.iterations() > max_iter) finding("iLQR iteration count", s.message());
-  if (!finite(s.x()) || !finite(s.K()) || !s.u().allFinite() || !std::isfinite(s.cost()))
+  if (s.iterations() > max_iter ||
+      static_cast<int>(s.cost_history().size()) != s.iterations() + 1 - (st == SascStatus::kDiverged))
+    finding("iLQR iteration count", s.message());
+  const bool cost_ok = s.cost_history().empty() ? s.cost() == std::numeric_limits<double>::infinity()
+                                                : std::isfinite(s.cost());
+  if (!finite(s.x()) || !finite(s.K()) || !s.u().allFinite() || !cost_ok)
     finding("iLQR result not finite", s.message());
   for (double c : s.cost_history())
     if (!std::isfinite(c)) finding("iLQR cost history not finite", s.message());
@@ -145,7 +154,9 @@ void check_ilqr(const IlqrSolver& s, int max_iter) {
 
 void check_estimate(const EstimateRun& run, int max_iter) {
   if (run.message.empty()) finding("estimator without a message");
-  if (run.iterations > max_iter || run.converged + run.diverged > 1) finding("estimator status", run.message);
+  if (run.iterations > max_iter || run.converged + run.diverged > 1 ||
+      static_cast<int>(run.dx.size()) != run.iterations - run.diverged)
+    finding("estimator status", run.message);
   if (!finite(run.x_hat) || !finite(run.x_bar)) finding("estimator result not finite", run.message);
   for (double d : run.dx)
     if (!std::isfinite(d)) finding("estimator dx not finite", run.message);
