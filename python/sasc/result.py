@@ -223,6 +223,8 @@ class Result:
 
 
 _SUMMARY_REALS = ("cost", "mse", "mse_true", "cost_mean", "cost_std", "elapsed_s", "tau")
+#: +inf in a diverged run that has no finite iterate (its first iteration diverged); finite otherwise.
+_DIVERGED_MAY_BE_INF = ("cost", "mse", "mse_true", "cost_mean", "cost_std")
 _SUMMARY_CHOICES = {"status": ("converged", "max_iterations", "diverged"), "variant": ("stabilized", "open_loop"),
                     "step_rule": ("newton", "adam", "gradient"), "noise": ("common", "fresh", "none")}
 
@@ -271,9 +273,9 @@ def _check_summary(path: str, fields: dict[str, Any]) -> dict[str, Any]:
         v = fields[name]
         if not isinstance(v, float):  # json gives float for every float save wrote
             raise ValueError(f"{path}: {name} must be a real number, got {type(v).__name__}")
-        if name == "cost":
+        if name in _DIVERGED_MAY_BE_INF:
             if math.isnan(v) or v == -math.inf:
-                raise ValueError(f"{path}: cost must be finite or +inf (a diverged run), got {v}")
+                raise ValueError(f"{path}: {name} must be finite or +inf (a diverged run), got {v}")
         elif not math.isfinite(v):
             raise ValueError(f"{path}: {name} must be finite, got {v}")
         if name == "tau" and not v > 0:
@@ -290,8 +292,10 @@ def _check_summary(path: str, fields: dict[str, Any]) -> dict[str, Any]:
         if not isinstance(fields[name], str) or fields[name] not in choices:
             raise ValueError(f"{path}: {name} must be one of {', '.join(map(repr, choices))}, "
                              f"got {fields[name]!r:.80}")
-    if fields["cost"] == math.inf and fields["status"] != "diverged":
-        raise ValueError(f"{path}: cost is +inf but the status is {fields['status']!r}; only a diverged run's may be")
+    for name in _DIVERGED_MAY_BE_INF:
+        if fields[name] == math.inf and fields["status"] != "diverged":
+            raise ValueError(f"{path}: {name} is +inf but the status is {fields['status']!r}; only a diverged "
+                             "run's may be")
     if not isinstance(fields["message"], str):
         raise ValueError(f"{path}: message must be a string, got {type(fields['message']).__name__}")
     return fields
@@ -331,7 +335,7 @@ def _result_from_npz(raw: bytes, path: str) -> Result:
             raise ValueError(f"{path}: {name} must be finite")
     n_iter = fields["iterations"]
     if "history_mixing" not in arrays:
-        arrays["history_mixing"] = np.zeros(n_iter, dtype=np.int32)
+        arrays["history_mixing"] = np.zeros(len(arrays["history_cost"]), dtype=np.int32)
     for key in sorted(history_keys):
         a = arrays[key]
         if key == "history_mixing":
@@ -339,9 +343,12 @@ def _result_from_npz(raw: bytes, path: str) -> Result:
                 raise ValueError(f"{path}: {key} must be an array of integers, got {a.dtype}")
         else:
             check_float(key, a)
-        if a.shape != (n_iter,):
-            raise ValueError(f"{path}: {key} must have shape ({n_iter},) (iterations = {n_iter}), got {a.shape}")
-        if key == "history_du" and n_iter:
+        # One counting rule: a history entry per completed iteration; a diverged run's last did not complete.
+        rows = n_iter - 1 if fields["status"] == "diverged" and n_iter > 0 else n_iter
+        if a.shape != (rows,):
+            raise ValueError(f"{path}: {key} must have shape ({rows},) (iterations = {n_iter}, status "
+                             f"{fields['status']}), got {a.shape}")
+        if key == "history_du" and rows:
             if a[0] != math.inf:
                 raise ValueError(f"{path}: history_du[0] must be +inf (no earlier control), got {a[0]}")
             if not np.all(np.isfinite(a[1:])):

@@ -218,9 +218,12 @@ def test_save_and_load_round_trip_bit_for_bit(tmp_path, saved):
     assert_round_trip(sasc.solve(sasc.Problem.paper().replace(N=7), 5, noise="fresh", max_iter=4), tmp_path / "f.npz")
     # A run that diverged at its first iteration has an empty history; a diverged cost may be +inf.
     first = sasc.solve(sasc.Problem.paper(), variant="open_loop", a2=1e6)
-    assert first.status == "diverged" and first.iterations == 0
+    assert first.status == "diverged" and first.iterations == 1 and len(first.history.cost) == 0
+    assert first.cost == first.mse == first.cost_mean == math.inf  # no finite iterate
     assert_round_trip(first, tmp_path / "d.npz")
-    assert_round_trip(dataclasses.replace(first, cost=math.inf), tmp_path / "inf.npz")
+    later = sasc.solve(sasc.Problem.paper(), variant="open_loop")  # diverges at iteration 2
+    assert later.status == "diverged" and len(later.history.cost) == later.iterations - 1 > 0
+    assert_round_trip(later, tmp_path / "later.npz")
 
 
 def rewrite(source, target, *, summary=None, drop_summary=False, **arrays):
@@ -256,13 +259,14 @@ CORRUPTIONS = [
     ({"summary": {"cost": math.nan}}, "cost must be finite or \\+inf .*got nan"),
     ({"summary": {"cost": -math.inf}}, "cost must be finite or \\+inf .*got -inf"),
     ({"summary": {"cost": math.inf}}, "cost is \\+inf but the status is 'max_iterations'"),
-    ({"summary": {"mse": math.inf}}, "mse must be finite"),
+    ({"summary": {"mse": math.inf}}, "mse is \\+inf but the status is 'max_iterations'"),
+    ({"summary": {"mse": math.nan}}, "mse must be finite or \\+inf"),
     ({"summary": {"mse_true": -1.0}}, "mse_true must be >= 0"),
     ({"summary": {"tau": 0.0}}, "tau must be > 0"),
     ({"summary": {"elapsed_s": "fast"}}, "elapsed_s must be a real number, got str"),
     ({"summary": {"iterations": 3.0}}, "iterations must be an integer, got float"),
     ({"summary": {"iterations": True}}, "iterations must be an integer, got bool"),
-    ({"summary": {"iterations": 4}}, "history_a1 must have shape \\(4,\\) \\(iterations = 4\\), got \\(3,\\)"),
+    ({"summary": {"iterations": 4}}, "history_a1 must have shape \\(4,\\) \\(iterations = 4, status max_iterations\\), got \\(3,\\)"),
     ({"summary": {"seed": -1}}, "seed must be in \\[0, 2\\*\\*64\\)"),
     ({"summary": {"status": "finished"}}, "status must be one of 'converged', 'max_iterations', 'diverged'"),
     ({"summary": {"variant": 1}}, "variant must be one of"),
