@@ -104,7 +104,7 @@ TEST(MonteCarlo, WatchedRunsGiveTheSameNumbersAndReportProgress) {
   const CartPole model(p.model);
   const AffinePolicy pol = lqr_policy(p, upright_gain(p));
   MonteCarloSettings s;
-  s.episodes = 3000;
+  s.episodes = 1000;  // 16 chunks: the ordered reduction has work to order
   s.seed = 5;
   s.random_x0 = true;
   const MonteCarloResult plain = run_monte_carlo(model, p, pol, s);
@@ -140,7 +140,8 @@ TEST(MonteCarlo, AnInterruptStopsTheWorkersInsideLongEpisodes) {
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   EXPECT_TRUE(r.interrupted);
   EXPECT_EQ(polls, 1);
-  EXPECT_LT(seconds, 5.0);  // not a speed claim: 4 episodes of 1e6 steps would take several seconds each
+  EXPECT_LT(seconds, 10.0);  // not a speed claim: without the stop flag, 2 episodes of 1e6 steps per thread
+                             // take about 17 s here (Release), far longer under the sanitizers
 }
 
 TEST(MonteCarlo, AnExceptionInTheWatcherStopsAndJoinsTheWorkers) {
