@@ -211,8 +211,12 @@ struct Runner {
     State xhat = settings.estimator == EstimatorKind::kSa ? sa.map_estimate(problem.x0bar, y) : ekf.start(problem.x0bar, y);
     double J = 0.0, err2 = 0.0;
     bool down = false;
-    for (int k = 0; k < N; ++k) {
-      if (k % kStopCheckSteps == kStopCheckSteps - 1 && stop.load(std::memory_order_relaxed)) return false;
+    // Blocks of kStopCheckSteps steps with the stop flag read between them: the step loop itself
+    // stays as it was (a check inside it cost 2% more instructions per episode, callgrind).
+    for (int k0 = 0; k0 < N; k0 += kStopCheckSteps) {
+     if (k0 > 0 && stop.load(std::memory_order_relaxed)) return false;
+     const int k_end = std::min(N, k0 + kStopCheckSteps);
+     for (int k = k0; k < k_end; ++k) {
       const double u = policy(k, xhat);
       ws.x[k] = x;
       ws.u(k) = u;
@@ -237,6 +241,7 @@ struct Runner {
       }
       y = CartPole::output(x) + eta;  // eq. (22)
       xhat = settings.estimator == EstimatorKind::kSa ? sa.map_estimate(prediction, y) : ekf.step(model, u, y);
+     }
     }
     ws.x[N] = x;
     J += 0.5 * x.dot(problem.S * x);  // eq. (41)
