@@ -74,6 +74,9 @@ def _parser() -> argparse.ArgumentParser:
     cmp.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
     cmp.add_argument("--random-x0", action="store_true", help="draw x(0) from N(x0_bar, M0) (eq. 24)")
     cmp.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
+    rep = sub.add_parser("reproduce", help="Table 3 and Figures 2-5 under each reading of the paper's open choices")
+    rep.add_argument("--out", metavar="DIR", required=True, help="folder for report.md and the data")
+    rep.add_argument("--seeds", type=int, default=100, help="noise seeds 0..N-1 per hypothesis (default 100)")
     return parser
 
 
@@ -113,6 +116,24 @@ def compare_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def reproduce_command(args: argparse.Namespace) -> int:
+    import time
+
+    from . import reproduce
+    from ._io import atomic_write_text
+
+    start = time.perf_counter()
+    command = f"sasc reproduce --out {args.out} --seeds {args.seeds}"
+    rows = reproduce.study(seeds=args.seeds)
+    written = reproduce.write(rows, args.out, args.seeds, command)
+    elapsed = time.perf_counter() - start
+    timing = os.path.join(args.out, "timing.txt")
+    atomic_write_text(timing, f"{command}: {elapsed:.1f} s wall time ({len(rows)} hypotheses x {args.seeds} seeds)\n")
+    _say(f"{len(rows)} hypotheses x {args.seeds} seeds in {elapsed:.1f} s")
+    _say("wrote " + ", ".join(written + [timing]))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status.
 
@@ -134,6 +155,8 @@ def main(argv: list[str] | None = None) -> int:
             return run(args)
         if args.command == "compare":
             return compare_command(args)
+        if args.command == "reproduce":
+            return reproduce_command(args)
     except (ValueError, TypeError, OSError) as exc:
         print(f"sasc: error: {exc}", file=sys.stderr)
         return 2
