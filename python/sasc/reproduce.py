@@ -322,15 +322,18 @@ def report(rows: list[Row], seeds: int, command: str) -> str:
         "changes one choice the article leaves open (or two, marked by their names) from our default; no number "
         "was tuned toward the paper's. Cost, MSE and iterations are over the runs that did not diverge "
         "(`used`); a diverged run's cost is its last finite iterate's, no solution's. MSE is y_hat against the "
-        "measured y, as `Result.mse`.",
+        "measured y, as `Result.mse`; 'MSE vs h(x)' is against the noise-free output (`Result.mse_true`). "
+        "'share <= 700.6111' is the fraction of the used runs whose cost is at most the paper's: where its single "
+        "run would sit in the distribution.",
         "",
         f"Paper (Table 3): cost {P['cost']}, MSE {P['mse']:.4e}, {P['iterations']} iterations.",
         "",
         "## Table 3 under each hypothesis",
         "",
         "| hypothesis | setting | used/seeds | cost mean | std | min | max | 700.6111 in [min, max] | "
-        "share <= 700.6111 | MSE mean | 2.86e-6 in [min, max] | iterations mean | converged | diverged |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "share <= 700.6111 | MSE mean | 2.86e-6 in [min, max] | MSE vs h(x) mean | iterations mean | converged | "
+        "diverged |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for s in stats:
         lines.append(
@@ -338,7 +341,8 @@ def report(rows: list[Row], seeds: int, command: str) -> str:
             f"{_f(s['cost_std'], '.4f')} | {_f(s['cost_min'], '.4f')} | {_f(s['cost_max'], '.4f')} | "
             f"{'**yes**' if s['paper_cost_in_range'] else 'no'} | {_f(s['paper_cost_quantile'], '.3f')} | "
             f"{_f(s['mse_mean'], '.3e')} | "
-            f"{'yes' if s['paper_mse_in_range'] else 'no'} | {_f(s['iterations_mean'], '.1f')} | "
+            f"{'yes' if s['paper_mse_in_range'] else 'no'} | {_f(s['mse_true_mean'], '.3e')} | "
+            f"{_f(s['iterations_mean'], '.1f')} | "
             f"{s['share_converged']:.2f} | {s['share_diverged']:.2f} |")
     lines += [
         "",
@@ -378,6 +382,9 @@ def report(rows: list[Row], seeds: int, command: str) -> str:
         "Among them, the share of seeds whose cost is <= 700.6111 (where the paper's single run would sit in "
         "the distribution): " + (", ".join(f"{s['name']} {s['paper_cost_quantile']:.3f}" for s in stats
                                            if s["paper_cost_in_range"]) or "-") + ".",
+        "Of these, the paper's cost lies inside the central 95% of the distribution (share between 0.025 and "
+        "0.975) for: " + (", ".join(s["name"] for s in stats if s["paper_cost_in_range"]
+                                    and 0.025 <= s["paper_cost_quantile"] <= 0.975) or "none") + ".",
         "Not consistent: " + (", ".join(s["name"] for s in stats if not s["paper_cost_in_range"]) or "none") + ".",
         "Consistent with Table 3's MSE (2.8634e-6 inside [min, max]): "
         + (", ".join(s["name"] for s in stats if s["paper_mse_in_range"]) or "none") + ".",
