@@ -53,9 +53,10 @@ class Hypothesis:
         Short identifier (a row of the report and of results.csv).
     description : str
         What it means, in words.
-    problem : dict
+    problem : dict or callable
         `Problem.replace` overrides (problem fields or settings); a value may be a callable of the
-        paper's Problem (for G built from the model).
+        paper's Problem (for G built from the model). A callable instead of the dict maps the
+        paper's Problem to the hypothesis's (for a preset that is a function).
     solve : dict
         Keyword arguments of `solve`: noise, random_x0.
     cost_on : str
@@ -64,11 +65,13 @@ class Hypothesis:
 
     name: str
     description: str
-    problem: dict[str, Override] = field(default_factory=dict)
+    problem: dict[str, Override] | Callable[[Problem], Problem] = field(default_factory=dict)
     solve: dict[str, Any] = field(default_factory=dict)
     cost_on: str = "x_bar"
 
     def build(self, base: Problem) -> Problem:
+        if callable(self.problem):
+            return self.problem(base)
         changes = {k: (v(base) if callable(v) else v) for k, v in self.problem.items()}
         return base.replace(**changes) if changes else base
 
@@ -251,8 +254,12 @@ def study(seeds: int = 100, hypotheses: tuple[Hypothesis, ...] = HYPOTHESES,
         if h.cost_on not in COST_READINGS:
             raise ValueError(f"hypothesis {h.name}: cost_on must be one of {COST_READINGS}, got {h.cost_on!r}")
         problem = h.build(base)
+        # what the hypothesis changed, as values (a preset function: every field that differs)
+        changed = h.problem if isinstance(h.problem, dict) else [
+            k for k, v in problem.to_dict().items() if k != "settings" and v != base.to_dict().get(k)] + [
+            k for k, v in problem.to_dict()["settings"].items() if v != base.to_dict()["settings"][k]]
         overrides = {k: getattr(problem, k) if hasattr(problem, k) else getattr(problem.settings, k)
-                     for k in h.problem}
+                     for k in changed}
         key = json.dumps([problem.to_dict(), h.solve], sort_keys=True)
         if key not in cache:
             cache[key] = (problem, [solve(problem, rng=s, **h.solve) for s in range(seeds)])

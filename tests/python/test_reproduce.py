@@ -126,3 +126,16 @@ def test_same_seeds_same_files(study_dir, tmp_path):
 def test_bad_seed_count(tmp_path, capsys):
     assert main(["reproduce", "--out", str(tmp_path), "--seeds", "0"]) == 2
     assert "seeds must be an integer >= 1" in capsys.readouterr().err
+
+
+def test_a_preset_function_is_a_hypothesis_too():
+    """A hypothesis may map the paper's Problem to its own (a preset); it gives the same rows as the overrides."""
+    hyps = (reproduce.Hypothesis("S_Q", "overrides", {"S": np.diag([10.0, 1.0, 100.0, 1.0])}),
+            reproduce.Hypothesis("S_Q_preset", "function", lambda p: p.replace(S=p.Q, a2=0.4)))
+    a, b = reproduce.study(seeds=2, hypotheses=hyps)
+    assert set(b.overrides) == {"S", "a2"}
+    np.testing.assert_array_equal(b.overrides["S"], a.overrides["S"])
+    direct = [sasc.solve(sasc.Problem.paper().replace(S=np.diag([10.0, 1.0, 100.0, 1.0]), a2=0.4), rng=s).cost
+              for s in range(2)]
+    assert [r.cost for r in b.runs] == direct
+    assert [r.cost for r in a.runs] != direct  # a2 changes the iterate the tolerance stops at
