@@ -114,6 +114,16 @@ void bind_solvers(py::module_& m) {
       .def_property_readonly("costate", [](const SascSolver& s) { return to_array(s.pass().p); })
       .def_property_readonly("y", [](const SascSolver& s) { return to_array(s.pass().y); })
       .def_property_readonly("y_hat", [](const SascSolver& s) { return to_array(s.pass().y_hat); })
+      .def_property_readonly(
+          "y_bar",
+          [](const SascSolver& s) {
+            // Output equation (39): ybar(k) = h(xbar(k)), the model's output map over the state sweep.
+            const Trajectory<State>& x_bar = s.pass().x_bar;
+            Trajectory<Output> y_bar(x_bar.size());
+            for (std::size_t k = 0; k < x_bar.size(); ++k) y_bar[k] = CartPole::output(x_bar[k]);
+            return to_array(y_bar);
+          },
+          "Output equation (39): h(x_bar(k)), (N+1, 2).")
       .def_property_readonly("u", [](const SascSolver& s) { return to_array(s.pass().u); })
       .def_property_readonly("dH_du", [](const SascSolver& s) { return to_array(s.pass().grad); })
       .def_property_readonly("v", [](const SascSolver& s) { return to_array(s.v()); })

@@ -11,7 +11,7 @@ import threading
 from typing import Any
 
 from . import __version__
-from .problem import VARIANTS, Problem
+from .problem import PRESETS, VARIANTS, Problem
 from .solvers import NOISE_MODES, solve
 
 
@@ -60,7 +60,12 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"sasc {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="solve the paper's example and write the table and Figures 2-5")
-    run.add_argument("--config", metavar="FILE", help="problem as TOML (see sasc.Problem.to_toml); default: the paper")
+    source = run.add_mutually_exclusive_group()
+    source.add_argument("--config", metavar="FILE", help="problem as TOML (see sasc.Problem.to_toml); default: the "
+                        "preset")
+    source.add_argument("--preset", choices=PRESETS, default=next(iter(PRESETS)),
+                        help="paper (default): Tables 1-2 with our defaults (sasc.Problem.paper); literal: the "
+                             "iteration as the article writes it, plain steps on u (sasc.Problem.literal)")
     run.add_argument("--seed", type=int, default=0, help="seed of the real system's noise (default 0)")
     run.add_argument("--variant", choices=VARIANTS, help="override the configuration's variant")
     run.add_argument("--noise", choices=NOISE_MODES, default="common",
@@ -78,7 +83,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    problem = Problem.from_toml(args.config) if args.config else Problem.paper()
+    problem = Problem.from_toml(args.config) if args.config else PRESETS[args.preset]()
     if args.variant:
         problem = problem.replace(variant=args.variant)
     result = solve(problem, rng=args.seed, noise=args.noise)
@@ -90,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_figures:
         from .plot import save_figures
 
-        written += save_figures(result, args.out)
+        written += save_figures(result, args.out, problem=problem)
     _say("wrote " + ", ".join(written))
     return 0 if result.status != "diverged" else 3
 

@@ -13,6 +13,7 @@ from ._io import atomic_write
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
+    from .problem import Problem
     from .result import Result
 
 FIGURES = {
@@ -61,32 +62,84 @@ def figure_states(result: "Result") -> "Figure":
     return fig
 
 
-def _series(result: "Result", values: np.ndarray, title: str, label: str) -> "Figure":
-    fig = _figure(1, 1, title)
-    ax = fig.subplots()
-    ax.step(result.t[:-1], values, where="post", lw=1.5)
-    ax.axhline(0.0, color="0.6", lw=0.8)
-    ax.set_xlabel("time k * tau [s]")
-    ax.set_ylabel(label)
-    ax.grid(alpha=0.3)
+def _panels(result: "Result", title: str, panels: list[tuple[np.ndarray, str, str]]) -> "Figure":
+    """One panel per (values (N,), legend, y label), each a step plot over k * tau."""
+    fig = _figure(len(panels), 1, title)
+    axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0])
+    for ax, (values, legend, label) in zip(axes, panels):
+        ax.step(result.t[:-1], values, where="post", lw=1.5, label=legend)
+        ax.axhline(0.0, color="0.6", lw=0.8)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("time k * tau [s]")
     return fig
 
 
 def figure_control(result: "Result") -> "Figure":
     """Figure 4: the applied force u(k)."""
-    return _series(result, result.u, FIGURES["fig4_control.png"], "u [N]")
+    return _panels(result, FIGURES["fig4_control.png"], [(result.u, "applied force u(k)", "u [N]")])
 
 
-def figure_stationary(result: "Result") -> "Figure":
-    """Figure 5: the stationary condition dH/du(k), eq. (45) (dJ/dv for the stabilized variant)."""
-    return _series(result, result.dH_du, FIGURES["fig5_stationary.png"], "dH/du")
+#: The unit of a derivative of the cost J (dimensionless, the paper's "units") by a force [N].
+GRADIENT_UNIT = "[cost per N of force]"
 
 
-def save_figures(result: "Result", folder: str | os.PathLike[str], *, dpi: int = 120) -> list[str]:
-    """Write Figures 2-5 as PNG into `folder` (atomically); returns the paths."""
+def hamiltonian_gradient(result: "Result", problem: "Problem") -> np.ndarray:
+    """dH/du(k) of eq. (45) along the iterate of `result`, with the costate of eq. (38), shape (N,).
+
+    The paper's sweep, written out on the returned x_bar, x_hat and applied u:
+    p(N) = S x_bar(N) (eqs. 40-41), dH/du(k) = 2R u(k) + B(k)' p(k+1) and
+    p(k) = Q x_bar(k) + A(k)' p(k+1), with A(k), B(k) the Jacobians of f at (x_hat(k), u(k)) and
+    S = `problem.terminal_weight()`; `problem` must be the one `result` was solved from.
+
+    For the open-loop variant this is `result.dH_du`. For the stabilized variant `result.dH_du` is
+    dJ/dv instead: its costate p_cl runs on A(k) - B(k) K and gains -2R u(k) K', so
+    p_cl(k) = Q x_bar(k) + A(k)' p_cl(k+1) - K' dJ/dv(k), and the difference d = p - p_cl obeys
+    d(k) = A(k)' d(k+1) + K' dJ/dv(k), d(N) = 0. In exact arithmetic the two vanish together; in
+    practice the open-loop sweep amplifies whatever residual dJ/dv has left by the open-loop growth
+    (about 1.32 per step on the paper's example, 1.32^100 ~ 1e12 over the horizon), so at a
+    converged stabilized iterate dH/du is that residual times up to about 1e11, not zero.
+    """
+    N = result.u.shape[0]
+    A, B = problem.model().jacobians(result.x_hat[:N], result.u)
+    S = problem.terminal_weight()
+    p = S @ result.x_bar[N]
+    grad = np.empty(N)
+    for k in range(N - 1, -1, -1):
+        grad[k] = 2.0 * problem.R * result.u[k] + B[k, :, 0] @ p
+        p = problem.Q @ result.x_bar[k] + A[k].T @ p
+    return grad
+
+
+def figure_stationary(result: "Result", problem: "Problem | None" = None) -> "Figure":
+    """Figure 5: the stationary condition.
+
+    Open-loop variant: dH/du(k) of eq. (45), which is `result.dH_du`. Stabilized variant:
+    `result.dH_du` is dJ/dv(k), the gradient the iteration steps on, and is labelled so; given
+    `problem` (the one solved), a second panel shows the paper's dH/du of eq. (45) with the costate
+    of eq. (38) on the same iterate (see `hamiltonian_gradient` for why it is not zero there).
+    """
+    title = FIGURES["fig5_stationary.png"]
+    if result.variant == "open_loop":
+        return _panels(result, title, [(result.dH_du, "dH/du(k), eq. (45), costate of eq. (38)",
+                                        f"dH/du {GRADIENT_UNIT}")])
+    panels = [(result.dH_du, "dJ/dv(k): the stabilized sweep, u = v - K x_hat (what the iteration zeroes)",
+               f"dJ/dv {GRADIENT_UNIT}")]
+    if problem is not None:
+        panels.append((hamiltonian_gradient(result, problem),
+                       "dH/du(k), eq. (45) with the costate of eq. (38), on the same iterate",
+                       f"dH/du {GRADIENT_UNIT}"))
+    return _panels(result, title, panels)
+
+
+def save_figures(result: "Result", folder: str | os.PathLike[str], *, problem: "Problem | None" = None,
+                 dpi: int = 120) -> list[str]:
+    """Write Figures 2-5 as PNG into `folder` (atomically); returns the paths. `problem` (the one
+    `result` was solved from) adds eq. (45) to Figure 5 for the stabilized variant."""
     folder = os.fspath(folder)
     os.makedirs(folder, exist_ok=True)
-    makers = (figure_output, figure_states, figure_control, figure_stationary)
+    makers = (figure_output, figure_states, figure_control, lambda r: figure_stationary(r, problem))
     paths = []
     for name, make in zip(FIGURES, makers):
         fig = make(result)

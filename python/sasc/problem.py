@@ -1,7 +1,9 @@
 """The problem definition: the paper's model, noise and cost parameters, and the solver settings.
 
 `Problem.paper()` gives Tables 1-2 of the article plus the choices the article leaves open, each
-stated in the field's comment and in the README.
+stated in the field's comment and in the README. `Problem.literal()` gives the same tables with the
+iteration of section 3.4 as the article writes it (plain steps (31) and (46) on the force sequence)
+and the values the article leaves open stated. `PRESETS` names both (``sasc run --preset``).
 """
 
 from __future__ import annotations
@@ -66,6 +68,19 @@ def _check_bool(name: str, value: Any) -> bool:
         raise TypeError(f"{name} must be True or False, got {type(value).__name__}")
     return bool(value)
 
+
+#: The gains of `Problem.literal()` (the article gives none). A1: the plain estimator step (31) is
+#: stable for a1 < 2 / lambda_max(M0^-1 + C'R_eta^-1 C) = 2 / (1/0.2 + 1/1e-5) = 2.0e-5 (Table 2);
+#: 1e-5 is about 1 / lambda_max, so the measured components land on their minimiser in one step
+#: (factor |1 - 1e-5 * 100005| = 5e-5) and the unmeasured velocities contract by 1 - 5e-5 per
+#: iteration, the best any constant a1 below the bound gives them within a factor of two.
+#: A2: the plain control step (46) on u is stable near u for a2 < 2 / lambda_max of the Hessian of
+#: J(u); at the initial control u = 0 (Gauss-Newton Hessian, noise-free, S = Q) lambda_max =
+#: 1.5e5, so a2 < 1.33e-5, and 1e-5 is the largest round gain below it. Near the upright optimum
+#: lambda_max is 1.7e23 (dx(N)/du(0) is 1.6e11 there, the open-loop growth 1.32^100), so no
+#: constant gain is stable along the whole way: see the README for what the iteration then does.
+LITERAL_A1 = 1e-5
+LITERAL_A2 = 1e-5
 
 #: Caps on the horizon and on iteration counts, refused before anything is allocated: the
 #: SASC solver holds about 1 kB per time step (about 1 GB at N = MAX_HORIZON).
@@ -161,17 +176,21 @@ class Settings:
     Attributes
     ----------
     variant : {"stabilized", "open_loop"}
-        "open_loop" optimises the force sequence u(k) as the paper writes it (eq. 46). "stabilized"
-        (default) writes u(k) = v(k) - K xhat(k) with K the infinite-horizon LQR gain at the upright
-        equilibrium and takes the SA steps on v; see the README for why.
+        "open_loop" takes the control steps on the force sequence u(k) itself, the variable of the
+        paper's eq. (46), with whichever step rule is set (only `Problem.literal()` also takes the
+        paper's plain steps). "stabilized" (default) writes u(k) = v(k) - K xhat(k) with K the
+        infinite-horizon LQR gain at the upright equilibrium and takes the SA steps on v; see the
+        README for why.
     step_rule : {"newton", "adam", "gradient"}
-        Control update (eq. 46). "gradient" is the paper's plain step v <- v - a2 dJ/dv. "newton"
-        (default) divides each component by the curvature of the cost-to-go in u(k),
-        2R + B(k)' P B(k), with P the Riccati solution. "adam" uses Adam moment estimates.
+        Control update (eq. 46). "gradient" is the plain step v <- v - a2 dJ/dv (with variant
+        "open_loop" that is eq. 46 itself, u <- u - a2 dH/du). "newton" (default) divides each
+        component by the curvature of the cost-to-go in u(k), 2R + B(k)' P B(k), with P the
+        Riccati solution. "adam" uses Adam moment estimates.
     estimator_step : {"newton", "adam", "gradient"}
         State-estimate update (eq. 31). "newton" (default) scales the gradient (30) by the inverse
         Hessian of J_sse, (M0^-1 + C'R_eta^-1 C)^-1: J_sse is quadratic, so a1 = 1 lands on its
-        minimiser. "gradient" is the paper's plain step, stable only for a1 < 2 / (1/0.2 + 1/1e-5).
+        minimiser. "gradient" is the paper's plain step (31), stable only for a1 below
+        2 / lambda_max(M0^-1 + C'R_eta^-1 C) (Table 2: 2 / (1/0.2 + 1/1e-5) = 2.0e-5).
     gain, estimator_gain : {"constant", "spall"}
         Gain sequence of a2 and of a1: a_i = a, or Spall's a_i = a / (i + 1 + A)^alpha.
     a1, a2 : float
@@ -314,8 +333,27 @@ class Problem:
 
     @classmethod
     def paper(cls) -> "Problem":
-        """The article's example: Table 1 (model) and Table 2 (estimation and control)."""
+        """The article's example: Table 1 (model) and Table 2 (estimation and control), solved with
+        our defaults (the stabilized variant, Newton steps, Anderson mixing, S = P)."""
         return cls()
+
+    @classmethod
+    def literal(cls) -> "Problem":
+        """Tables 1-2 with the SASC iteration of section 3.4 as the article writes it.
+
+        Equation by equation: the plain estimator step (31) on the gradient (30) (estimator_step
+        "gradient"), the costate (38) with p(N) = S xbar(N), the stationary condition (45) and the
+        plain control step (46) on the force sequence u(k) itself (variant "open_loop", step_rule
+        "gradient"), constant gains, no acceleration (anderson_depth 0), the Euler model (15)-(18),
+        L and phi of eqs. (41)-(42). What the article leaves open is stated, not taken from it:
+        S(N) = Q (the article gives no S(N); Q is the state weight of L), a1 = `LITERAL_A1` and
+        a2 = `LITERAL_A2` (the article gives no gains; see their comment for why these), G = I,
+        eps = 1e-8 and max_iter = 1000 (the defaults), and the data y_p, which `solve` simulates.
+        """
+        tables = cls.paper()
+        return dataclasses.replace(tables, S=tables.Q, settings=Settings(
+            variant="open_loop", step_rule="gradient", estimator_step="gradient", gain="constant",
+            estimator_gain="constant", a1=LITERAL_A1, a2=LITERAL_A2, anderson_depth=0))
 
     def model(self) -> _core.CartPole:
         """The C++ cart-pole model with this problem's parameters."""
@@ -438,6 +476,10 @@ class Problem:
         from ._io import atomic_write_text
 
         atomic_write_text(path, _dump_toml(self.to_dict()))
+
+
+#: The named problems of `sasc run --preset`: the default first.
+PRESETS = {"paper": Problem.paper, "literal": Problem.literal}
 
 
 def _toml_value(v: Any) -> str:

@@ -70,6 +70,9 @@ class Result:
         Measured output y(k) = h(x_true(k)) + eta(k).
     y_hat : (N+1, 2) array
         Output estimate h(xhat(k)), eq. (32).
+    y_bar : (N+1, 2) array
+        Output of the state sweep, eq. (39): ybar(k) = h(xbar(k)) = (theta, x_cart) of x_bar,
+        computed in the core with the model's output map.
     u : (N,) array
         Applied force [N]: v(k) - K xhat(k) (stabilized) or the optimised u(k) (open loop).
     v : (N,) array
@@ -119,6 +122,7 @@ class Result:
     x_bar: np.ndarray
     y: np.ndarray
     y_hat: np.ndarray
+    y_bar: np.ndarray
     u: np.ndarray
     v: np.ndarray
     dH_du: np.ndarray
@@ -210,7 +214,8 @@ class Result:
             Naming the file, when it is not an npz written by `save` (truncated, corrupt, another
             format, pickled arrays), when a key is missing or unexpected, or when a field is wrong:
             arrays of float64 with shapes consistent with N (x_hat (N+1, 4), u (N,), each history
-            array (iterations,)), finite (except history.du[0], inf by definition, and a
+            array (iterations,)), y_bar equal to h(x_bar) (eq. 39; a file written before y_bar
+            existed gets it from x_bar), finite (except history.du[0], inf by definition, and a
             diverged run's cost, which may be +inf), the status, variant, step rule and noise one
             of their names, the scalars of the right type and range.
         OSError
@@ -301,17 +306,22 @@ def _check_summary(path: str, fields: dict[str, Any]) -> dict[str, Any]:
     return fields
 
 
+#: The columns of the state that the output map h picks (theta, x_cart): C = dh/dx selects them.
+_MEASURED = [0, 2]
+
 #: Rows of each array in units of N (None: a fixed length), and its columns.
-_ARRAY_SHAPES = {"x_true": (1, 4), "x_hat": (1, 4), "x_bar": (1, 4), "y": (1, 2), "y_hat": (1, 2), "u": (0, None),
+_ARRAY_SHAPES = {"x_true": (1, 4), "x_hat": (1, 4), "x_bar": (1, 4), "y": (1, 2), "y_hat": (1, 2), "y_bar": (1, 2),
+                 "u": (0, None),
                  "v": (0, None), "dH_du": (0, None), "costate": (1, 4), "K": (None, 4)}
 
 
 def _result_from_npz(raw: bytes, path: str) -> Result:
     arrays, fields = _read_npz(raw, path)
     history_keys = {f"history_{f.name}" for f in dataclasses.fields(History)}
-    # Files written before `mixing` existed lack it: no mixing recorded means plain steps.
+    # Files written before `mixing` existed lack it: no mixing recorded means plain steps. Files
+    # written before `y_bar` existed lack it: it is h(x_bar), eq. (39), taken from x_bar below.
     _check_keys(path, "array(s)", set(arrays) | ({"summary"} if fields is not None else set()),
-                set(_ARRAY_SHAPES) | history_keys | {"summary"}, optional={"history_mixing"})
+                set(_ARRAY_SHAPES) | history_keys | {"summary"}, optional={"history_mixing", "y_bar"})
     fields = _check_summary(path, fields)
 
     def check_float(name: str, a: np.ndarray) -> None:
@@ -325,6 +335,9 @@ def _result_from_npz(raw: bytes, path: str) -> Result:
     if x_hat.shape[0] < 2:
         raise ValueError(f"{path}: x_hat must have shape (N+1, 4) with N >= 1, got {x_hat.shape}")
     N = x_hat.shape[0] - 1
+    x_bar = arrays["x_bar"]
+    if "y_bar" not in arrays and x_bar.ndim == 2 and x_bar.shape[1] == 4:
+        arrays["y_bar"] = np.ascontiguousarray(x_bar[:, _MEASURED])
     for name, (rows, cols) in _ARRAY_SHAPES.items():
         a = arrays[name]
         check_float(name, a)
@@ -333,6 +346,8 @@ def _result_from_npz(raw: bytes, path: str) -> Result:
             raise ValueError(f"{path}: {name} must have shape {shape} (N = {N} from x_hat), got {a.shape}")
         if not np.all(np.isfinite(a)):
             raise ValueError(f"{path}: {name} must be finite")
+    if not np.array_equal(arrays["y_bar"], x_bar[:, _MEASURED]):
+        raise ValueError(f"{path}: y_bar must equal h(x_bar) (eq. 39: the theta and x_cart columns of x_bar)")
     n_iter = fields["iterations"]
     if "history_mixing" not in arrays:
         arrays["history_mixing"] = np.zeros(len(arrays["history_cost"]), dtype=np.int32)

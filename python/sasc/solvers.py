@@ -93,8 +93,9 @@ def solve(problem: Problem, rng: int | np.random.Generator = 0, *, noise: bool |
     solver = _sasc_solver(problem, noise=mode, random_x0=_check_bool("random_x0", random_x0), seed=seed)
     solver.solve()
     return Result(
-        x_true=solver.x_true, x_hat=solver.x_hat, x_bar=solver.x_bar, y=solver.y, y_hat=solver.y_hat, u=solver.u,
-        v=solver.v, dH_du=solver.dH_du, costate=solver.costate, K=solver.K, history=History(**solver.history),
+        x_true=solver.x_true, x_hat=solver.x_hat, x_bar=solver.x_bar, y=solver.y, y_hat=solver.y_hat,
+        y_bar=solver.y_bar, u=solver.u, v=solver.v, dH_du=solver.dH_du, costate=solver.costate, K=solver.K,
+        history=History(**solver.history),
         cost=solver.cost, mse=solver.mse_measured, mse_true=solver.mse_true, cost_mean=solver.cost_mean,
         cost_std=solver.cost_std, iterations=solver.iterations, elapsed_s=solver.elapsed_s, status=solver.status,
         message=solver.message, variant=s.variant, step_rule=s.step_rule, noise=mode, seed=seed, tau=problem.tau)
