@@ -4,6 +4,8 @@
 # and two more run the C++ core under the sanitizers (both are run by .ci/run):
 #   make sanitize - the GoogleTest suite built with AddressSanitizer + UndefinedBehaviorSanitizer
 #   make fuzz     - libFuzzer on the core's entry points for FUZZ_SECONDS (installs clang if missing)
+# and one regenerates the committed figures:
+#   make figures  - every PNG in docs/figures, from the paper's example (sasc run, sasc compare; seed 0)
 VENV ?= .venv
 PYTHON ?= python3
 BUILD ?= build/cmake
@@ -11,6 +13,8 @@ SANITIZE_BUILD ?= build/sanitize
 FUZZ_BUILD ?= build/fuzz
 FUZZ_SECONDS ?= 30
 OUT ?= out
+FIGURES_DIR ?= docs/figures
+FIGURES_BUILD ?= build/figures
 # What a minimal Debian 12 lacks for `make demo` and `make test`: a C++ compiler, the headers and
 # venv module of Debian's python3 (python3 -m venv, and Python.h for the extension), Eigen and
 # GoogleTest. cmake and ninja come from PyPI into the venv.
@@ -31,7 +35,7 @@ if [ -n "$$missing" ]; then \
 fi
 endef
 
-.PHONY: demo test deps fuzz-deps tools setup cpp-test py-test sanitize fuzz bench clean
+.PHONY: demo test deps fuzz-deps tools setup cpp-test py-test sanitize fuzz bench figures clean
 
 deps:
 	@$(call apt_install,$(APT_PACKAGES))
@@ -52,6 +56,17 @@ setup: tools
 
 demo: setup
 	$(VENV)/bin/sasc run --out $(OUT)
+
+# Figures 2-5 come from `sasc run` (the paper preset, seed 0), compare_costs.png and
+# compare_trajectories.png from `sasc compare` (10000 episodes, seed 0, x(0) = x0_bar). Both write into
+# $(FIGURES_BUILD) (with their table, problem.toml and result.npz); only the PNGs are copied.
+figures: setup
+	$(VENV)/bin/sasc run --seed 0 --out $(FIGURES_BUILD)/run
+	$(VENV)/bin/sasc compare --seed 0 --out $(FIGURES_BUILD)/compare
+	mkdir -p $(FIGURES_DIR)
+	cp $(FIGURES_BUILD)/run/fig2_output.png $(FIGURES_BUILD)/run/fig3_states.png $(FIGURES_BUILD)/run/fig4_control.png \
+	  $(FIGURES_BUILD)/run/fig5_stationary.png $(FIGURES_BUILD)/compare/compare_costs.png \
+	  $(FIGURES_BUILD)/compare/compare_trajectories.png $(FIGURES_DIR)/
 
 cpp-test:
 	$(VENV)/bin/cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DSASC_LTO=OFF

@@ -21,7 +21,7 @@ MAKE = shutil.which("make") or "make"  # `make test` runs this file, so make is 
 DEPS = ["g++", "python3-dev", "python3-venv", "libeigen3-dev", "libgtest-dev"]
 FUZZ_DEPS = ["clang", "libclang-rt-14-dev"]
 TARGETS = ["demo", "test", "deps", "fuzz-deps", "tools", "setup", "cpp-test", "py-test", "sanitize", "fuzz",
-           "bench", "clean"]
+           "bench", "figures", "clean"]
 
 
 def _stub(folder: Path, name: str, body: str) -> None:
