@@ -63,7 +63,8 @@ def figure_states(result: "Result") -> "Figure":
 
 
 def _panels(result: "Result", title: str, panels: list[tuple[np.ndarray, str, str]]) -> "Figure":
-    """One panel per (values (N,), legend, y label), each a step plot over k * tau."""
+    """One panel per (values (N,), legend, y label), each a step plot over k * tau (no legend box
+    when the legend is empty)."""
     fig = _figure(len(panels), 1, title)
     axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0])
     for ax, (values, legend, label) in zip(axes, panels):
@@ -71,14 +72,15 @@ def _panels(result: "Result", title: str, panels: list[tuple[np.ndarray, str, st
         ax.axhline(0.0, color="0.6", lw=0.8)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
+        if legend:
+            ax.legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time k * tau [s]")
     return fig
 
 
 def figure_control(result: "Result") -> "Figure":
     """Figure 4: the applied force u(k)."""
-    return _panels(result, FIGURES["fig4_control.png"], [(result.u, "applied force u(k)", "u [N]")])
+    return _panels(result, FIGURES["fig4_control.png"], [(result.u, "", "u [N]")])
 
 
 #: The unit of a derivative of the cost J (dimensionless, the paper's "units") by a force [N].
@@ -122,13 +124,13 @@ def figure_stationary(result: "Result", problem: "Problem | None" = None) -> "Fi
     """
     title = FIGURES["fig5_stationary.png"]
     if result.variant == "open_loop":
-        return _panels(result, title, [(result.dH_du, "dH/du(k), eq. (45), costate of eq. (38)",
+        return _panels(result, title, [(result.dH_du, "dH/du(k), eq. (45), costate (38)",
                                         f"dH/du {GRADIENT_UNIT}")])
-    panels = [(result.dH_du, "dJ/dv(k): the stabilized sweep, u = v - K x_hat (what the iteration zeroes)",
+    panels = [(result.dH_du, "dJ/dv(k), stabilized sweep (u = v - K x_hat)",
                f"dJ/dv {GRADIENT_UNIT}")]
     if problem is not None:
         panels.append((hamiltonian_gradient(result, problem),
-                       "dH/du(k), eq. (45) with the costate of eq. (38), on the same iterate",
+                       "dH/du(k), eq. (45), costate (38)",
                        f"dH/du {GRADIENT_UNIT}"))
     return _panels(result, title, panels)
 

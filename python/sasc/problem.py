@@ -200,7 +200,8 @@ class Settings:
         Stability constant A and decay exponent alpha of the Spall sequence.
     anderson_depth : int
         Anderson acceleration of the control iteration, 0 <= depth <= 8 (default 5; 0 takes the
-        plain steps of eq. 46). The next v is the least-squares combination of the last depth + 1
+        step rule's own steps unmixed, which are eq. 46's plain steps only with step_rule
+        "gradient"). The next v is the least-squares combination of the last depth + 1
         iterates and their steps (Walker & Ni, 2011); it has the plain iteration's fixed points and
         reaches them in fewer passes (README, "Step rules"). Applied where the iteration is a
         fixed map: noise "none" or "common" with step_rule "newton" or "gradient"; fresh noise and

@@ -38,7 +38,7 @@ class History:
     a1, a2 : gains used.
     mse : mean squared error of y_hat against the measured y.
     mixing : Anderson acceleration: how many earlier iterates were mixed into the step taken (0: the
-        plain step of eq. 46: the first iteration, a restart, or acceleration off).
+        step rule's own step, unmixed: the first iteration, a restart, or acceleration off).
     """
 
     cost: np.ndarray
