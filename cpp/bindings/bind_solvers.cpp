@@ -3,6 +3,8 @@
 
 #include <pybind11/stl.h>
 
+#include <iterator>
+
 #include "convert.hpp"
 #include "gil.hpp"
 #include "sasc/estimator.hpp"
@@ -57,6 +59,13 @@ py::array_t<double> rows_to_array(const Trajectory<RowX>& rows) {
 }  // namespace
 
 void bind_solvers(py::module_& m) {
+  // The choices of SascSettings' estimator and initial_estimate, in enumerator order (Settings reads them).
+  py::tuple estimators(std::size(kStateEstimatorNames)), initial(std::size(kInitialEstimateNames));
+  for (std::size_t i = 0; i < std::size(kStateEstimatorNames); ++i) estimators[i] = py::str(kStateEstimatorNames[i]);
+  for (std::size_t i = 0; i < std::size(kInitialEstimateNames); ++i) initial[i] = py::str(kInitialEstimateNames[i]);
+  m.attr("STATE_ESTIMATORS") = estimators;
+  m.attr("INITIAL_ESTIMATES") = initial;
+
   py::class_<SascSolver>(m, "SascSolver", "The SASC iteration of paper section 3.4 (use sasc.solve).")
       .def(py::init([](const CartPole& model, const py::object& G, const py::object& Q_w, const py::object& R_eta,
                        const py::object& M0, const py::object& x0, int N, const py::object& Q, double R,
@@ -64,11 +73,13 @@ void bind_solvers(py::module_& m) {
                        const std::string& estimator_step, const std::string& gain_schedule,
                        const std::string& estimator_gain, double a1, double a2, double spall_A, double spall_alpha,
                        double eps, int max_iter, const std::string& noise, bool random_x0, std::uint64_t seed,
-                       int anderson_depth) {
+                       int anderson_depth, const std::string& estimator, const std::string& initial_estimate) {
              SascSettings s;
              s.variant = parse_variant(variant);
              s.step_rule = parse_step_rule(step_rule);
              s.estimator_rule = parse_step_rule(estimator_step);
+             s.estimator = parse_state_estimator(estimator);
+             s.initial_estimate = parse_initial_estimate(initial_estimate);
              s.a1 = gain(estimator_gain, a1, spall_A, spall_alpha);
              s.a2 = gain(gain_schedule, a2, spall_A, spall_alpha);
              s.eps = eps;
@@ -86,7 +97,7 @@ void bind_solvers(py::module_& m) {
            py::arg("x0"), py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg("variant"),
            py::arg("step_rule"), py::arg("estimator_step"), py::arg("gain"), py::arg("estimator_gain"), py::arg("a1"), py::arg("a2"), py::arg("spall_A"),
            py::arg("spall_alpha"), py::arg("eps"), py::arg("max_iter"), py::arg("noise"), py::arg("random_x0"),
-           py::arg("seed"), py::arg("anderson_depth") = 5)
+           py::arg("seed"), py::arg("anderson_depth"), py::arg("estimator"), py::arg("initial_estimate"))
       .def(
           "solve",
           [](SascSolver& s) {
@@ -122,6 +133,8 @@ void bind_solvers(py::module_& m) {
       .def_property_readonly("P", [](const SascSolver& s) { return to_array(Eigen::MatrixXd(s.lqr().P)); })
       .def_property_readonly("mse_measured", &SascSolver::mse_measured)
       .def_property_readonly("mse_true", &SascSolver::mse_true)
+      .def_property_readonly("est_rmse", [](const SascSolver& s) { return to_array(Eigen::VectorXd(s.est_rmse())); })
+      .def_property_readonly("est_rmse_total", &SascSolver::est_rmse_total)
       .def_property_readonly("cost_mean", &SascSolver::cost_mean)
       .def_property_readonly("cost_std", &SascSolver::cost_std)
       .def_property_readonly("iterations", &SascSolver::iterations)

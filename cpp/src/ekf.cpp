@@ -20,6 +20,12 @@ State Ekf::start(const State& x0bar, const Output& y0) noexcept {
   return update(x0bar, y0);
 }
 
+State Ekf::start_at(const State& x0bar) noexcept {
+  P_ = M0_;
+  xhat_ = x0bar;
+  return xhat_;
+}
+
 State Ekf::update(const State& prior, const Output& y) noexcept {
   const MatYX C = CartPole::output_jacobian();
   const MatYY Sy = C * P_ * C.transpose() + R_;

@@ -24,6 +24,33 @@ NoiseMode parse_noise_mode(const std::string& name) {
   throw std::invalid_argument("noise must be 'none', 'common' or 'fresh', got '" + name + "'");
 }
 
+namespace {
+template <class Enum, std::size_t n>
+Enum parse_name(const char* what, const char* const (&names)[n], const std::string& name) {
+  std::string choices;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (name == names[i]) return static_cast<Enum>(i);
+    choices += std::string(i == 0 ? "'" : (i + 1 == n ? " or '" : ", '")) + names[i] + "'";
+  }
+  throw std::invalid_argument(std::string(what) + " must be " + choices + ", got '" + name + "'");
+}
+template <class Enum, std::size_t n>
+void require_enum(const char* what, const char* const (&names)[n], Enum value) {
+  const auto i = static_cast<std::size_t>(value);
+  if (i >= n)
+    throw std::invalid_argument(std::string(what) + " must be one of its " + std::to_string(n) +
+                                " enumerators, got the value " + std::to_string(static_cast<int>(value)));
+}
+}  // namespace
+
+StateEstimator parse_state_estimator(const std::string& name) {
+  return parse_name<StateEstimator>("estimator", kStateEstimatorNames, name);
+}
+
+InitialEstimate parse_initial_estimate(const std::string& name) {
+  return parse_name<InitialEstimate>("initial_estimate", kInitialEstimateNames, name);
+}
+
 const char* status_name(SascStatus s) {
   switch (s) {
     case SascStatus::kConverged: return "converged";
@@ -81,6 +108,13 @@ LqrSolution upright_lqr(const CartPole& model, const MatXX& Q, double R) {
         "Q, R: the Riccati equation at the upright equilibrium did not converge for this model and Q, R");
   return sol;
 }
+/// G Q_w G' (symmetrised as the Python layer's `ekf` does); zero when the EKF is not used, so that
+/// a problem the SA estimator can solve is not refused for a covariance it never reads.
+MatXX ekf_process_noise(const NoiseParams& noise, StateEstimator estimator) {
+  if (estimator != StateEstimator::kEkf) return MatXX::Zero();
+  const MatXX Qp = noise.G * noise.Q_w * noise.G.transpose();
+  return 0.5 * Qp + 0.5 * Qp.transpose();
+}
 }  // namespace
 
 SascSolver::SascSolver(const SascProblem& problem, const SascSettings& settings)
@@ -90,6 +124,7 @@ SascSolver::SascSolver(const SascProblem& problem, const SascSettings& settings)
       noise_(problem.noise),
       estimator_(problem.noise.M0, problem.noise.R_eta, checked_horizon(problem.N), settings.estimator_rule,
                  settings.adam),
+      ekf_(problem.noise.M0, ekf_process_noise(problem.noise, settings.estimator), problem.noise.R_eta),
       lqr_(upright_lqr(model_, problem.Q, problem.R)) {
   require_finite("x0", problem_.x0bar);
   require_positive("R", problem_.R);
@@ -102,6 +137,8 @@ SascSolver::SascSolver(const SascProblem& problem, const SascSettings& settings)
     throw std::invalid_argument("noise must be none, common or fresh, got the value " +
                                 std::to_string(static_cast<int>(settings_.noise)));
   require_step_rule("step_rule", settings_.step_rule);
+  require_enum("estimator", kStateEstimatorNames, settings_.estimator);
+  require_enum("initial_estimate", kInitialEstimateNames, settings_.initial_estimate);
   require_gain("a1", settings_.a1);
   require_gain("a2", settings_.a2);
   require_positive("eps", settings_.eps);
@@ -144,15 +181,23 @@ void SascSolver::forward(const Trajectory<State>* xhat_prev, int iter, double a1
   const MatXX& Q = problem_.Q;
   const RowX K = K_;
   State x = draw_.x0;
-  State prediction = problem_.x0bar;  // xbar(0) = x0bar, eq. (40)
+  State prediction = problem_.x0bar;  // xbar(0) = x0bar
+  const bool ekf = settings_.estimator == StateEstimator::kEkf;
   double cost = 0.0;
   out.v = v_;
   for (int k = 0; k <= N; ++k) {
     out.x_true[k] = x;
     out.y[k] = CartPole::output(x) + draw_.eta[k];  // eq. (22)
     out.x_bar[k] = prediction;
-    out.x_hat[k] = xhat_prev ? estimator_.step(k, iter, (*xhat_prev)[k], prediction, out.y[k], a1)  // eq. (31)
-                             : estimator_.map_estimate(prediction, out.y[k]);
+    if (k == 0 && settings_.initial_estimate == InitialEstimate::kPrior) {
+      out.x_hat[0] = ekf ? ekf_.start_at(prediction) : prediction;  // xhat(0) = x0bar, eq. (40)
+    } else if (ekf) {
+      // The filter's prediction is the state sweep (37) and its Jacobian the one the costate uses.
+      out.x_hat[k] = k == 0 ? ekf_.start(prediction, out.y[0]) : ekf_.step(out.A[k - 1], prediction, out.y[k]);
+    } else {
+      out.x_hat[k] = xhat_prev ? estimator_.step(k, iter, (*xhat_prev)[k], prediction, out.y[k], a1)  // eq. (31)
+                               : estimator_.map_estimate(prediction, out.y[k]);
+    }
     out.y_hat[k] = CartPole::output(out.x_hat[k]);  // eq. (32)
     out.Q_xbar[k].noalias() = Q * prediction;
     if (k == N) break;
@@ -431,6 +476,15 @@ double SascSolver::measured_mse(const SascPass& pass) noexcept {
 double SascSolver::mse_measured() const noexcept {
   // Without a completed iteration pass() is the initial iterate, whose y and y_hat were never formed.
   return history_.empty() ? std::numeric_limits<double>::infinity() : measured_mse(last());
+}
+
+State SascSolver::est_rmse() const noexcept {
+  if (history_.empty()) return State::Constant(std::numeric_limits<double>::infinity());
+  // An accepted pass has every state within `explode` (<= 1e10 by default), so the squares cannot overflow.
+  const SascPass& pass = last();
+  State sum = State::Zero();
+  for (std::size_t k = 0; k < pass.x_hat.size(); ++k) sum += (pass.x_hat[k] - pass.x_true[k]).cwiseAbs2();
+  return (sum / double(pass.x_hat.size())).cwiseSqrt();
 }
 
 double SascSolver::mse_true() const noexcept {

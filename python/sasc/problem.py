@@ -27,6 +27,9 @@ VARIANTS = ("stabilized", "open_loop")
 STEP_RULES = ("newton", "adam", "gradient")
 GAINS = ("constant", "spall")
 INTEGRATORS = ("euler", "rk4")
+#: The state estimators inside the SASC loop and the rules for xhat(0), as the core names them.
+ESTIMATORS = tuple(_core.STATE_ESTIMATORS)
+INITIAL_ESTIMATES = tuple(_core.INITIAL_ESTIMATES)
 
 
 def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
@@ -172,6 +175,18 @@ class Settings:
         State-estimate update (eq. 31). "newton" (default) scales the gradient (30) by the inverse
         Hessian of J_sse, (M0^-1 + C'R_eta^-1 C)^-1: J_sse is quadratic, so a1 = 1 lands on its
         minimiser. "gradient" is the paper's plain step, stable only for a1 < 2 / (1/0.2 + 1/1e-5).
+    estimator : {"sa", "ekf"}
+        The state estimator inside the iteration. "sa" (default) is the paper's, eqs. (29)-(32):
+        each xhat(k) weighs y(k) against its prior xbar(k) alone, so with a diagonal M0 the
+        unmeasured velocities are never corrected by the measurements (dead reckoning). "ekf" is
+        the extended Kalman filter: xhat(k) is filtered from y(0..k) and the applied u, with
+        prior N(x0_bar, M0) and noise G Q_w G', R_eta; xbar(k+1) = f(xhat(k), u(k)) stays the
+        state sweep of eq. (37) and the costate sweep and control update are unchanged
+        (estimator_step, estimator_gain and a1 are then not used).
+    initial_estimate : {"prior", "measured"}
+        "prior" (default): xhat(0) = x0_bar, the boundary condition of eq. (40). "measured":
+        xhat(0) is estimated from y(0) like every other step (an SA step on J_sse with prior
+        x0_bar, or the EKF's first update), as the solver did before it followed eq. (40).
     gain, estimator_gain : {"constant", "spall"}
         Gain sequence of a2 and of a1: a_i = a, or Spall's a_i = a / (i + 1 + A)^alpha.
     a1, a2 : float
@@ -206,6 +221,8 @@ class Settings:
     anderson_depth: int = 5
     eps: float = 1e-8
     max_iter: int = 1000
+    estimator: str = "sa"
+    initial_estimate: str = "prior"
 
     def __post_init__(self) -> None:
         _check_choice("variant", self.variant, VARIANTS)
@@ -213,6 +230,8 @@ class Settings:
         _check_choice("estimator_step", self.estimator_step, STEP_RULES)
         _check_choice("gain", self.gain, GAINS)
         _check_choice("estimator_gain", self.estimator_gain, GAINS)
+        _check_choice("estimator", self.estimator, ESTIMATORS)
+        _check_choice("initial_estimate", self.initial_estimate, INITIAL_ESTIMATES)
         for name in ("a1", "a2", "eps"):
             object.__setattr__(self, name, _check_real(name, getattr(self, name), positive=True))
         object.__setattr__(self, "spall_A", _check_real("spall_A", self.spall_A, nonnegative=True))

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ._io import atomic_write
+from .problem import ESTIMATORS, INITIAL_ESTIMATES
 
 if TYPE_CHECKING:
     from .policy import Policy
@@ -91,6 +92,13 @@ class Result:
         at the returned iterate; +inf when the first iteration diverged.
     mse_true : float
         Mean squared error of y_hat against the noise-free output h(x_true), likewise.
+    est_rmse : (4,) array
+        The state estimate's error against the true state: root mean square of x_hat - x_true
+        over k = 0..N, per component (theta [rad], theta_dot [rad/s], x [m], x_dot [m/s]). The
+        output MSEs see the positions only; this shows a drifting velocity estimate. All +inf
+        when the first iteration diverged.
+    est_rmse_total : float
+        The same over all 4 (N+1) entries, sqrt(mean(est_rmse**2)); +inf likewise.
     cost_mean, cost_std : float
         Mean and standard deviation of J over the second half of the completed iterations (std 0
         when that half holds one): with noise="fresh", the SA estimate of the expected cost (25)
@@ -112,6 +120,9 @@ class Result:
         What happened, in words (for "diverged": the iteration and the quantity).
     variant, step_rule, noise : str
     seed : int
+    tau : float
+    estimator, initial_estimate : str
+        The settings of that name the run used ("sa" or "ekf"; "prior" or "measured").
     """
 
     x_true: np.ndarray
@@ -128,6 +139,8 @@ class Result:
     cost: float
     mse: float
     mse_true: float
+    est_rmse: np.ndarray
+    est_rmse_total: float
     cost_mean: float
     cost_std: float
     iterations: int
@@ -139,6 +152,8 @@ class Result:
     noise: str
     seed: int
     tau: float
+    estimator: str
+    initial_estimate: str
 
     @property
     def converged(self) -> bool:
@@ -164,19 +179,26 @@ class Result:
         nothing in the table can be read as a solution's cost.
         """
         diverged = self.status == "diverged"
-        ours = ("- (diverged)", "-", "-") if diverged else (f"{self.cost:.4f}", f"{self.mse:.4e}", f"{self.mse_true:.4e}")
+        ours = (("- (diverged)", "-", "-", "-") if diverged else
+                (f"{self.cost:.4f}", f"{self.mse:.4e}", f"{self.mse_true:.4e}", f"{self.est_rmse_total:.4e}"))
         rows = [
-            ("SASC, paper (Table 3)", f"{PAPER_TABLE3['cost']:.4f}", f"{PAPER_TABLE3['mse']:.4e}", "-",
+            ("SASC, paper (Table 3)", f"{PAPER_TABLE3['cost']:.4f}", f"{PAPER_TABLE3['mse']:.4e}", "-", "-",
              str(PAPER_TABLE3["iterations"]), f"{PAPER_TABLE3['elapsed_s']:.3f}", "-"),
             (f"SASC, sasc ({self.variant}, {self.step_rule})", *ours, str(self.iterations), f"{self.elapsed_s:.6f}",
              self.status),
         ]
-        head = ("Algorithm", "Optimal cost", "MSE (y)", "MSE (h(x))", "Iterations", "Elapsed time (s)", "Status")
+        head = ("Algorithm", "Optimal cost", "MSE (y)", "MSE (h(x))", "RMSE (x)", "Iterations", "Elapsed time (s)",
+                "Status")
         widths = [max(len(r[i]) for r in (head, *rows)) for i in range(len(head))]
         fmt = "  ".join("{:<%d}" % w for w in widths)
         lines = [fmt.format(*head), fmt.format(*("-" * w for w in widths))] + [fmt.format(*r) for r in rows]
         lines.append(f"noise: {self.noise}, seed {self.seed}; {self.message}.")
-        lines.append("MSE (y): y_hat against the measured output; MSE (h(x)): against the noise-free output.")
+        lines.append("MSE (y): y_hat against the measured output; MSE (h(x)): against the noise-free output; "
+                     "RMSE (x): x_hat against the true state.")
+        if not diverged:
+            e = self.est_rmse
+            lines.append(f"state estimate ({self.estimator}, x_hat(0) {self.initial_estimate}), RMSE against x_true: "
+                         f"theta {e[0]:.3e} rad, theta_dot {e[1]:.3e} rad/s, x {e[2]:.3e} m, x_dot {e[3]:.3e} m/s")
         if self.noise == "fresh" and not diverged:
             lines.append(f"expected cost (eq. 25), SA estimate over the last half: {self.cost_mean:.4f} "
                          f"+- {self.cost_std:.4f} (std)")
@@ -222,11 +244,17 @@ class Result:
         return _result_from_npz(raw, path)
 
 
-_SUMMARY_REALS = ("cost", "mse", "mse_true", "cost_mean", "cost_std", "elapsed_s", "tau")
+_SUMMARY_REALS = ("cost", "mse", "mse_true", "est_rmse_total", "cost_mean", "cost_std", "elapsed_s", "tau")
 #: +inf in a diverged run that has no finite iterate (its first iteration diverged); finite otherwise.
-_DIVERGED_MAY_BE_INF = ("cost", "mse", "mse_true", "cost_mean", "cost_std")
+_DIVERGED_MAY_BE_INF = ("cost", "mse", "mse_true", "est_rmse_total", "cost_mean", "cost_std")
 _SUMMARY_CHOICES = {"status": ("converged", "max_iterations", "diverged"), "variant": ("stabilized", "open_loop"),
-                    "step_rule": ("newton", "adam", "gradient"), "noise": ("common", "fresh", "none")}
+                    "step_rule": ("newton", "adam", "gradient"), "noise": ("common", "fresh", "none"),
+                    "estimator": ESTIMATORS, "initial_estimate": INITIAL_ESTIMATES}
+#: Summary keys of files saved before they existed, and what those runs were: the SA estimator
+#: with x_hat(0) estimated from y(0); their estimation error is computed from x_hat and x_true.
+_SUMMARY_BEFORE_EST = {"estimator": "sa", "initial_estimate": "measured"}
+#: Relative agreement required between a file's est_rmse and the one its x_hat and x_true give.
+_EST_RMSE_RTOL = 1e-9
 
 
 def _read_npz(raw: bytes, path: str) -> tuple[dict[str, np.ndarray], Any]:
@@ -267,8 +295,15 @@ def _check_keys(path: str, what: str, found: set[str], expected: set[str], optio
 
 def _check_summary(path: str, fields: dict[str, Any]) -> dict[str, Any]:
     expected = {f.name for f in dataclasses.fields(Result)
-                if f.name not in _ARRAY_SHAPES and f.name != "history"}
-    _check_keys(path, "summary key(s)", set(fields), expected)
+                if f.name not in _ARRAY_SHAPES and f.name not in ("history", "est_rmse")}
+    new_keys = {"est_rmse_total", *_SUMMARY_BEFORE_EST}
+    _check_keys(path, "summary key(s)", set(fields), expected, optional=new_keys)
+    present = new_keys & set(fields)
+    if not present:  # a file saved before these existed: est_rmse_total is set from its arrays
+        fields = {**fields, **_SUMMARY_BEFORE_EST, "est_rmse_total": 0.0}
+    elif present != new_keys:
+        raise ValueError(f"{path}: not a complete result file, summary key(s) missing: "
+                         f"{', '.join(sorted(new_keys - present))}")
     for name in _SUMMARY_REALS:
         v = fields[name]
         if not isinstance(v, float):  # json gives float for every float save wrote
@@ -280,7 +315,7 @@ def _check_summary(path: str, fields: dict[str, Any]) -> dict[str, Any]:
             raise ValueError(f"{path}: {name} must be finite, got {v}")
         if name == "tau" and not v > 0:
             raise ValueError(f"{path}: tau must be > 0, got {v}")
-        if name in ("mse", "mse_true", "cost_std", "elapsed_s") and not v >= 0:
+        if name in ("mse", "mse_true", "est_rmse_total", "cost_std", "elapsed_s") and not v >= 0:
             raise ValueError(f"{path}: {name} must be >= 0, got {v}")
     for name, lo, hi in (("iterations", 0, None), ("seed", 0, 2**64)):
         v = fields[name]
@@ -311,8 +346,13 @@ def _result_from_npz(raw: bytes, path: str) -> Result:
     history_keys = {f"history_{f.name}" for f in dataclasses.fields(History)}
     # Files written before `mixing` existed lack it: no mixing recorded means plain steps.
     _check_keys(path, "array(s)", set(arrays) | ({"summary"} if fields is not None else set()),
-                set(_ARRAY_SHAPES) | history_keys | {"summary"}, optional={"history_mixing"})
+                set(_ARRAY_SHAPES) | history_keys | {"summary", "est_rmse"}, optional={"history_mixing", "est_rmse"})
+    before_est = "estimator" not in fields  # saved before est_rmse existed (or incomplete: refused below)
     fields = _check_summary(path, fields)
+    if before_est == ("est_rmse" in arrays):
+        raise ValueError(f"{path}: not a complete result file, " +
+                         ("summary key(s) missing: est_rmse_total, estimator, initial_estimate" if before_est
+                          else "array(s) missing: est_rmse"))
 
     def check_float(name: str, a: np.ndarray) -> None:
         if a.dtype != np.float64:
@@ -359,4 +399,36 @@ def _result_from_npz(raw: bytes, path: str) -> Result:
         elif not np.all(np.isfinite(a)):
             raise ValueError(f"{path}: {key} must be finite")
     history = History(**{f.name: arrays[f"history_{f.name}"] for f in dataclasses.fields(History)})
+    fields["est_rmse"] = _check_est_rmse(path, arrays, fields, no_iterate=history.cost.size == 0)
     return Result(history=history, **{k: arrays[k] for k in _ARRAY_SHAPES}, **fields)
+
+
+def _check_est_rmse(path: str, arrays: dict[str, np.ndarray], fields: dict[str, Any], *, no_iterate: bool) -> np.ndarray:
+    """The file's est_rmse, checked against its x_hat and x_true (and est_rmse_total against it); a
+    file saved before est_rmse existed gets them from those arrays. +inf only without an iterate."""
+    inf_allowed = no_iterate and fields["status"] == "diverged"
+    err = np.sqrt(np.mean((arrays["x_hat"] - arrays["x_true"]) ** 2, axis=0))
+    if "est_rmse" not in arrays:
+        rmse = np.full(4, math.inf) if inf_allowed else err
+        fields["est_rmse_total"] = math.inf if inf_allowed else float(np.sqrt(np.mean(rmse**2)))
+        return rmse
+    rmse = arrays["est_rmse"]
+    if rmse.dtype != np.float64:
+        raise ValueError(f"{path}: est_rmse must be an array of float64, got {rmse.dtype}")
+    if rmse.shape != (4,):
+        raise ValueError(f"{path}: est_rmse must have shape (4,), got {rmse.shape}")
+    total = fields["est_rmse_total"]
+    if np.all(rmse == math.inf) and total == math.inf:
+        if not inf_allowed:
+            raise ValueError(f"{path}: est_rmse is +inf but the run has an iterate (status {fields['status']!r}, "
+                             f"{fields['iterations']} iterations); only a diverged run without one may have")
+        return rmse
+    if not np.all(np.isfinite(rmse)) or not math.isfinite(total):
+        raise ValueError(f"{path}: est_rmse and est_rmse_total must be finite, or all +inf (a diverged run "
+                         "without an iterate)")
+    if not np.allclose(rmse, err, rtol=_EST_RMSE_RTOL, atol=0.0):
+        raise ValueError(f"{path}: est_rmse {rmse.tolist()} is not the RMS of x_hat - x_true in the file "
+                         f"({err.tolist()})")
+    if not math.isclose(total, float(np.sqrt(np.mean(rmse**2))), rel_tol=_EST_RMSE_RTOL, abs_tol=0.0):
+        raise ValueError(f"{path}: est_rmse_total {total} is not sqrt(mean(est_rmse**2))")
+    return rmse

@@ -44,7 +44,8 @@ def _sasc_solver(problem: Problem, *, noise: str, random_x0: bool, seed: int) ->
         N=problem.N, Q=problem.Q, R=problem.R, S=problem.S, variant=s.variant,
         step_rule=s.step_rule, estimator_step=s.estimator_step, gain=s.gain, estimator_gain=s.estimator_gain,
         a1=s.a1, a2=s.a2, spall_A=s.spall_A, spall_alpha=s.spall_alpha, eps=s.eps, max_iter=s.max_iter,
-        noise=noise, random_x0=random_x0, seed=seed, anderson_depth=s.anderson_depth)
+        noise=noise, random_x0=random_x0, seed=seed, anderson_depth=s.anderson_depth, estimator=s.estimator,
+        initial_estimate=s.initial_estimate)
     return solver
 
 
@@ -95,9 +96,11 @@ def solve(problem: Problem, rng: int | np.random.Generator = 0, *, noise: bool |
     return Result(
         x_true=solver.x_true, x_hat=solver.x_hat, x_bar=solver.x_bar, y=solver.y, y_hat=solver.y_hat, u=solver.u,
         v=solver.v, dH_du=solver.dH_du, costate=solver.costate, K=solver.K, history=History(**solver.history),
-        cost=solver.cost, mse=solver.mse_measured, mse_true=solver.mse_true, cost_mean=solver.cost_mean,
+        cost=solver.cost, mse=solver.mse_measured, mse_true=solver.mse_true, est_rmse=solver.est_rmse,
+        est_rmse_total=solver.est_rmse_total, cost_mean=solver.cost_mean,
         cost_std=solver.cost_std, iterations=solver.iterations, elapsed_s=solver.elapsed_s, status=solver.status,
-        message=solver.message, variant=s.variant, step_rule=s.step_rule, noise=mode, seed=seed, tau=problem.tau)
+        message=solver.message, variant=s.variant, step_rule=s.step_rule, noise=mode, seed=seed, tau=problem.tau,
+        estimator=s.estimator, initial_estimate=s.initial_estimate)
 
 
 def cost_and_gradient(problem: Problem, v: np.ndarray) -> tuple[float, np.ndarray]:

@@ -15,14 +15,22 @@ class Ekf {
 
   /// Starts from the prior x(0) ~ N(x0bar, M0) and updates with y(0); returns xhat(0).
   State start(const State& x0bar, const Output& y0) noexcept;
+  /// Starts from the prior x(0) ~ N(x0bar, M0) without a measurement: xhat(0) = x0bar, P = M0
+  /// (the boundary condition xhat(0) = x0bar of eq. 40); returns xhat(0).
+  State start_at(const State& x0bar) noexcept;
   /// Predicts through the model from the current estimate under u, then updates with y.
   template <class Model>
   State step(const Model& model, double u, const Output& y) noexcept {
     State next, B;
     MatXX A;
     model.step_jacobians(xhat_, u, next, A, B);
+    return step(A, next, y);
+  }
+  /// The same step when the caller already has the prediction f(xhat, u) and A = df/dx at
+  /// (xhat, u), the current estimate and its control (the SASC state sweep of eq. 37 forms both).
+  State step(const MatXX& A, const State& prediction, const Output& y) noexcept {
     P_ = A * P_ * A.transpose() + Qp_;
-    return update(next, y);
+    return update(prediction, y);
   }
   const MatXX& covariance() const noexcept { return P_; }
   const State& estimate() const noexcept { return xhat_; }

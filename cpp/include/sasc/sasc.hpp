@@ -5,12 +5,14 @@
 /// the control (46), iterated until the state estimate and the control stop moving.
 
 #include <Eigen/Cholesky>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <string>
 #include <vector>
 
 #include "sasc/cartpole.hpp"
+#include "sasc/ekf.hpp"
 #include "sasc/estimator.hpp"
 #include "sasc/lqr.hpp"
 #include "sasc/noise.hpp"
@@ -47,10 +49,29 @@ enum class NoiseMode {
 };
 NoiseMode parse_noise_mode(const std::string& name);
 
+/// The state estimator inside the iteration (step 1-3 of section 3.4). The names, in enumerator
+/// order, are kStateEstimatorNames: the Python layer reads its choices from there.
+enum class StateEstimator {
+  kSa,   ///< the paper's SA estimator, eqs. (29)-(32): one step (31) on J_sse per k and iteration
+  kEkf,  ///< extended Kalman filter: xhat(k) filtered from y(0..k) and the applied u(0..k-1)
+};
+inline constexpr const char* kStateEstimatorNames[] = {"sa", "ekf"};
+StateEstimator parse_state_estimator(const std::string& name);
+
+/// How xhat(0) is set. Names in enumerator order: kInitialEstimateNames.
+enum class InitialEstimate {
+  kPrior,     ///< xhat(0) = x0bar, the boundary condition of eq. (40)
+  kMeasured,  ///< xhat(0) is estimated from y(0) like every other k (SA step (31) or the EKF's update)
+};
+inline constexpr const char* kInitialEstimateNames[] = {"prior", "measured"};
+InitialEstimate parse_initial_estimate(const std::string& name);
+
 struct SascSettings {
   Variant variant = Variant::kStabilized;
   StepRule step_rule = StepRule::kNewton;       ///< control update (46)
   StepRule estimator_rule = StepRule::kNewton;  ///< state-estimate update (31)
+  StateEstimator estimator = StateEstimator::kSa;
+  InitialEstimate initial_estimate = InitialEstimate::kPrior;  ///< eq. (40)
   GainSequence a1;  ///< estimator gain, eq. (31)
   GainSequence a2;  ///< control gain, eq. (46)
   AdamParams adam;
@@ -145,13 +166,19 @@ class SascSolver {
   /// at pass(); +inf when no iteration completed.
   double mse_measured() const noexcept;
   double mse_true() const noexcept;
+  /// Root mean square of x_hat - x_true over k = 0..N, per state component, at pass(); the
+  /// estimation error against the true state, which the output MSEs do not show for the
+  /// unmeasured velocities. +inf when no iteration completed.
+  State est_rmse() const noexcept;
+  /// The same over all 4 (N + 1) entries: sqrt(mean of est_rmse()^2).
+  double est_rmse_total() const noexcept { return std::sqrt(est_rmse().squaredNorm() / kNx); }
   /// Noise mode "fresh": mean and standard deviation of J over the second half of the completed
   /// iterations (std 0 when that half holds one); both +inf when no iteration completed.
   double cost_mean() const noexcept { return cost_mean_; }
   double cost_std() const noexcept { return cost_std_; }
 
  private:
-  /// xhat_prev == nullptr: each estimate is the exact minimiser of J_sse (used by cost_and_gradient).
+  /// xhat_prev == nullptr: each SA estimate is the exact minimiser of J_sse (used by cost_and_gradient).
   void forward(const Trajectory<State>* xhat_prev, int iter, double a1, SascPass& out);
   void backward(SascPass& out) const;
   /// Writes the step of eq. (46) into step_ (v_ is not changed); returns max_k |step|.
@@ -171,6 +198,7 @@ class SascSolver {
   CartPole model_;
   NoiseModel noise_;
   Estimator estimator_;
+  Ekf ekf_;  ///< used when settings_.estimator is kEkf; restarted at k = 0 of every pass
   LqrSolution lqr_;
   RowX K_;
   NoiseDraw draw_;
