@@ -52,21 +52,29 @@ TEST(NoAllocation, EigenMallocCheckIsActive) {
 
 TEST(NoAllocation, SascIterationsDoNotAllocate) {
   SascProblem p;
-  for (NoiseMode mode : {NoiseMode::kNone, NoiseMode::kCommon, NoiseMode::kFresh}) {
-    for (StepRule rule : {StepRule::kNewton, StepRule::kAdam, StepRule::kGradient}) {
-      SascSettings few, many;
-      few.noise = many.noise = mode;
-      few.step_rule = many.step_rule = rule;
-      few.a2.a = many.a2.a = 0.01;
-      few.max_iter = 5;
-      many.max_iter = 50;
-      SascSolver a(p, few), b(p, many);
-      const long n_few = allocations_during([&] { a.solve(); });
-      const long n_many = allocations_during([&] { b.solve(); });
-      ASSERT_EQ(a.iterations(), 5);
-      ASSERT_EQ(b.iterations(), 50);
-      EXPECT_EQ(n_few, n_many) << "noise mode " << int(mode) << ", rule " << step_rule_name(rule);
-      EXPECT_LE(n_many, 4);
+  for (StateEstimator est : {StateEstimator::kSa, StateEstimator::kEkf}) {
+    for (InitialEstimate initial : {InitialEstimate::kPrior, InitialEstimate::kMeasured}) {
+      for (NoiseMode mode : {NoiseMode::kNone, NoiseMode::kCommon, NoiseMode::kFresh}) {
+        for (StepRule rule : {StepRule::kNewton, StepRule::kAdam, StepRule::kGradient}) {
+          SascSettings few, many;
+          few.estimator = many.estimator = est;
+          few.initial_estimate = many.initial_estimate = initial;
+          few.noise = many.noise = mode;
+          few.step_rule = many.step_rule = rule;
+          few.a2.a = many.a2.a = 0.01;
+          few.max_iter = 5;
+          many.max_iter = 50;
+          SascSolver a(p, few), b(p, many);
+          const long n_few = allocations_during([&] { a.solve(); });
+          const long n_many = allocations_during([&] { b.solve(); });
+          ASSERT_EQ(a.iterations(), 5);
+          ASSERT_EQ(b.iterations(), 50);
+          EXPECT_EQ(n_few, n_many) << "estimator " << kStateEstimatorNames[int(est)] << ", initial "
+                                   << kInitialEstimateNames[int(initial)] << ", noise mode " << int(mode)
+                                   << ", rule " << step_rule_name(rule);
+          EXPECT_LE(n_many, 4);
+        }
+      }
     }
   }
 }

@@ -8,9 +8,11 @@
 #include <string>
 #include <vector>
 
+#include "sasc/ekf.hpp"
 #include "sasc/ilqr.hpp"
 #include "sasc/lqr.hpp"
 #include "sasc/sasc.hpp"
+#include "test_util.hpp"
 
 namespace sasc {
 namespace {
@@ -444,6 +446,101 @@ void expect_one_iterate(const CartPole& model, const EstimateRun& run, const Eig
     ASSERT_TRUE(run.x_hat[k].allFinite() && run.x_bar[k].allFinite()) << k;
     EXPECT_EQ(run.x_bar[k + 1], model.step(run.x_hat[k], u(k))) << k;
   }
+}
+
+TEST(Sasc, InitialEstimateIsThePriorMeanByDefaultEq40) {
+  const SascProblem p = paper_problem();
+  for (StateEstimator est : {StateEstimator::kSa, StateEstimator::kEkf})
+    for (Variant variant : {Variant::kStabilized, Variant::kOpenLoop})
+      for (NoiseMode mode : {NoiseMode::kNone, NoiseMode::kCommon, NoiseMode::kFresh}) {
+        SascSettings s = defaults();
+        s.estimator = est;
+        s.variant = variant;
+        s.noise = mode;
+        s.max_iter = 4;
+        ASSERT_EQ(s.initial_estimate, InitialEstimate::kPrior);
+        SascSolver solver(p, s);
+        solver.solve();
+        ASSERT_FALSE(solver.history().empty());
+        EXPECT_EQ(solver.pass().x_hat[0], p.x0bar) << kStateEstimatorNames[int(est)] << " " << int(mode);
+      }
+}
+
+TEST(Sasc, MeasuredInitialEstimateIsTheMinimiserOfJsseAtK0) {
+  const SascProblem p = paper_problem();
+  SascSettings s = defaults();
+  s.initial_estimate = InitialEstimate::kMeasured;
+  s.max_iter = 3;
+  SascSolver solver(p, s);
+  solver.solve();
+  // Closed form per measured component: the precision-weighted mean of prior and measurement.
+  const double w = (1 / 0.2) / (1 / 0.2 + 1 / 1e-5);
+  const SascPass& pass = solver.pass();
+  EXPECT_NEAR(pass.x_hat[0](0), w * p.x0bar(0) + (1 - w) * pass.y[0](0), 1e-15);
+  EXPECT_NEAR(pass.x_hat[0](2), w * p.x0bar(2) + (1 - w) * pass.y[0](1), 1e-14);
+  EXPECT_EQ(pass.x_hat[0](1), p.x0bar(1));
+  EXPECT_GT(std::abs(pass.x_hat[0](2) - p.x0bar(2)), 1e-3);
+}
+
+TEST(Sasc, EkfInTheLoopEqualsTheFilterOnTheSameData) {
+  const SascProblem p = paper_problem();
+  for (InitialEstimate initial : {InitialEstimate::kPrior, InitialEstimate::kMeasured}) {
+    SascSettings s = defaults();
+    s.estimator = StateEstimator::kEkf;
+    s.initial_estimate = initial;
+    SascSolver solver(p, s);
+    ASSERT_EQ(solver.solve(), SascStatus::kConverged);
+    const SascPass& pass = solver.pass();
+    const CartPole model(p.model);
+    Ekf ekf(p.noise.M0, p.noise.G * p.noise.Q_w * p.noise.G.transpose(), p.noise.R_eta);
+    State xhat = initial == InitialEstimate::kPrior ? ekf.start_at(p.x0bar) : ekf.start(p.x0bar, pass.y[0]);
+    EXPECT_LT((xhat - pass.x_hat[0]).cwiseAbs().maxCoeff(), 1e-14);
+    for (int k = 1; k <= p.N; ++k) {
+      xhat = ekf.step(model, pass.u(k - 1), pass.y[k]);
+      EXPECT_LT((xhat - pass.x_hat[k]).cwiseAbs().maxCoeff(), 1e-12) << "k = " << k;
+    }
+  }
+}
+
+TEST(Sasc, NoiseFreeEkfEstimateIsTheTrueState) {
+  const SascProblem p = paper_problem();
+  SascSettings s = defaults();
+  s.estimator = StateEstimator::kEkf;
+  s.noise = NoiseMode::kNone;
+  SascSolver solver(p, s);
+  ASSERT_EQ(solver.solve(), SascStatus::kConverged);
+  for (int k = 0; k <= p.N; ++k) EXPECT_LT((solver.pass().x_hat[k] - solver.pass().x_true[k]).cwiseAbs().maxCoeff(), 1e-8);
+  EXPECT_LT(solver.est_rmse_total(), 1e-8);
+}
+
+TEST(Sasc, EstimationErrorIsTheRmsOverTheHorizon) {
+  const SascProblem p = paper_problem();
+  SascSettings s = defaults();
+  SascSolver solver(p, s);
+  EXPECT_TRUE(std::isinf(solver.est_rmse_total()));  // before any iteration: no iterate
+  solver.solve();
+  State sum = State::Zero();
+  for (int k = 0; k <= p.N; ++k)
+    for (int j = 0; j < kNx; ++j) sum(j) += std::pow(solver.pass().x_hat[k](j) - solver.pass().x_true[k](j), 2);
+  for (int j = 0; j < kNx; ++j) EXPECT_NEAR(solver.est_rmse()(j), std::sqrt(sum(j) / (p.N + 1)), 1e-15);
+  EXPECT_NEAR(solver.est_rmse_total(), std::sqrt(sum.sum() / (4.0 * (p.N + 1))), 1e-15);
+}
+
+TEST(Sasc, EstimatorNamesParseAndBadValuesAreRefusedByName) {
+  EXPECT_EQ(parse_state_estimator("sa"), StateEstimator::kSa);
+  EXPECT_EQ(parse_state_estimator("ekf"), StateEstimator::kEkf);
+  EXPECT_EQ(parse_initial_estimate("prior"), InitialEstimate::kPrior);
+  EXPECT_EQ(parse_initial_estimate("measured"), InitialEstimate::kMeasured);
+  EXPECT_EQ(test::message_of([] { parse_state_estimator("kf"); }), "estimator must be 'sa' or 'ekf', got 'kf'");
+  EXPECT_EQ(test::message_of([] { parse_initial_estimate("x"); }),
+            "initial_estimate must be 'prior' or 'measured', got 'x'");
+  const SascProblem p = paper_problem();
+  SascSettings s = defaults();
+  s.estimator = static_cast<StateEstimator>(7);
+  EXPECT_NE(test::message_of([&] { SascSolver(p, s); }).find("estimator must be one of"), std::string::npos);
+  s = defaults();
+  s.initial_estimate = static_cast<InitialEstimate>(-1);
+  EXPECT_NE(test::message_of([&] { SascSolver(p, s); }).find("initial_estimate must be one of"), std::string::npos);
 }
 
 TEST(Estimator, DivergenceReturnsTheLastWholeFiniteIterate) {

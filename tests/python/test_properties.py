@@ -112,7 +112,8 @@ def outcome(fn):
 
 #: Per result type: the numbers that are +inf when there is no finite iterate, and how to tell.
 NO_ITERATE_NUMBERS = {
-    sasc.Result: (("cost", "mse", "mse_true", "cost_mean", "cost_std"), lambda r: r.history.cost.size == 0),
+    sasc.Result: (("cost", "mse", "mse_true", "est_rmse", "est_rmse_total", "cost_mean", "cost_std"),
+                  lambda r: r.history.cost.size == 0),
     sasc.IlqrResult: (("cost",), lambda r: r.cost_history.size == 0),
 }
 
@@ -152,7 +153,7 @@ def assert_finite(value, where="result"):
             field = getattr(value, f.name)
             if f.name in no_iterate[0] and no_iterate[1](value):
                 # A diverged run with no finite iterate has no cost (or MSE): +inf, never NaN or 0.
-                assert value.status == "diverged" and field == math.inf, f"{where}.{f.name}"
+                assert value.status == "diverged" and np.all(np.asarray(field) == math.inf), f"{where}.{f.name}"
                 continue
             assert_finite(field, f"{where}.{f.name}")
     else:
