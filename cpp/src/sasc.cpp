@@ -36,10 +36,11 @@ Enum parse_name(const char* what, const char* const (&names)[n], const std::stri
 }
 template <class Enum, std::size_t n>
 void require_enum(const char* what, const char* const (&names)[n], Enum value) {
-  const auto i = static_cast<std::size_t>(value);
-  if (i >= n)
-    throw std::invalid_argument(std::string(what) + " must be one of its " + std::to_string(n) +
-                                " enumerators, got the value " + std::to_string(static_cast<int>(value)));
+  if (static_cast<std::size_t>(value) < n) return;
+  std::string choices;
+  for (std::size_t i = 0; i < n; ++i) choices += std::string(i ? ", " : "") + names[i];
+  throw std::invalid_argument(std::string(what) + " must be one of " + choices + ", got the value " +
+                              std::to_string(static_cast<int>(value)));
 }
 }  // namespace
 

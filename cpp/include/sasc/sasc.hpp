@@ -2,7 +2,9 @@
 /// \file sasc.hpp
 /// The SASC algorithm of paper section 3.4: SA state estimation (eqs. 29-32), the state sweep
 /// forward (37), the costate sweep backward (38), the stationary condition (45) and SA steps on
-/// the control (46), iterated until the state estimate and the control stop moving.
+/// the control (46), iterated until the state estimate and the control stop moving. The boundary
+/// condition xhat(0) = x0bar of eq. (40) holds by default (InitialEstimate::kPrior); an extended
+/// Kalman filter can take the place of the SA estimator (StateEstimator::kEkf).
 
 #include <Eigen/Cholesky>
 #include <cmath>
@@ -132,7 +134,7 @@ class SascSolver {
   /// std::invalid_argument naming the parameter. Solves the DARE for K and P.
   SascSolver(const SascProblem& problem, const SascSettings& settings);
 
-  /// Runs the iteration from v = 0 and xhat(k) = x0bar; returns the status. Every array of
+  /// Runs the iteration from v = 0 and xhat(k) = x0bar (kPrior keeps xhat(0) there); returns the status. Every array of
   /// pass() is finite afterwards, whatever the status: on divergence it is the last finite
   /// iterate (the initial one, x_hat = x0bar and zeros, when the first iteration diverged).
   /// pass().cost, mse_measured(), mse_true(), cost_mean() and cost_std() are those of that
