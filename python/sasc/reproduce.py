@@ -106,6 +106,12 @@ HYPOTHESES: tuple[Hypothesis, ...] = (
     Hypothesis("R_half_S_Q", "R -> R/2 and S(N) = Q", {"R": 0.05, "S": _Q}),
     Hypothesis("R_half_J_on_x_true", "R -> R/2, J read on x_true", {"R": 0.05}, cost_on="x_true"),
     Hypothesis("R_half_noise_none", "R -> R/2, noise-free y_p", {"R": 0.05}, {"noise": "none"}),
+    Hypothesis("x_hat0_measured", "x_hat(0) from an SA step on y(0) instead of eq. (40)'s x_hat(0) = x0_bar",
+               {"initial_estimate": "measured"}),
+    Hypothesis("estimator_ekf", "the extended Kalman filter as the estimator inside SASC", {"estimator": "ekf"}),
+    Hypothesis("rk4_ekf", "RK4 with the extended Kalman filter inside SASC", {"integrator": "rk4", "estimator": "ekf"}),
+    Hypothesis("literal", "section 3.4 as written: Problem.literal() (plain steps (31), (46) on u, S = Q)",
+               lambda base: Problem.literal()),
 )
 
 #: What the paper's text says about Figures 2-5 (section 4). Magnitudes are compared within

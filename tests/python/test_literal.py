@@ -28,7 +28,7 @@ def fd_jacobians(x, u, h=1e-6):
 
 def numpy_pass(problem, xhat_prev, u):
     """One noise-free SASC pass as the article writes it: the plant under u, eqs. (30)-(31) with the
-    prior xbar(k) = f(xhat(k-1), u(k-1)) (37), xbar(0) = x0_bar, J of (33), (41), (42), the costate
+    prior xbar(k) = f(xhat(k-1), u(k-1)) (37), xbar(0) = xhat(0) = x0_bar (40), J of (33), (41), (42), the costate
     (38) from p(N) = S xbar(N) and dH/du of (45). Returns xhat, xbar, J, dH/du, p."""
     N, a1 = problem.N, problem.settings.a1
     M0inv, Rinv = np.linalg.inv(problem.M0), np.linalg.inv(problem.R_eta)
@@ -40,7 +40,7 @@ def numpy_pass(problem, xhat_prev, u):
         y = C @ x
         xbar[k] = prior
         grad_sse = M0inv @ (xhat_prev[k] - prior) - C.T @ Rinv @ (y - C @ xhat_prev[k])  # eq. (30)
-        xhat[k] = xhat_prev[k] - a1 * grad_sse  # eq. (31)
+        xhat[k] = problem.x0 if k == 0 else xhat_prev[k] - a1 * grad_sse  # eq. (40) at k = 0, else (31)
         if k == N:
             break
         prior = paper_step(xhat[k], u[k])  # eq. (37)
