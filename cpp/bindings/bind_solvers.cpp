@@ -209,8 +209,10 @@ void bind_solvers(py::module_& m) {
       "estimate",
       [](const CartPole& model, const py::object& M0, const py::object& R_eta, const py::object& x0,
          const py::object& y, const py::object& u, const std::string& step_rule, const std::string& gain_schedule,
-         double a1, double spall_A, double spall_alpha, double eps, int max_iter, long long N) {
+         double a1, double spall_A, double spall_alpha, double eps, int max_iter, long long N,
+         const std::string& initial_estimate) {
         const MeasuredRun data = read_measured_run(y, u, N);
+        const InitialEstimate initial = parse_initial_estimate(initial_estimate);
         Estimator est(as_matrix(M0, "M0", 4, 4), as_matrix(R_eta, "R_eta", 2, 2), static_cast<int>(data.u.size()),
                       parse_step_rule(step_rule));
         const GainSequence g = gain(gain_schedule, a1, spall_A, spall_alpha);
@@ -219,7 +221,7 @@ void bind_solvers(py::module_& m) {
         {
           ReleasedGil released;
           run = run_estimator(model, est, x0bar, data.y, data.u, g, eps, max_iter, SascSettings{}.explode,
-                              python_interrupt());
+                              python_interrupt(), initial);
         }
         if (run.interrupted) raise_interrupt();
         py::dict d;
@@ -234,8 +236,9 @@ void bind_solvers(py::module_& m) {
       },
       py::kw_only(), py::arg("model"), py::arg("M0"), py::arg("R_eta"), py::arg("x0"), py::arg("y"), py::arg("u"),
       py::arg("step_rule"), py::arg("gain"), py::arg("a1"), py::arg("spall_A"), py::arg("spall_alpha"),
-      py::arg("eps"), py::arg("max_iter"), py::arg("N") = -1,
-      "SA estimation alone (eqs. 29-32) of y (N+1, 2) under u (N,); N, when given (the problem's horizon), only "
+      py::arg("eps"), py::arg("max_iter"), py::arg("N") = -1, py::arg("initial_estimate"),
+      "SA estimation alone (eqs. 29-32) of y (N+1, 2) under u (N,), xhat(0) by `initial_estimate` (eq. 40: "
+      "'prior'); N, when given (the problem's horizon), only "
       "decides which of y and u a length mismatch blames. Returns x_hat, x_bar, y (as read), dx, iterations, "
       "status, message.");
 }

@@ -91,7 +91,7 @@ void Estimator::reset() noexcept {
 
 EstimateRun run_estimator(const CartPole& model, Estimator& estimator, const State& x0bar,
                           const Trajectory<Output>& y, const Eigen::VectorXd& u, const GainSequence& a1, double eps,
-                          int max_iter, double explode, const InterruptCheck& interrupt) {
+                          int max_iter, double explode, const InterruptCheck& interrupt, InitialEstimate initial) {
   require_horizon("N (the length of u)", u.size());
   const int N = static_cast<int>(u.size());
   if (N > estimator.horizon())
@@ -126,7 +126,9 @@ EstimateRun run_estimator(const CartPole& model, Estimator& estimator, const Sta
       std::string problem = state_problem("the prior x_bar", prediction, k, explode);
       if (problem.empty()) {
         x_bar[k] = prediction;
-        x_hat[k] = estimator.step(k, i, run.x_hat[k], prediction, y[k], a1.at(i));
+        x_hat[k] = k == 0 && initial == InitialEstimate::kPrior
+                       ? x0bar  // eq. (40)
+                       : estimator.step(k, i, run.x_hat[k], prediction, y[k], a1.at(i));  // eq. (31)
         problem = state_problem("the state estimate x_hat", x_hat[k], k, explode);
       }
       if (!problem.empty()) {

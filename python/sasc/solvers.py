@@ -153,7 +153,8 @@ class Estimate:
 
 def estimate(problem: Problem, y: np.ndarray, u: np.ndarray) -> Estimate:
     """Estimate the states from measured outputs y (N+1, 2) under controls u (N,), with
-    `problem`'s model, M0, R_eta, x0_bar and estimator settings (estimator_step, a1, eps, max_iter).
+    `problem`'s model, M0, R_eta, x0_bar and estimator settings (estimator_step, a1, eps, max_iter,
+    initial_estimate: by default x_hat(0) = x0_bar, eq. (40), as in `solve`).
 
     y must be finite with entries of magnitude <= 1e10; an estimate or prior beyond 1e10 (or not
     finite) stops the iteration with status "diverged" and the last finite iterate.
@@ -162,7 +163,8 @@ def estimate(problem: Problem, y: np.ndarray, u: np.ndarray) -> Estimate:
     s = problem.settings
     out = _core.estimate(model=problem.model(), M0=problem.M0, R_eta=problem.R_eta, x0=problem.x0, y=y, u=u,
                          step_rule=s.estimator_step, gain=s.estimator_gain, a1=s.a1, spall_A=s.spall_A,
-                         spall_alpha=s.spall_alpha, eps=s.eps, max_iter=s.max_iter, N=problem.N)
+                         spall_alpha=s.spall_alpha, eps=s.eps, max_iter=s.max_iter, N=problem.N,
+                         initial_estimate=s.initial_estimate)
     y_hat = out["x_hat"][:, [0, 2]]
     # out["y"] is y as the core read it (finite, (N+1, 2), |y| <= 1e10): y is not converted twice.
     return Estimate(x_hat=out["x_hat"], x_bar=out["x_bar"], y_hat=y_hat, mse=float(np.mean((out["y"] - y_hat) ** 2)),

@@ -588,6 +588,29 @@ TEST(Estimator, CountsItsIterationsLikeSasc) {
   EXPECT_EQ(capped.dx.size(), 4u);
 }
 
+TEST(Estimator, InitialEstimateFollowsEq40UnlessMeasuredIsAsked) {
+  // By default xhat(0) = x0bar exactly (eq. 40); kMeasured takes the closed-form minimiser of J_sse
+  // at k = 0, (M0^-1 + C'R^-1 C)^-1 (M0^-1 x0bar + C'R^-1 y(0)), like every other step.
+  const CartPole model{CartPoleParams{}};
+  const int N = 10;
+  const Trajectory<Output> y(N + 1, Output(0.02, -0.9));
+  const Eigen::VectorXd u = Eigen::VectorXd::Zero(N);
+  const State x0(0.01, 0.0, -1.0, 0.0);
+  const MatXX M0 = 0.2 * MatXX::Identity();
+  const MatYY R = 1e-5 * MatYY::Identity();
+  Estimator est(M0, R, N, StepRule::kNewton);
+  const EstimateRun pinned = run_estimator(model, est, x0, y, u, GainSequence{}, 1e-10, 50);
+  EXPECT_EQ(pinned.x_hat[0], x0);
+  const EstimateRun measured =
+      run_estimator(model, est, x0, y, u, GainSequence{}, 1e-10, 50, 1e10, {}, InitialEstimate::kMeasured);
+  MatYX C = MatYX::Zero();
+  C(0, 0) = C(1, 2) = 1.0;
+  const MatXX H = M0.inverse() + C.transpose() * R.inverse() * C;
+  const State expected = H.ldlt().solve(M0.inverse() * x0 + C.transpose() * R.inverse() * y[0]);
+  EXPECT_LT((measured.x_hat[0] - expected).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_GT((measured.x_hat[0] - x0).cwiseAbs().maxCoeff(), 1e-3);
+}
+
 TEST(Estimator, OverflowingPriorIsDivergence) {
   const CartPole model{CartPoleParams{}};
   const int N = 5;

@@ -138,20 +138,27 @@ def test_fresh_noise_estimates_the_expected_cost(paper):
     assert "expected cost" in result.table()
 
 
-def test_estimate_alone_is_the_fixed_gain_filter(paper):
+@pytest.mark.parametrize("initial", ["prior", "measured"])
+def test_estimate_alone_is_the_fixed_gain_filter(paper, initial):
     # On simulated data, estimation alone equals the closed-form minimiser of eq. (29) at each step,
-    # with the prior propagated from the previous estimate (eq. 37), computed here in numpy.
+    # with the prior propagated from the previous estimate (eq. 37), computed here in numpy; by
+    # default xhat(0) = x0_bar (eq. 40), as in solve.
+    problem = paper.replace(initial_estimate=initial)
     u = np.sin(np.arange(paper.N) * 0.1)
     sim = sasc.simulate(paper, u, rng=4)
-    est = sasc.estimate(paper, sim.y, u)
+    est = sasc.estimate(problem, sim.y, u)
     assert est.status == "converged" and est.iterations <= 3
     model = paper.model()
     C = sasc.CartPole.C
     M0inv, Rinv = np.linalg.inv(paper.M0), np.linalg.inv(paper.R_eta)
     H = M0inv + C.T @ Rinv @ C
     xbar = paper.x0.copy()
+    if initial == "prior":
+        assert np.array_equal(est.x_hat[0], paper.x0)
     for k in range(paper.N + 1):
         xhat = np.linalg.solve(H, M0inv @ xbar + C.T @ Rinv @ sim.y[k])
+        if k == 0 and initial == "prior":
+            xhat = paper.x0
         np.testing.assert_allclose(est.x_hat[k], xhat, rtol=1e-9, atol=1e-12)
         if k < paper.N:
             xbar = model.step(xhat, u[k])

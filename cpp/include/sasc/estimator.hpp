@@ -68,11 +68,21 @@ struct EstimateRun {
   bool interrupted = false;  ///< `interrupt` returned true
   std::string message;
 };
+/// How xhat(0) is set. Names in enumerator order: kInitialEstimateNames.
+enum class InitialEstimate {
+  kPrior,     ///< xhat(0) = x0bar, the boundary condition of eq. (40)
+  kMeasured,  ///< xhat(0) is estimated from y(0) like every other k (SA step (31) or the EKF's update)
+};
+inline constexpr const char* kInitialEstimateNames[] = {"prior", "measured"};
+
+/// Runs the SA estimation of eqs. (29)-(32) alone on measured y and applied u until xhat moves less
+/// than eps. `initial` sets xhat(0): x0bar (eq. 40, the default) or an SA step on y(0).
 /// Throws std::invalid_argument naming the parameter: 1 <= N = u.size() <= estimator.horizon(),
 /// y has N + 1 entries with magnitude <= explode, x0bar and u finite, a valid gain, eps > 0,
 /// 1 <= max_iter <= kMaxIterations, explode > 0.
 EstimateRun run_estimator(const CartPole& model, Estimator& estimator, const State& x0bar,
                           const Trajectory<Output>& y, const Eigen::VectorXd& u, const GainSequence& a1, double eps,
-                          int max_iter, double explode = 1e10, const InterruptCheck& interrupt = {});
+                          int max_iter, double explode = 1e10, const InterruptCheck& interrupt = {},
+                          InitialEstimate initial = InitialEstimate::kPrior);
 
 }  // namespace sasc

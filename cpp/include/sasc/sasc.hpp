@@ -60,12 +60,6 @@ enum class StateEstimator {
 inline constexpr const char* kStateEstimatorNames[] = {"sa", "ekf"};
 StateEstimator parse_state_estimator(const std::string& name);
 
-/// How xhat(0) is set. Names in enumerator order: kInitialEstimateNames.
-enum class InitialEstimate {
-  kPrior,     ///< xhat(0) = x0bar, the boundary condition of eq. (40)
-  kMeasured,  ///< xhat(0) is estimated from y(0) like every other k (SA step (31) or the EKF's update)
-};
-inline constexpr const char* kInitialEstimateNames[] = {"prior", "measured"};
 InitialEstimate parse_initial_estimate(const std::string& name);
 
 struct SascSettings {
