@@ -39,7 +39,7 @@ struct SascProblem {
 
 enum class Variant {
   kStabilized,  ///< u(k) = v(k) - K xhat(k), K the DARE gain at the upright equilibrium; SA steps on v
-  kOpenLoop,    ///< the paper's form: SA steps on the force sequence u(k) itself
+  kOpenLoop,    ///< the paper's variable: SA steps on the force sequence u(k) itself (with the step rule set)
 };
 Variant parse_variant(const std::string& name);
 
