@@ -327,7 +327,7 @@ def _check_summary(path: str, fields: dict[str, Any]) -> dict[str, Any]:
         if isinstance(v, bool) or not isinstance(v, int):
             raise ValueError(f"{path}: {name} must be an integer, got {type(v).__name__}")
         if v < lo or (hi is not None and v >= hi):
-            raise ValueError(f"{path}: {name} must be " + (f"in [0, 2**64)" if hi else f">= {lo}") + f", got {v}")
+            raise ValueError(f"{path}: {name} must be " + ("in [0, 2**64)" if hi else f">= {lo}") + f", got {v}")
     for name, choices in _SUMMARY_CHOICES.items():
         if not isinstance(fields[name], str) or fields[name] not in choices:
             raise ValueError(f"{path}: {name} must be one of {', '.join(map(repr, choices))}, "

@@ -1,3 +1,7 @@
+import signal
+import subprocess
+import time
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
@@ -27,3 +31,23 @@ def paper_step(x, u, M=0.6, m=0.3, l=0.35, g=9.81, tau=0.05):
     f[..., 2] = x[..., 2] + tau * x[..., 3]
     f[..., 3] = x[..., 3] + tau * (u + m * l * s * w2 - m * g * c * s) / (M + m - m * c**2)
     return f
+
+
+def signal_when_ready(args, delay=0.5, sig=signal.SIGINT, timeout=20):
+    """Start `args`, wait for its first line ("ready"), send `sig` after `delay` seconds.
+
+    Returns (exit code, seconds from the signal to the exit, stdout after "ready", stderr).
+    """
+    with subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as proc:
+        try:
+            assert proc.stdout.readline().strip() == "ready"
+            time.sleep(delay)
+            sent = time.monotonic()
+            proc.send_signal(sig)
+            proc.wait(timeout=timeout)
+            seconds = time.monotonic() - sent
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        out, err = proc.communicate()
+    return proc.returncode, seconds, out, err

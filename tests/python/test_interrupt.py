@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import sasc
+from conftest import signal_when_ready
 from sasc._io import atomic_write, atomic_write_text
 
 # Each call below would run for minutes (a tiny step, eps that cannot be met, max_iter = 1e6).
@@ -29,23 +30,8 @@ print("finished", flush=True)
 
 
 def interrupt(args, delay=0.5):
-    """Start `args`, wait for its first line, send SIGINT after `delay`.
-
-    Returns (exit code, seconds from the signal to the exit, stdout after "ready", stderr).
-    """
-    with subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as proc:
-        try:
-            assert proc.stdout.readline().strip() == "ready"
-            time.sleep(delay)
-            sent = time.monotonic()
-            proc.send_signal(signal.SIGINT)
-            proc.wait(timeout=20)
-            seconds = time.monotonic() - sent
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-        out, err = proc.communicate()
-    return proc.returncode, seconds, out, err
+    """Start `args`, wait for "ready", send SIGINT after `delay` (conftest.signal_when_ready)."""
+    return signal_when_ready(args, delay)
 
 
 @pytest.mark.parametrize("call", ["sasc.solve(p)", "sasc.estimate(p.replace(estimator_step='gradient', a1=1e-9), "

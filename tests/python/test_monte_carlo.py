@@ -9,12 +9,12 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 
 import numpy as np
 import pytest
 
 import sasc
+from conftest import signal_when_ready
 from sasc.compare import compare
 from sasc.monte_carlo import MAX_EPISODES, MAX_THREADS
 
@@ -70,19 +70,9 @@ def test_ctrl_c_in_join_on_a_computing_thread_exits_cleanly():
         print("ready", flush=True)
         t.join()
     """)
-    with subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                          text=True) as proc:
-        try:
-            assert proc.stdout.readline().strip() == "ready"
-            time.sleep(0.5)
-            proc.send_signal(signal.SIGINT)
-            proc.wait(timeout=30)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-        _, err = proc.communicate()
+    code, _, _, err = signal_when_ready([sys.executable, "-c", script], delay=0.5, timeout=30)
     # Python ends an uncaught KeyboardInterrupt by re-raising SIGINT: -2, not SIGABRT (-6).
-    assert proc.returncode == -signal.SIGINT, err
+    assert code == -signal.SIGINT, err
     assert err.strip().endswith("KeyboardInterrupt") and "terminate" not in err
 
 
@@ -120,20 +110,8 @@ def test_ctrl_c_stops_a_long_monte_carlo_run_quickly():
             sys.exit(0)
         print("finished", flush=True)
     """)
-    with subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                          text=True) as proc:
-        try:
-            assert proc.stdout.readline().strip() == "ready"
-            time.sleep(1.0)
-            sent = time.monotonic()
-            proc.send_signal(signal.SIGINT)
-            proc.wait(timeout=30)
-            seconds = time.monotonic() - sent
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-        out, err = proc.communicate()
-    assert proc.returncode == 0, err
+    code, seconds, out, err = signal_when_ready([sys.executable, "-c", script], delay=1.0, timeout=30)
+    assert code == 0, err
     assert out.strip() == "KeyboardInterrupt"
     assert seconds < 2.0  # generous for a loaded machine; measured about 0.05-0.1 s
 
