@@ -228,6 +228,6 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = 10_000, rng: int 
     return MonteCarloResult(
         cost=out["cost"], est_rmse=out["est_rmse"], fell=out["fell"], finite=ok, mean=mean, std=std, ci95=ci,
         mean_finite=mean_f, std_finite=std_f, ci95_finite=ci_f, fall_rate=float(out["fell"].mean()),
-        nonfinite_rate=1.0 - n_finite / episodes, x_mean=x_mean, x_std=np.sqrt(x_var), u_mean=u_mean,
+        nonfinite_rate=(episodes - n_finite) / episodes, x_mean=x_mean, x_std=np.sqrt(x_var), u_mean=u_mean,
         u_std=np.sqrt(u_var), episodes=episodes, threads=threads, fall_limit=fall_limit, estimator=estimator,
         elapsed_s=elapsed)
