@@ -14,8 +14,12 @@ from .problem import Problem, Settings
 from .result import History, Result
 from .simulation import Simulation, simulate
 from .solvers import Estimate, IlqrResult, cost_and_gradient, ekf, estimate, ilqr, solve
+from .sweep import load as load_sweep
+from .sweep import save as save_sweep
+from .sweep import sweep  # the function; the module stays importable as sasc.sweep through sys.modules
+from .sweep import table as sweep_table
 
 __all__ = ["CartPole", "Estimate", "History", "IlqrResult", "LinearModel", "Lqr", "MonteCarloResult", "Policy",
            "Problem", "Result", "Settings", "Simulation", "cost_and_gradient", "ekf", "estimate", "ilqr", "lqr",
-           "monte_carlo", "simulate", "solve"]
+           "load_sweep", "monte_carlo", "save_sweep", "simulate", "solve", "sweep", "sweep_table"]
 __version__ = "0.1.0"

@@ -82,7 +82,35 @@ def _parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("reproduce", help="Table 3 and Figures 2-5 under each reading of the paper's open choices")
     rep.add_argument("--out", metavar="DIR", required=True, help="folder for report.md and the data")
     rep.add_argument("--seeds", type=int, default=100, help="noise seeds 0..N-1 per hypothesis (default 100)")
+    swp = sub.add_parser("sweep", help="a robustness map: expected cost and fall rate over a grid of parameters")
+    swp.add_argument("--config", metavar="FILE", required=True, help="sweep file (TOML; see examples/sweep.toml)")
+    swp.add_argument("--scheduler", metavar="ADDRESS", help="run the cells on this Dask scheduler (default: here)")
+    swp.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out); the finished cells "
+                     "go to DIR/cells, so a rerun resumes")
+    swp.add_argument("--episodes", type=int, help="override the file's episodes per cell")
     return parser
+
+
+def sweep_command(args: argparse.Namespace) -> int:
+    from .sweep import read_config, save, sweep, table
+    from ._io import atomic_write_text
+    from .plot import save_sweep_figure
+
+    config = read_config(args.config)
+    if args.episodes is not None:
+        config["episodes"] = args.episodes
+    x, y = config.pop("x"), config.pop("y")
+    os.makedirs(args.out, exist_ok=True)
+    ds = sweep(**config, scheduler=args.scheduler, store=os.path.join(args.out, "cells"))
+    written = [save(ds, os.path.join(args.out, "sweep.nc"))]
+    frame = table(ds)
+    atomic_write_text(os.path.join(args.out, "sweep.csv"), frame.to_csv(index=False))
+    written.append(os.path.join(args.out, "sweep.csv"))
+    if x is not None and y is not None:
+        written.append(save_sweep_figure(ds, os.path.join(args.out, "sweep.png"), x, y))
+    _say(frame.drop(columns=["solve_s", "mc_s"]).to_string(index=False))
+    _say("wrote " + ", ".join(written))
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:
@@ -162,7 +190,9 @@ def main(argv: list[str] | None = None) -> int:
             return compare_command(args)
         if args.command == "reproduce":
             return reproduce_command(args)
-    except (ValueError, TypeError, OSError) as exc:
+        if args.command == "sweep":
+            return sweep_command(args)
+    except (ValueError, TypeError, OSError, ImportError) as exc:
         print(f"sasc: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -224,3 +224,67 @@ def save_comparison_figures(comparison, folder: str | os.PathLike[str], tau: flo
         atomic_write(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))
         out.append(path)
     return out
+
+
+def figure_sweep(ds, x: str, y: str, *, select: dict | None = None) -> "Figure":
+    """A robustness map of a `sasc.sweep` Dataset: per policy (one row each), the expected cost
+    (eq. 25, log colour scale; cells where an episode blew up, +inf, in their own colour) and the
+    fall rate, over the grid fields `x` and `y`. Other grid dimensions must have one value, or be
+    fixed by `select` ({field: value})."""
+    from matplotlib.colors import ListedColormap, LogNorm, Normalize
+    from matplotlib.patches import Patch
+
+    for name in (x, y):
+        if not isinstance(name, str):
+            raise TypeError(f"x and y must be grid field names, got {type(name).__name__}")
+        if name not in ds.dims or name == "policy":
+            raise ValueError(f"{'x' if name == x else 'y'}: {name!r} is not a grid dimension of this sweep "
+                             f"(dimensions: {', '.join(d for d in ds.dims if d != 'policy')})")
+    if x == y:
+        raise ValueError(f"x and y must differ, both are {x!r}")
+    if select:
+        ds = ds.sel(select)
+    rest = [d for d in ds.dims if d not in (x, y, "policy")]
+    for d in rest:
+        if ds.sizes[d] != 1:
+            raise ValueError(f"select: dimension {d!r} has {ds.sizes[d]} values; fix one with select={{{d!r}: ...}}")
+    ds = ds.isel({d: 0 for d in rest})
+    policies = [str(p) for p in ds["policy"].values]
+    cost = ds["expected_cost"].transpose("policy", y, x).values
+    fall = ds["fall_rate"].transpose("policy", y, x).values
+    finite = cost[np.isfinite(cost) & (cost > 0)]
+    norm = LogNorm(finite.min(), finite.max()) if finite.size and finite.max() > finite.min() else (
+        LogNorm(finite.min() / 2, finite.min() * 2) if finite.size else Normalize(0, 1))
+    fig = _figure(len(policies), 2, f"Robustness map over {x} and {y}")
+    fig.set_figheight(3.0 * len(policies) + 0.8)
+    axes = np.atleast_2d(fig.subplots(len(policies), 2, squeeze=False))
+    xs, ys = [f"{v:g}" if isinstance(v, float) else str(v) for v in ds[x].values], \
+        [f"{v:g}" if isinstance(v, float) else str(v) for v in ds[y].values]
+    inf_colour = ListedColormap(["crimson"])
+    for row, name in enumerate(policies):
+        ax_c, ax_f = axes[row]
+        c = np.ma.masked_invalid(np.where(np.isfinite(cost[row]), cost[row], np.nan))
+        mesh = ax_c.pcolormesh(c, norm=norm, cmap="viridis")
+        blown = np.ma.masked_where(np.isfinite(cost[row]), np.ones_like(cost[row]))
+        ax_c.pcolormesh(blown, cmap=inf_colour, vmin=0, vmax=1)
+        fig.colorbar(mesh, ax=ax_c, label="expected cost (log)")
+        mesh_f = ax_f.pcolormesh(fall[row], cmap="magma_r", vmin=0.0, vmax=1.0)
+        fig.colorbar(mesh_f, ax=ax_f, label="fall rate")
+        for ax, what in ((ax_c, "expected cost"), (ax_f, "fall rate")):
+            ax.set_title(f"{name}: {what}", fontsize=9)
+            ax.set_xticks(np.arange(len(xs)) + 0.5, xs, fontsize=7)
+            ax.set_yticks(np.arange(len(ys)) + 0.5, ys, fontsize=7)
+            ax.set_xlabel(x)
+            ax.set_ylabel(y)
+        if not np.isfinite(cost[row]).all():
+            ax_c.legend(handles=[Patch(color="crimson", label="inf: an episode blew up")], fontsize=7, loc="upper right")
+    return fig
+
+
+def save_sweep_figure(ds, path: str | os.PathLike[str], x: str, y: str, *, select: dict | None = None,
+                      dpi: int = 120) -> str:
+    """Write `figure_sweep` as PNG to `path` (atomically); returns the path."""
+    fig = figure_sweep(ds, x, y, select=select)
+    path = os.fspath(path)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"))
+    return path
