@@ -233,6 +233,8 @@ def test_a_killed_worker_changes_no_number(tmp_path):
             ds = sasc.sweep(sasc.Problem.paper(), grid, POLICIES, episodes=20000, rng=3, client=client, store=store)
         finally:
             killer.join()
+        # The nanny restarts the killed worker; closing while it is starting would wait for timeouts.
+        client.wait_for_workers(2, timeout=30)
     assert killed and killed[0] < 12  # mid-run
     assert len([f for f in os.listdir(store) if f.startswith("cell-")]) == 12
     same_numbers(sasc.sweep(sasc.Problem.paper(), grid, POLICIES, episodes=20000, rng=3), ds)
