@@ -423,10 +423,12 @@ def _run_dask(client: Any, scheduler: str | None, problem: Problem, points: list
     task_options.setdefault("threads", 1)  # each worker thread runs one cell
     futures = []
     try:
-        base = client.scatter(problem, broadcast=True) if todo else None
+        # The problem travels with each task (a few hundred bytes). Not scattered: scatter keys are
+        # hashes of the data, so a second sweep of the same problem on this client could find its
+        # scattered copy released by the first ("lost dependencies").
         where = {}
         for i, name, how in todo:
-            f = client.submit(run_cell, base, points[i], how, episodes, cell_seed(seed, i, name), task_options,
+            f = client.submit(run_cell, problem, points[i], how, episodes, cell_seed(seed, i, name), task_options,
                               key=f"sasc-sweep-{fingerprint[:12]}-{i}-{zlib.crc32(name.encode('utf-8')):08x}",
                               pure=False, retries=2)
             where[f.key] = (i, name)

@@ -329,3 +329,11 @@ def test_example_sweep_file_reads():
     config = sweep_module.read_config(here)
     assert config["x"] == "m" and config["y"] == "Q_w_scale" and config["problem"] == sasc.Problem.paper()
     assert math.prod(len(v) for v in config["grid"].values()) * len(config["policies"]) <= 100
+
+
+def test_the_same_sweep_twice_on_one_client(local, cluster):
+    # Regression: a scattered problem (keyed by its hash) released by the first sweep while the
+    # second used it cancelled the second's tasks ("lost dependencies").
+    for _ in range(3):
+        same_numbers(local, sasc.sweep(sasc.Problem.paper(), GRID, POLICIES, episodes=EPISODES, rng=3,
+                                       client=cluster))
