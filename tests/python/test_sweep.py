@@ -337,3 +337,56 @@ def test_the_same_sweep_twice_on_one_client(local, cluster):
     for _ in range(3):
         same_numbers(local, sasc.sweep(sasc.Problem.paper(), GRID, POLICIES, episodes=EPISODES, rng=3,
                                        client=cluster))
+
+
+def test_a_scheduler_address_opens_and_closes_its_own_client(local, cluster):
+    def clients(dask_scheduler):
+        return len(dask_scheduler.clients)
+
+    before = cluster.run_on_scheduler(clients)
+    ds = sasc.sweep(sasc.Problem.paper(), GRID, POLICIES, episodes=EPISODES, rng=3,
+                    scheduler=cluster.scheduler.address)
+    same_numbers(local, ds)
+    assert cluster.run_on_scheduler(clients) == before  # the sweep's client is gone
+    assert cluster.submit(int, 7).result() == 7  # and the fixture's still works
+
+
+def test_interrupting_a_cluster_sweep_cancels_its_futures(tmp_path, cluster, monkeypatch):
+    written = []
+    real = sweep_module._write_cell
+
+    def write_then_interrupt(*args):
+        real(*args)
+        written.append(args[2])
+        if len(written) == 2:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep_module, "_write_cell", write_then_interrupt)
+    grid = {"m": [0.1, 0.2, 0.3, 0.5, 0.8, 1.2], "R": [0.05, 0.1]}
+    with pytest.raises(KeyboardInterrupt):
+        sasc.sweep(sasc.Problem.paper(), grid, ["lqr"], episodes=20000, rng=0, client=cluster, store=tmp_path)
+    assert not [k for k in cluster.futures if str(k).startswith("sasc-sweep-")]
+    assert len([f for f in os.listdir(tmp_path) if f.startswith("cell-")]) == 2
+    assert [f for f in os.listdir(tmp_path) if f.startswith(".tmp-")] == []
+
+
+INTERRUPTED = textwrap.dedent("""
+    import os, sys, sasc
+    print("ready", flush=True)
+    try:
+        sasc.sweep(sasc.Problem.paper(), {"m": [0.1, 0.2, 0.3, 0.5, 0.8, 1.2], "R": [0.05, 0.1, 0.2]}, ["lqr"],
+                   episodes=100000, rng=0, store=sys.argv[1], threads=1)
+    except KeyboardInterrupt:
+        print("interrupted", len([f for f in os.listdir(sys.argv[1]) if f.startswith("cell-")]))
+""")
+
+
+def test_ctrl_c_stops_a_local_sweep_and_keeps_the_finished_cells(tmp_path):
+    from conftest import signal_when_ready
+
+    code, seconds, out, err = signal_when_ready([sys.executable, "-c", INTERRUPTED, str(tmp_path)], delay=1.0)
+    assert code == 0, err
+    word, count = out.split()
+    assert word == "interrupted" and 0 < int(count) < 18
+    assert len([f for f in os.listdir(tmp_path) if f.startswith("cell-")]) == int(count)
+    assert [f for f in os.listdir(tmp_path) if f.startswith(".tmp-")] == []
