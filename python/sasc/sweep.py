@@ -32,7 +32,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ._rng import seed_from
-from .monte_carlo import ESTIMATORS, monte_carlo
+from .monte_carlo import ESTIMATORS, MAX_EPISODES, MAX_THREADS, monte_carlo
 from .policy import Policy, lqr
 from .problem import Problem, Settings, _check_bool, _check_choice, _check_int, _check_real
 from .solvers import ilqr, solve
@@ -314,6 +314,7 @@ def sweep(problem: Problem, grid: Any, policies: Any = POLICIES, *, episodes: in
         Monte Carlo episodes per cell.
     rng : int or numpy.random.Generator
         Root seed; cell i under policy p uses `cell_seed(rng, i, p)` for the solve and the episodes.
+        A Generator is advanced by one draw (a new root each call): pass an int to resume a store.
     client : dask.distributed.Client, optional
         Run each cell as a Dask task on this client's cluster. ``scheduler=`` an address instead
         opens (and closes) a client for the sweep. Default: here, cells one after another.
@@ -353,7 +354,7 @@ def sweep(problem: Problem, grid: Any, policies: Any = POLICIES, *, episodes: in
         raise TypeError(f"problem must be a sasc.Problem, got {type(problem).__name__}")
     names, points, axes = _points(grid)
     pols = _policies(policies)
-    episodes = _check_int("episodes", episodes, minimum=1)
+    episodes = _check_int("episodes", episodes, minimum=1, maximum=MAX_EPISODES)
     seed = seed_from(rng)
     if not isinstance(estimator, str):
         raise TypeError(f"estimator must be 'sa' or 'ekf', got {type(estimator).__name__}")
@@ -361,7 +362,7 @@ def sweep(problem: Problem, grid: Any, policies: Any = POLICIES, *, episodes: in
                "random_x0": _check_bool("random_x0", random_x0),
                "fall_limit": _check_real("fall_limit", fall_limit, positive=True)}
     if threads is not None:
-        options["threads"] = _check_int("threads", threads, minimum=1)
+        options["threads"] = _check_int("threads", threads, minimum=1, maximum=MAX_THREADS)
     if progress is not None:
         progress = _check_bool("progress", progress)
     if client is not None and scheduler is not None:

@@ -276,6 +276,8 @@ def test_figure_sweep_draws_inf_in_its_own_colour(local):
     (dict(policies=[]), ValueError, "at least one policy"),
     (dict(episodes=0), ValueError, "episodes must be >= 1"),
     (dict(episodes=1.5), TypeError, "episodes must be an integer"),
+    (dict(episodes=10**9), ValueError, "episodes must be <= "),
+    (dict(threads=10**4), ValueError, "threads must be <= "),
     (dict(rng="0"), TypeError, "rng must be"),
     (dict(estimator="kf"), ValueError, "estimator must be one of"),
     (dict(threads=0), ValueError, "threads must be >= 1"),
@@ -390,3 +392,19 @@ def test_ctrl_c_stops_a_local_sweep_and_keeps_the_finished_cells(tmp_path):
     assert word == "interrupted" and 0 < int(count) < 18
     assert len([f for f in os.listdir(tmp_path) if f.startswith("cell-")]) == int(count)
     assert [f for f in os.listdir(tmp_path) if f.startswith(".tmp-")] == []
+
+
+def test_without_dask_a_sweep_runs_here_and_a_cluster_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    monkeypatch.setitem(sys.modules, "dask", None)
+    ds = sasc.sweep(sasc.Problem.paper(), {"m": [0.3]}, ["lqr"], episodes=20, rng=0)
+    assert np.isfinite(ds.expected_cost.values).all()
+    with pytest.raises(ImportError, match=r"dask.distributed: pip install 'sasc\[distributed\]'"):
+        sasc.sweep(sasc.Problem.paper(), {"m": [0.3]}, ["lqr"], episodes=20, rng=0, scheduler="tcp://127.0.0.1:1")
+
+
+def test_import_sasc_needs_neither_dask_nor_xarray():
+    code = ("import sys\nfor m in ('xarray', 'dask', 'distributed', 'pandas'): sys.modules[m] = None\n"
+            "import sasc, sasc.plot, sasc.cli\nprint(sasc.solve(sasc.Problem.paper()).status)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and out.stdout.strip() == "converged", out.stderr
