@@ -34,7 +34,7 @@ import numpy as np
 from ._rng import seed_from
 from .monte_carlo import ESTIMATORS, MAX_EPISODES, MAX_THREADS, monte_carlo
 from .policy import Policy, lqr
-from .problem import Problem, Settings, _check_bool, _check_choice, _check_int, _check_real
+from .problem import _ARRAY_SHAPES, Problem, Settings, _check_bool, _check_choice, _check_int, _check_real
 from .solvers import ilqr, solve
 
 #: The policies named by a string: how each is solved from a cell's problem.
@@ -58,16 +58,12 @@ def _xarray() -> Any:
 
 # --- the grid ---------------------------------------------------------------------------------
 
-def _array_fields() -> set[str]:
-    return {f.name for f in dataclasses.fields(Problem) if f.name in ("x0", "M0", "G", "Q_w", "R_eta", "Q", "S")}
-
-
 def _check_key(key: Any) -> str:
     if not isinstance(key, str):
         raise TypeError(f"grid: field names must be strings, got {type(key).__name__}")
     own = {f.name for f in dataclasses.fields(Problem)} - {"settings"}
     settings = {f.name for f in dataclasses.fields(Settings)}
-    if key in _array_fields():
+    if key in _ARRAY_SHAPES:
         raise ValueError(f"grid: {key!r} is a matrix or vector; sweep a scalar field or one of "
                          f"{', '.join(sorted(SCALES))} (which scale the base problem's matrix)")
     if key not in own | settings | set(SCALES):
@@ -160,7 +156,7 @@ def _policies(policies: Any) -> list[tuple[str, Any]]:
             raise TypeError(f"policies: each must be one of {', '.join(POLICIES)} or a callable that builds a Policy "
                             f"from a problem, got {type(how).__name__}")
         if not isinstance(name, str) or not name:
-            raise TypeError(f"policies: a callable without a __name__ needs a name: pass a dict {{name: callable}}")
+            raise TypeError("policies: a callable without a __name__ needs a name: pass a dict {name: callable}")
         out.append((name, how))
     names = [n for n, _ in out]
     if len(set(names)) != len(names):
