@@ -482,7 +482,12 @@ def save(ds: Any, path: str | os.PathLike[str]) -> str:
 
     path = os.fspath(path)
     if path.endswith(".zarr"):
-        ds.to_zarr(path, mode="w")
+        try:
+            import zarr  # noqa: F401
+        except ImportError as exc:
+            raise ImportError(f"{path}: writing Zarr needs the zarr package (pip install zarr); any other name is "
+                              "written as NetCDF") from exc
+        ds.to_zarr(path, mode="w")  # a folder of chunks: not atomic as a whole
         return path
     atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="scipy"))
     return path

@@ -408,3 +408,10 @@ def test_import_sasc_needs_neither_dask_nor_xarray():
             "import sasc, sasc.plot, sasc.cli\nprint(sasc.solve(sasc.Problem.paper()).status)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and out.stdout.strip() == "converged", out.stderr
+
+
+def test_zarr_without_zarr_names_the_package(local, tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "zarr", None)
+    with pytest.raises(ImportError, match="needs the zarr package"):
+        sasc.save_sweep(local, tmp_path / "sweep.zarr")
+    assert not (tmp_path / "sweep.zarr").exists()
