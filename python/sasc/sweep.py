@@ -4,6 +4,11 @@ One cell of a sweep is (grid point, policy): build the point's problem (`problem
 solve for the policy, run its Monte Carlo (`sasc.monte_carlo`, in the C++ core with the GIL
 released). With ``client=None`` the cells run here, one after another, each Monte Carlo on all
 cores; with a `dask.distributed.Client` (or ``scheduler=`` an address) each cell is one Dask task.
+Locally, one cell at a time on all threads rather than a pool of one-thread cells: the Monte Carlo
+already runs 1.8 times as fast on two cores, and only the main thread sees Ctrl-C (a computation in
+another thread runs to its end), so the sequential loop stops within 0.1 s and a pool would not.
+The progress bar is tqdm in both cases: Dask's text progress bar blocks its caller until every
+future is done, and the loop here must write each cell to the store as it arrives.
 
 A cell's numbers depend only on (rng, cell index, policy name): its seed is drawn from
 ``numpy.random.SeedSequence(rng, spawn_key=(cell index, crc32(policy name)))``, and the Monte Carlo
