@@ -10,8 +10,10 @@ another thread runs to its end), so the sequential loop stops within 0.1 s and a
 The progress bar is tqdm in both cases: Dask's text progress bar blocks its caller until every
 future is done, and the loop here must write each cell to the store as it arrives.
 
-A cell's numbers depend only on (rng, cell index, policy name): its seed is drawn from
-``numpy.random.SeedSequence(rng, spawn_key=(cell index, crc32(policy name)))``, and the Monte Carlo
+A cell's numbers depend only on (rng, cell index, policy): its seed is drawn from
+``numpy.random.SeedSequence(rng, spawn_key=(cell index,))``, the same for every policy of the cell
+(common random numbers, as in `sasc compare`: the policies of a cell meet the same noise draws, so
+their differences are the policies', not the noise's), and the Monte Carlo
 is identical for any thread count, so the worker, the order of completion and the number of
 workers change nothing (tests compare a 2-worker LocalCluster with the local run bit for bit).
 
@@ -191,9 +193,10 @@ def _build(how: Any, problem: Problem, seed: int) -> tuple[Policy, str]:
     return made, status
 
 
-def cell_seed(rng: int, index: int, policy: str) -> int:
-    """The 64-bit seed of cell `index` under `policy`: from (rng, index, crc32(policy)) only."""
-    seq = np.random.SeedSequence(rng, spawn_key=(index, zlib.crc32(policy.encode("utf-8"))))
+def cell_seed(rng: int, index: int) -> int:
+    """The 64-bit seed of cell `index`, from (rng, index) only; every policy of the cell uses it
+    (common random numbers across policies)."""
+    seq = np.random.SeedSequence(rng, spawn_key=(index,))
     return int(seq.generate_state(1, dtype=np.uint64)[0])
 
 
@@ -314,7 +317,7 @@ def sweep(problem: Problem, grid: Any, policies: Any = POLICIES, *, episodes: in
     episodes : int
         Monte Carlo episodes per cell.
     rng : int or numpy.random.Generator
-        Root seed; cell i under policy p uses `cell_seed(rng, i, p)` for the solve and the episodes.
+        Root seed; every policy of cell i uses `cell_seed(rng, i)` for the solve and the episodes.
         A Generator is advanced by one draw (a new root each call): pass an int to resume a store.
     client : dask.distributed.Client, optional
         Run each cell as a Dask task on this client's cluster. ``scheduler=`` an address instead
@@ -398,7 +401,7 @@ def sweep(problem: Problem, grid: Any, policies: Any = POLICIES, *, episodes: in
     try:
         if client is None and scheduler is None:
             for i, name, how in todo:
-                finished(i, name, run_cell(problem, points[i], how, episodes, cell_seed(seed, i, name), options))
+                finished(i, name, run_cell(problem, points[i], how, episodes, cell_seed(seed, i), options))
                 if bar is not None:
                     bar.update(1)
         else:
@@ -430,7 +433,7 @@ def _run_dask(client: Any, scheduler: str | None, problem: Problem, points: list
         # scattered copy released by the first ("lost dependencies").
         where = {}
         for i, name, how in todo:
-            f = client.submit(run_cell, problem, points[i], how, episodes, cell_seed(seed, i, name), task_options,
+            f = client.submit(run_cell, problem, points[i], how, episodes, cell_seed(seed, i), task_options,
                               key=f"sasc-sweep-{fingerprint[:12]}-{i}-{zlib.crc32(name.encode('utf-8')):08x}",
                               pure=False, retries=2)
             where[f.key] = (i, name)

@@ -60,7 +60,7 @@ def test_a_cell_is_its_problem_policy_and_seed(local):
     problem = sasc.Problem.paper()
     point = {"m": 0.5, "Q_w_scale": 1000.0}
     index = 3  # (m = 0.5, Q_w_scale = 1000): the first key varies slowest
-    seed = sweep_module.cell_seed(3, index, "lqr")
+    seed = sweep_module.cell_seed(3, index)
     p = problem.replace(m=0.5, Q_w=1000.0 * problem.Q_w)
     assert sweep_module.cell_problem(problem, point) == p
     mc = sasc.monte_carlo(p, sasc.lqr(p).policy(p.N), EPISODES, seed, progress=False)
@@ -95,7 +95,7 @@ def test_explicit_points():
     assert dict(ds.sizes) == {"point": 2, "policy": 1}
     assert list(ds.m.values) == [0.2, 0.4] and list(ds.R.values) == [0.1, 0.5]
     p = sasc.Problem.paper().replace(m=0.4, R=0.5)
-    mc = sasc.monte_carlo(p, sasc.lqr(p).policy(p.N), 50, sweep_module.cell_seed(0, 1, "lqr"), progress=False)
+    mc = sasc.monte_carlo(p, sasc.lqr(p).policy(p.N), 50, sweep_module.cell_seed(0, 1), progress=False)
     assert float(ds.expected_cost.isel(point=1, policy=0)) == mc.mean
 
 
@@ -104,9 +104,16 @@ def test_same_seed_same_numbers_other_seed_other_numbers(local):
     same_numbers(local, again)  # and the thread count changes nothing
     other = sasc.sweep(sasc.Problem.paper(), GRID, POLICIES, episodes=EPISODES, rng=4)
     assert not np.array_equal(local.mean_finite.values, other.mean_finite.values)
-    # Seeds differ per cell and per policy, and depend on nothing else.
-    seeds = {sweep_module.cell_seed(3, i, p) for i in range(4) for p in POLICIES}
-    assert len(seeds) == 12 and sweep_module.cell_seed(3, 1, "lqr") == sweep_module.cell_seed(3, 1, "lqr")
+    # Seeds differ per cell, and depend on nothing else.
+    seeds = {sweep_module.cell_seed(3, i) for i in range(4)}
+    assert len(seeds) == 4 and sweep_module.cell_seed(3, 1) == sweep_module.cell_seed(3, 1)
+
+
+def test_the_policies_of_a_cell_meet_the_same_noise():
+    # Common random numbers: the same policy under two names gives the same numbers in every cell.
+    same = sasc.sweep(sasc.Problem.paper(), GRID, {"a": "lqr", "b": lambda p: sasc.lqr(p).policy(p.N)},
+                      episodes=EPISODES, rng=3)
+    np.testing.assert_array_equal(same.mean_finite.sel(policy="a").values, same.mean_finite.sel(policy="b").values)
 
 
 def test_callable_policy():
