@@ -89,9 +89,7 @@ def test_make_figures_regenerates_every_committed_figure():
     import subprocess
 
     root = os.path.join(os.path.dirname(__file__), "..", "..")
-    make = shutil.which("make")
-    if make is None:
-        pytest.skip("make is not installed")
+    make = shutil.which("make") or "make"  # `make test` runs this file: make is there
     env = {k: v for k, v in os.environ.items() if k != "MAKEFLAGS"}
     run = subprocess.run([make, "-C", root, "--no-print-directory", "-n", "figures", "FIGURES_DIR=FIG"], env=env,
                          capture_output=True, text=True, timeout=60)
@@ -104,3 +102,4 @@ def test_make_figures_regenerates_every_committed_figure():
     assert copied == committed
     assert set(FIGURES) <= set(copied)
     assert "sasc run --seed 0" in recipe and "sasc compare --seed 0" in recipe
+    assert "sasc sweep --config examples/sweep.toml" in recipe
