@@ -172,6 +172,21 @@ def _check_array(name: str, value: Any, shape: tuple[int | str, ...]) -> np.ndar
     return a
 
 
+def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The tables of a TOML file; invalid TOML, a file that is not UTF-8 and nesting too deep to
+    parse are a ValueError naming the file (problem files and sweep files alike)."""
+    path = os.fspath(path)
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML: the file is not UTF-8 ({exc})") from exc
+    except RecursionError:  # tomllib parses nested arrays and inline tables recursively
+        raise ValueError(f"{path}: arrays or inline tables nested too deeply to read") from None
+
+
 @dataclass(frozen=True)
 class Settings:
     """How the SASC iteration is run (section 3.4). The article gives none of these values.
@@ -480,16 +495,7 @@ class Problem:
     def from_toml(cls, path: str | os.PathLike[str]) -> "Problem":
         """Read a problem written by `to_toml` (missing keys take the paper's defaults)."""
         path = os.fspath(path)
-        try:
-            with open(path, "rb") as fh:
-                data = tomllib.load(fh)
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"{path}: not valid TOML: {exc}") from exc
-        except UnicodeDecodeError as exc:
-            raise ValueError(f"{path}: not valid TOML: the file is not UTF-8 ({exc})") from exc
-        except RecursionError:  # tomllib parses nested arrays and inline tables recursively
-            raise ValueError(f"{path}: arrays or inline tables nested too deeply to read") from None
-        return cls.from_dict(data, source=path)
+        return cls.from_dict(read_toml(path), source=path)
 
     def to_toml(self, path: str | os.PathLike[str]) -> None:
         """Write every field, atomically (a temporary file renamed into place)."""

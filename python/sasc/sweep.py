@@ -525,18 +525,10 @@ def read_config(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Read a sweep file (see examples/sweep.toml) into `sweep`'s keyword arguments plus the
     figure's ``x`` and ``y`` (None when absent). Unknown keys, wrong types and bad values are a
     ValueError naming the key and the file."""
-    from .problem import PRESETS, tomllib
+    from .problem import PRESETS, read_toml
 
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: not valid TOML: {exc}") from exc
-    except UnicodeDecodeError as exc:
-        raise ValueError(f"{path}: not valid TOML: the file is not UTF-8 ({exc})") from exc
-    except RecursionError:
-        raise ValueError(f"{path}: arrays or inline tables nested too deeply to read") from None
+    data = read_toml(path)
     unknown = set(data) - set(CONFIG_KEYS)
     if unknown:
         raise ValueError(f"{path}: unknown key(s): {', '.join(sorted(unknown))}")
