@@ -1,3 +1,4 @@
+import re
 import signal
 import subprocess
 import time
@@ -51,3 +52,16 @@ def signal_when_ready(args, delay=0.5, sig=signal.SIGINT, timeout=20):
                 proc.kill()
         out, err = proc.communicate()
     return proc.returncode, seconds, out, err
+
+
+def stopped_in(message):
+    """The iteration a solver's message says the run stopped in (1-based; 0 for iLQR's "before the
+    first iteration"), for the counting-rule tests of SASC, the estimator and iLQR/DDP."""
+    if "before the first iteration" in message:
+        return 0
+    for pattern in (r"diverged at iteration (\d+)", r"converged in (\d+) iterations", r"max_iter = (\d+)",
+                    r"ran (\d+) iterations"):
+        m = re.search(pattern, message)
+        if m:
+            return int(m.group(1))
+    raise AssertionError(f"no iteration named in {message!r}")

@@ -1,9 +1,8 @@
-import re
-
 import numpy as np
 import pytest
 
 import sasc
+from conftest import stopped_in
 
 
 def assert_finite(result):
@@ -74,17 +73,6 @@ def test_ddp_refuses_rk4_by_name(paper):
         sasc.ilqr(paper.replace(integrator="rk4"), second_order=True)
     with pytest.raises(TypeError, match="second_order must be True or False"):
         sasc.ilqr(paper, second_order=1)
-
-
-def stopped_in(message):
-    """The iteration a message says the run stopped in (1-based; 0 before the first)."""
-    if "before the first iteration" in message:
-        return 0
-    for pattern in (r"diverged at iteration (\d+)", r"converged in (\d+) iterations", r"max_iter = (\d+)"):
-        m = re.search(pattern, message)
-        if m:
-            return int(m.group(1))
-    raise AssertionError(f"no iteration named in {message!r}")
 
 
 @pytest.mark.parametrize(

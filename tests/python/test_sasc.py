@@ -1,9 +1,8 @@
-import re
-
 import numpy as np
 import pytest
 
 import sasc
+from conftest import stopped_in
 
 
 def rel_gradient_error(problem, v, h=1e-6):
@@ -358,16 +357,6 @@ def test_table_shows_the_status_not_a_cost_for_a_diverged_run(paper, changes):
     assert "expected cost" not in result.table()  # no SA estimate of eq. (25) from a failure
     converged = sasc.solve(paper).table().splitlines()[3]
     assert f"{sasc.solve(paper).cost:.4f}" in converged.split() and "(diverged)" not in converged
-
-
-def stopped_in(message):
-    """The iteration a message says the run stopped in (1-based)."""
-    for pattern in (r"diverged at iteration (\d+)", r"converged in (\d+) iterations", r"max_iter = (\d+)",
-                    r"ran (\d+) iterations"):
-        m = re.search(pattern, message)
-        if m:
-            return int(m.group(1))
-    raise AssertionError(f"no iteration named in {message!r}")
 
 
 @pytest.mark.parametrize(
