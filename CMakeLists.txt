@@ -53,6 +53,7 @@ set(SASC_CORE_SOURCES
   cpp/src/estimator.cpp
   cpp/src/lqr.cpp
   cpp/src/sasc.cpp
+  cpp/src/settings.cpp
   cpp/src/ilqr.cpp
   cpp/src/linear_model.cpp
   cpp/src/ekf.cpp

@@ -22,12 +22,6 @@
 
 namespace sasc {
 
-EstimatorKind parse_estimator_kind(const std::string& name) {
-  if (name == "sa") return EstimatorKind::kSa;
-  if (name == "ekf") return EstimatorKind::kEkf;
-  throw std::invalid_argument("estimator must be 'sa' or 'ekf', got '" + name + "'");
-}
-
 std::uint64_t episode_seed(std::uint64_t seed, long episode) noexcept {
   // Rng's constructor runs splitmix64 over this, so neighbouring episodes get unrelated streams.
   return seed ^ (0xD1B54A32D192ED03ULL * (static_cast<std::uint64_t>(episode) + 1));

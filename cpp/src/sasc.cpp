@@ -11,56 +11,6 @@
 
 namespace sasc {
 
-Variant parse_variant(const std::string& name) {
-  if (name == "stabilized") return Variant::kStabilized;
-  if (name == "open_loop") return Variant::kOpenLoop;
-  throw std::invalid_argument("variant must be 'stabilized' or 'open_loop', got '" + name + "'");
-}
-
-NoiseMode parse_noise_mode(const std::string& name) {
-  if (name == "none") return NoiseMode::kNone;
-  if (name == "common") return NoiseMode::kCommon;
-  if (name == "fresh") return NoiseMode::kFresh;
-  throw std::invalid_argument("noise must be 'none', 'common' or 'fresh', got '" + name + "'");
-}
-
-namespace {
-template <class Enum, std::size_t n>
-Enum parse_name(const char* what, const char* const (&names)[n], const std::string& name) {
-  std::string choices;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (name == names[i]) return static_cast<Enum>(i);
-    choices += std::string(i == 0 ? "'" : (i + 1 == n ? " or '" : ", '")) + names[i] + "'";
-  }
-  throw std::invalid_argument(std::string(what) + " must be " + choices + ", got '" + name + "'");
-}
-template <class Enum, std::size_t n>
-void require_enum(const char* what, const char* const (&names)[n], Enum value) {
-  if (static_cast<std::size_t>(value) < n) return;
-  std::string choices;
-  for (std::size_t i = 0; i < n; ++i) choices += std::string(i ? ", " : "") + names[i];
-  throw std::invalid_argument(std::string(what) + " must be one of " + choices + ", got the value " +
-                              std::to_string(static_cast<int>(value)));
-}
-}  // namespace
-
-StateEstimator parse_state_estimator(const std::string& name) {
-  return parse_name<StateEstimator>("estimator", kStateEstimatorNames, name);
-}
-
-InitialEstimate parse_initial_estimate(const std::string& name) {
-  return parse_name<InitialEstimate>("initial_estimate", kInitialEstimateNames, name);
-}
-
-const char* status_name(SascStatus s) {
-  switch (s) {
-    case SascStatus::kConverged: return "converged";
-    case SascStatus::kDiverged: return "diverged";
-    case SascStatus::kInterrupted: return "interrupted";
-    default: return "max_iterations";
-  }
-}
-
 void SascPass::resize(int N) {
   x_true.assign(N + 1, State::Zero());
   x_hat.assign(N + 1, State::Zero());

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "sasc/cartpole.hpp"
+#include "sasc/settings.hpp"
 #include "sasc/step_rule.hpp"
 #include "sasc/types.hpp"
 
@@ -68,13 +69,6 @@ struct EstimateRun {
   bool interrupted = false;  ///< `interrupt` returned true
   std::string message;
 };
-/// How xhat(0) is set. Names in enumerator order: kInitialEstimateNames.
-enum class InitialEstimate {
-  kPrior,     ///< xhat(0) = x0bar, the boundary condition of eq. (40)
-  kMeasured,  ///< xhat(0) is estimated from y(0) like every other k (SA step (31) or the EKF's update)
-};
-inline constexpr const char* kInitialEstimateNames[] = {"prior", "measured"};
-
 /// Runs the SA estimation of eqs. (29)-(32) alone on measured y and applied u until xhat moves less
 /// than eps. `initial` sets xhat(0): x0bar (eq. 40, the default) or an SA step on y(0).
 /// Throws std::invalid_argument naming the parameter: 1 <= N = u.size() <= estimator.horizon(),

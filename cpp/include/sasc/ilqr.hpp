@@ -15,18 +15,6 @@
 
 namespace sasc {
 
-struct IlqrSettings {
-  int max_iter = 200;      ///< 1 <= max_iter <= kMaxIterations
-  double tol = 1e-10;      ///< stop when max_k |feedforward step| < tol
-  double mu_init = 1e-6;   ///< initial regularisation added to Q_uu
-  double mu_max = 1e10;    ///< give up when the regularisation exceeds this (>= mu_init)
-  int line_search_steps = 20;  ///< step lengths 1, 1/2, ..., 2^-(steps-1); 1 <= steps <= 60
-  /// DDP: second derivatives of f in the backward pass (analytic, Euler integrator only).
-  bool second_order = false;
-  /// Polled once per iteration; when it returns true the solve stops with kInterrupted.
-  InterruptCheck interrupt;
-};
-
 /// iLQR on x(k+1) = f(x(k), u(k)) from x0bar with J = 0.5 x_N'S x_N + sum 0.5 x'Qx + R u^2.
 /// A descent method: only steps that lower J (finite) are accepted - or, once the predicted
 /// decrease is below 1e-12 of J, steps that leave J within 1e-12 of it - so every iterate it reports is

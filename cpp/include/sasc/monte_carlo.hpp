@@ -14,37 +14,9 @@
 #include "sasc/noise.hpp"
 #include "sasc/policy.hpp"
 #include "sasc/sasc.hpp"
+#include "sasc/settings.hpp"
 
 namespace sasc {
-
-enum class EstimatorKind {
-  kSa,   ///< the SA estimator of eqs. (29)-(32) at its fixed point: xhat(k) = argmin J_sse
-  kEkf,  ///< extended Kalman filter
-};
-EstimatorKind parse_estimator_kind(const std::string& name);
-
-/// Caps on one run, refused before anything is allocated: episodes (each keeps 18 bytes of results,
-/// 1.8 GB at the cap, and takes about 10 us per 100 steps) and worker threads.
-inline constexpr long kMaxEpisodes = 100'000'000;
-inline constexpr int kMaxThreads = 256;
-
-struct MonteCarloSettings {
-  long episodes = 10000;
-  long first_episode = 0;  ///< index of the first episode (for running a long study in batches)
-  std::uint64_t seed = 0;
-  int threads = 1;
-  bool noise = true;
-  bool random_x0 = false;               ///< x(0) ~ N(x0bar, M0), eq. (24)
-  double fall_limit = 1.5707963267948966;  ///< an episode "fell" if |theta| exceeds this [rad]
-  double explode = 1e10;                ///< |state| beyond this counts as non-finite
-  EstimatorKind estimator = EstimatorKind::kSa;
-  /// Polled by the calling thread about every 50 ms while the workers run (and then `progress` is
-  /// called with the episodes finished so far). When it returns true the workers stop within a few
-  /// thousand time steps and the result comes back with `interrupted` set. With neither set and
-  /// threads = 1 the episodes run in the calling thread.
-  InterruptCheck interrupt;
-  std::function<void(long)> progress;
-};
 
 /// Per-episode results and fixed-order sums over the finite episodes.
 struct MonteCarloResult {

@@ -18,6 +18,7 @@
 #include "sasc/estimator.hpp"
 #include "sasc/lqr.hpp"
 #include "sasc/noise.hpp"
+#include "sasc/settings.hpp"
 #include "sasc/step_rule.hpp"
 #include "sasc/types.hpp"
 
@@ -36,62 +37,6 @@ struct SascProblem {
   /// layer's S = None, solved once in the solver instead of once more before it.
   bool S_from_dare = false;
 };
-
-enum class Variant {
-  kStabilized,  ///< u(k) = v(k) - K xhat(k), K the DARE gain at the upright equilibrium; SA steps on v
-  kOpenLoop,    ///< the paper's variable: SA steps on the force sequence u(k) itself (with the step rule set)
-};
-Variant parse_variant(const std::string& name);
-
-/// Where the "real" output data y comes from in each iteration.
-enum class NoiseMode {
-  kNone,    ///< noise-free plant: w = 0, eta = 0, x(0) = x0bar
-  kCommon,  ///< one seeded realisation reused in every iteration (common random numbers)
-  kFresh,   ///< a new realisation each iteration: SA on the expected cost of eq. (25)
-};
-NoiseMode parse_noise_mode(const std::string& name);
-
-/// The state estimator inside the iteration (step 1-3 of section 3.4). The names, in enumerator
-/// order, are kStateEstimatorNames: the Python layer reads its choices from there.
-enum class StateEstimator {
-  kSa,   ///< the paper's SA estimator, eqs. (29)-(32): one step (31) on J_sse per k and iteration
-  kEkf,  ///< extended Kalman filter: xhat(k) filtered from y(0..k) and the applied u(0..k-1)
-};
-inline constexpr const char* kStateEstimatorNames[] = {"sa", "ekf"};
-StateEstimator parse_state_estimator(const std::string& name);
-
-InitialEstimate parse_initial_estimate(const std::string& name);
-
-struct SascSettings {
-  Variant variant = Variant::kStabilized;
-  StepRule step_rule = StepRule::kNewton;       ///< control update (46)
-  StepRule estimator_rule = StepRule::kNewton;  ///< state-estimate update (31)
-  StateEstimator estimator = StateEstimator::kSa;
-  InitialEstimate initial_estimate = InitialEstimate::kPrior;  ///< eq. (40)
-  GainSequence a1;  ///< estimator gain, eq. (31)
-  GainSequence a2;  ///< control gain, eq. (46)
-  AdamParams adam;
-  /// Anderson acceleration of the control iteration: the next v combines the last
-  /// `anderson_depth` + 1 iterates and their steps (eq. 46) by least squares, 0 <= depth <= 8;
-  /// 0 takes the plain steps. Used where the iteration is a fixed map (noise none or common,
-  /// step rule newton or gradient); with fresh noise or Adam the plain steps are taken.
-  int anderson_depth = 5;
-  double eps = 1e-8;
-  int max_iter = 500;
-  NoiseMode noise = NoiseMode::kCommon;
-  bool random_x0 = false;  ///< draw x(0) from N(x0bar, M0) (eq. 24) instead of the mean
-  std::uint64_t seed = 0;
-  /// A state, output, control or control-parameter entry beyond this magnitude counts as
-  /// diverged; a costate or gradient entry beyond its square.
-  double explode = 1e10;
-  /// Polled once per iteration; when it returns true the solve stops with kInterrupted.
-  InterruptCheck interrupt;
-};
-
-/// kInterrupted: the `interrupt` check asked to stop; the result is the last iterate. The Python
-/// bindings turn it into KeyboardInterrupt, so a Python result never carries it.
-enum class SascStatus { kConverged, kMaxIterations, kDiverged, kInterrupted };
-const char* status_name(SascStatus s);
 
 /// One iteration's numbers.
 struct IterationRecord {
