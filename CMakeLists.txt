@@ -50,15 +50,11 @@ set(SASC_CORE_SOURCES
   cpp/src/cartpole.cpp
   cpp/src/noise.cpp
   cpp/src/step_rule.cpp
-  cpp/src/estimator.cpp
-  cpp/src/lqr.cpp
-  cpp/src/sasc.cpp
+  cpp/src/anderson.cpp
   cpp/src/settings.cpp
-  cpp/src/ilqr.cpp
   cpp/src/linear_model.cpp
-  cpp/src/ekf.cpp
-  cpp/src/policy.cpp
   cpp/src/monte_carlo.cpp
+  cpp/src/instances/cartpole.cpp
 )
 function(sasc_add_core name)
   add_library(${name} STATIC ${SASC_CORE_SOURCES})

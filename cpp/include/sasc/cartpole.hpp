@@ -3,12 +3,27 @@
 /// The inverted pendulum on a cart, paper eqs. (1)-(20): continuous dynamics, its discretisation
 /// (Euler as in eqs. 15-18, or classical RK4), analytic Jacobians and the output map.
 
+#include <cmath>
 #include <string>
 
+#include "sasc/model.hpp"
 #include "sasc/trig.hpp"
 #include "sasc/types.hpp"
 
 namespace sasc {
+
+/// The cart-pole's sizes and types: x = (theta, theta_dot, x_cart, x_cart_dot), eq. (13); one
+/// force u; y = (theta, x_cart), eq. (20). The names below are the cart-pole's (its tests, its
+/// bindings); the solvers use their Model's own.
+using CartPoleTypes = ModelTypes<4, 1, 2>;
+inline constexpr int kNx = CartPoleTypes::kNx;
+inline constexpr int kNy = CartPoleTypes::kNy;
+using State = CartPoleTypes::State;
+using Output = CartPoleTypes::Output;
+using MatXX = CartPoleTypes::MatXX;
+using MatYY = CartPoleTypes::MatYY;
+using MatYX = CartPoleTypes::MatYX;
+using RowX = CartPoleTypes::MatUX;
 
 enum class Integrator { kEuler, kRk4 };
 
@@ -26,15 +41,45 @@ struct CartPoleParams {
   Integrator integrator = Integrator::kEuler;
 };
 
-/// Cart-pole model. Validated once in the constructor; evaluation neither allocates nor throws.
-class CartPole {
+/// Cart-pole model, a model of model.hpp's concept. Validated once in the constructor; evaluation
+/// neither allocates nor throws.
+class CartPole : public CartPoleTypes {
  public:
+  /// The paper's Table 1 and Table 2 values.
+  CartPole() : CartPole(CartPoleParams{}) {}
   /// Throws std::invalid_argument naming the first parameter that is not finite and > 0 (or an
   /// integrator that is not an enumerator). Evaluation can still overflow for huge but finite
   /// states, controls or parameters: the results are then not finite, and callers check them.
   explicit CartPole(const CartPoleParams& params);
 
   const CartPoleParams& params() const noexcept { return p_; }
+
+  // The model concept (model.hpp).
+  static constexpr int nx() noexcept { return kNx; }
+  static constexpr int nu() noexcept { return kNu; }
+  static constexpr int ny() noexcept { return kNy; }
+  std::string name() const { return "cartpole"; }
+  static constexpr bool linear_output() noexcept { return true; }
+  static State x_eq() noexcept { return State::Zero(); }  ///< upright, at rest
+  static Control u_eq() noexcept { return Control::Zero(); }
+  State step(const State& x, const Control& u) const noexcept { return step(x, u(0)); }
+  void step_jacobians(const State& x, const Control& u, State& next, MatXX& A, MatXU& B) const noexcept {
+    step_jacobians(x, u(0), next, A, B);
+  }
+  void step_pair(const State& xa, const State& xb, const Control& u, State& fa, State& fb) const noexcept {
+    step_pair(xa, xb, u(0), fa, fb);
+  }
+  void step_pair_jacobians(const State& xa, const State& xb, const Control& u, State& fa, State& fb, MatXX& Ab,
+                           MatXU& Bb) const noexcept {
+    step_pair_jacobians(xa, xb, u(0), fa, fb, Ab, Bb);
+  }
+  static MatYX output_jacobian(const State&) noexcept { return output_jacobian(); }
+  /// Second derivatives for DDP: the Euler map's (euler_curvature); none for RK4.
+  bool has_curvature() const noexcept { return p_.integrator == Integrator::kEuler; }
+  /// Qxx += sum_i Vx(i) d2f_i/dx2, Qux += sum_i Vx(i) d2f_i/du dx (Quu: d2f/du2 = 0); Euler only.
+  void add_curvature(const State& x, const Control& u, const State& Vx, MatXX& Qxx, MatUX& Qux, MatUU& Quu) const;
+  /// Monte Carlo's "fell": |theta| beyond the limit.
+  static bool fallen(const State& x, double limit) noexcept { return std::abs(x(0)) > limit; }
 
   /// Right-hand side of eq. (13).
   State continuous(const State& x, double u) const noexcept;

@@ -9,28 +9,32 @@
 #include <string>
 #include <vector>
 
-#include "sasc/cartpole.hpp"
-#include "sasc/sasc.hpp"
+#include "sasc/model.hpp"
+#include "sasc/problem.hpp"
+#include "sasc/settings.hpp"
 #include "sasc/types.hpp"
 
 namespace sasc {
 
-/// iLQR on x(k+1) = f(x(k), u(k)) from x0bar with J = 0.5 x_N'S x_N + sum 0.5 x'Qx + R u^2.
+/// iLQR on x(k+1) = f(x(k), u(k)) from x0bar with the quadratic cost of problem.hpp (eqs. 41-42).
 /// A descent method: only steps that lower J (finite) are accepted - or, once the predicted
 /// decrease is below 1e-12 of J, steps that leave J within 1e-12 of it - so every iterate it reports is
 /// finite; "diverged" means no descent could be found even with the largest regularisation, or
 /// the initial rollout was not finite.
+template <class Model>
 class IlqrSolver {
  public:
+  SASC_MODEL_TYPES(Model);
   /// Uses the model, x0bar, N, Q, R and S of `problem` (the noise fields are not used). Throws
-  /// std::invalid_argument naming the parameter (1 <= N <= kMaxHorizon, Q, S PSD, R > 0, settings).
-  IlqrSolver(const SascProblem& problem, const IlqrSettings& settings = {});
+  /// std::invalid_argument naming the parameter (1 <= N <= kMaxHorizon, Q, S PSD, R positive
+  /// definite, settings; second_order needs a model with second derivatives).
+  explicit IlqrSolver(const SascProblem<Model>& problem, const IlqrSettings& settings = {});
 
-  /// Starts from u_init (size N, finite) or, when null, from the rollout of the upright LQR policy
-  /// u = -K x (std::invalid_argument if that Riccati equation did not converge). When the initial
-  /// rollout is not finite the status is kDiverged with no iterate: x, u, K are zeros, cost +inf,
-  /// iterations 0 and cost_history empty. Otherwise x, u, K and cost are the last accepted, finite
-  /// iterate, and cost == cost_history().back().
+  /// Starts from u_init (N nu entries, time-major, finite) or, when null, from the rollout of the
+  /// equilibrium LQR policy u = u_eq - K (x - x_eq) (std::invalid_argument if that Riccati
+  /// equation did not converge). When the initial rollout is not finite the status is kDiverged
+  /// with no iterate: x, u, K are zeros, cost +inf, iterations 0 and cost_history empty. Otherwise
+  /// x, u, K and cost are the last accepted, finite iterate, and cost == cost_history().back().
   ///
   /// Counting: an iteration is the search for one accepted step (the backward pass and the line
   /// search, retried with a tenfold regularisation until a step is accepted, none above tol is
@@ -42,9 +46,10 @@ class IlqrSolver {
   SascStatus solve(const Eigen::VectorXd* u_init = nullptr);
 
   const Trajectory<State>& x() const noexcept { return x_; }
+  /// The controls, N nu entries, time-major.
   const Eigen::VectorXd& u() const noexcept { return u_; }
-  /// Time-varying feedback gains: u = u(k) + K(k) (x - x(k)); row k of an N x 4 matrix.
-  const Trajectory<RowX>& K() const noexcept { return Kfb_; }
+  /// Time-varying feedback gains (nu, nx): u = u(k) + K(k) (x - x(k)).
+  const Trajectory<MatUX>& K() const noexcept { return Kfb_; }
   /// J of the returned iterate; +inf when there is none (the initial rollout overflowed).
   double cost() const noexcept { return cost_; }
   /// Iterations started (see solve() for the counting rule).
@@ -56,22 +61,24 @@ class IlqrSolver {
 
  private:
   double rollout(const Eigen::VectorXd& u, Trajectory<State>& x) const;
-  /// A, B (and the curvature for DDP) of f along x_, u_.
+  /// A, B of f along x_, u_.
   void linearize();
   /// Writes the gains into Kfb_new_, kff_; returns -1 on success, else the time step k at which
-  /// Q_uu + mu was not positive and finite (N: the value function became non-finite).
+  /// Q_uu + mu was not positive definite and finite (N: the value function became non-finite).
   int backward(double mu);
+  Control control_at(const Eigen::VectorXd& u, int k) const {
+    return Eigen::Map<const Control>(u.data() + Eigen::Index(k) * problem_.model.nu(), problem_.model.nu());
+  }
 
-  SascProblem problem_;
+  SascProblem<Model> problem_;
   IlqrSettings settings_;
-  CartPole model_;
-  RowX K_lqr_;
+  QuadraticCost<Model> objective_;
+  MatUX K_lqr_;
   bool lqr_ok_ = false;  ///< the DARE for K_lqr_ converged
   Trajectory<State> x_, x_new_;
   Trajectory<MatXX> A_, A_new_;
-  Trajectory<State> B_, B_new_;
-  Trajectory<CartPole::EulerCurvature> H_, H_new_;  ///< DDP only
-  Trajectory<RowX> Kfb_, Kfb_new_;
+  Trajectory<MatXU> B_, B_new_;
+  Trajectory<MatUX> Kfb_, Kfb_new_;
   Eigen::VectorXd u_, u_new_, kff_;
   double dV1_ = 0.0, dV2_ = 0.0;
   double cost_ = std::numeric_limits<double>::infinity();

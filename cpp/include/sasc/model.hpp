@@ -77,6 +77,17 @@ struct ModelTypes {
   using MatXY = typename Model::MatXY;           \
   using MatYY = typename Model::MatYY
 
+/// An uninitialised vector or matrix of type Mat with the given run-time size; a fixed-size type
+/// ignores it. (Never `Mat(n)`: for a 1-vector Eigen reads the n as the value.)
+template <class Mat>
+SASC_ALWAYS_INLINE Mat sized(Eigen::Index rows, Eigen::Index cols = 1) {
+  if constexpr (Mat::SizeAtCompileTime == Eigen::Dynamic) {
+    return Mat(rows, cols);
+  } else {
+    return Mat();
+  }
+}
+
 namespace detail {
 template <class M, class = void>
 struct HasStepPair : std::false_type {};

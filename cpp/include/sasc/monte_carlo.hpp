@@ -13,36 +13,38 @@
 #include "sasc/estimator.hpp"
 #include "sasc/noise.hpp"
 #include "sasc/policy.hpp"
-#include "sasc/sasc.hpp"
+#include "sasc/problem.hpp"
 #include "sasc/settings.hpp"
 
 namespace sasc {
 
 /// Per-episode results and fixed-order sums over the finite episodes.
+template <class Model>
 struct MonteCarloResult {
   Eigen::VectorXd cost;      ///< realised cost of eq. (25)'s integrand on the true state; +inf if non-finite
   Eigen::VectorXd est_rmse;  ///< RMS over k and components of xhat - x; +inf if non-finite
   std::vector<std::uint8_t> fell, finite;
-  Trajectory<State> sum_x, sum_x2;  ///< sums over finite episodes of x(k) and x(k)^2 (N+1 entries)
-  Eigen::VectorXd sum_u, sum_u2;    ///< sums of u(k) and u(k)^2 (N entries)
+  Trajectory<typename Model::State> sum_x, sum_x2;  ///< sums over finite episodes of x(k) and x(k)^2 (N+1 entries)
+  Eigen::VectorXd sum_u, sum_u2;  ///< sums of u(k) and u(k)^2 (N nu entries, time-major)
   long finite_count = 0;
   bool interrupted = false;  ///< `interrupt` returned true: the numbers are incomplete, use none of them
 };
 
 /// Bytes a run holds at its peak, besides the caller's copies of the results: the per-episode
 /// results, the sums of the chunks in flight (at most 2 per thread) and each thread's buffers.
-double monte_carlo_memory_bytes(int N, long episodes, int threads) noexcept;
+double monte_carlo_memory_bytes(int N, long episodes, int threads, int nx, int nu) noexcept;
 
 /// The seed of episode i's noise stream.
 std::uint64_t episode_seed(std::uint64_t seed, long episode) noexcept;
 
 /// Runs `settings.episodes` episodes of N steps with policy(k, xhat) in the loop. `problem` gives
-/// x0bar, N, Q, R, S (the cost) and the noise; `model` is the plant and the estimator's model.
+/// the model (the plant and the estimator's model), x0bar, N, the cost (Q, R, S) and the noise.
 /// Throws std::invalid_argument on a bad policy or settings (episodes, threads beyond the caps),
 /// std::runtime_error when a worker thread cannot be started (after stopping and joining those that
-/// did) and std::bad_alloc when memory runs out; it never terminates the process.
+/// did) and std::bad_alloc when memory runs out; an exception of a run-time model's functions
+/// stops the run and propagates; it never terminates the process.
 template <class Model>
-MonteCarloResult run_monte_carlo(const Model& model, const SascProblem& problem, const AffinePolicy& policy,
-                                 const MonteCarloSettings& settings);
+MonteCarloResult<Model> run_monte_carlo(const SascProblem<Model>& problem, const AffinePolicy<Model>& policy,
+                                        const MonteCarloSettings& settings);
 
 }  // namespace sasc

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <cstdint>
 
-#include "sasc/cartpole.hpp"
+#include "sasc/model.hpp"
 #include "sasc/types.hpp"
 
 namespace sasc {
@@ -90,67 +90,99 @@ class Rng {
   std::uint64_t s_[4];
 };
 
-/// Covariances and the noise input matrix of eqs. (21)-(24).
+namespace detail {
+/// s I for a fixed-size square matrix type; an empty matrix for a run-time-sized one (whose size
+/// only the model knows): the defaults of NoiseParams.
+template <class Mat>
+Mat default_scaled_identity(double s) {
+  if constexpr (Mat::RowsAtCompileTime == Eigen::Dynamic) {
+    return Mat();
+  } else {
+    return s * Mat::Identity();
+  }
+}
+}  // namespace detail
+
+/// Covariances and the noise input matrix of eqs. (21)-(24); for fixed-size models the defaults are
+/// Table 2's values (G = I, which the paper does not give).
+template <class Model>
 struct NoiseParams {
-  MatXX G = MatXX::Identity();             ///< process-noise input matrix (not given in the paper)
-  MatXX Q_w = 1e-5 * MatXX::Identity();    ///< covariance of w(k), Table 2
-  MatYY R_eta = 1e-5 * MatYY::Identity();  ///< covariance of eta(k), Table 2
-  MatXX M0 = 0.2 * MatXX::Identity();      ///< covariance of x(0), Table 2
+  SASC_MODEL_TYPES(Model);
+  MatXX G = detail::default_scaled_identity<MatXX>(1.0);       ///< process-noise input matrix (not given in the paper)
+  MatXX Q_w = detail::default_scaled_identity<MatXX>(1e-5);    ///< covariance of w(k), Table 2
+  MatYY R_eta = detail::default_scaled_identity<MatYY>(1e-5);  ///< covariance of eta(k), Table 2
+  MatXX M0 = detail::default_scaled_identity<MatXX>(0.2);      ///< covariance of x(0), Table 2
 };
 
 /// Validated noise model with the square-root factors used for sampling.
+template <class Model>
 class NoiseModel {
  public:
+  SASC_MODEL_TYPES(Model);
   /// Throws std::invalid_argument: G finite; Q_w positive semi-definite; R_eta and M0 positive
-  /// definite (both are inverted by the estimator, eq. 29).
-  explicit NoiseModel(const NoiseParams& params);
-  const NoiseParams& params() const noexcept { return p_; }
-  State sample_w(Rng& rng) const noexcept {
-    State z;
-    rng.normals(z.data(), kNx);
+  /// definite (both are inverted by the estimator, eq. 29); the sizes nx and ny of the model.
+  NoiseModel(const NoiseParams<Model>& params, int nx, int ny);
+  const NoiseParams<Model>& params() const noexcept { return p_; }
+  State sample_w(Rng& rng) const {
+    State z = sized<State>(nx_);
+    rng.normals(z.data(), nx_);
     return Lw_ * z;
   }
-  /// G w(k) through the one factor G L_w, and then eta(k + 1), in one block of six normals (the
-  /// Monte Carlo episodes use it; the SASC draw keeps w itself).
-  void sample_Gw_eta(Rng& rng, State& Gw, Output& eta) const noexcept {
-    Eigen::Matrix<double, kNx + kNy, 1> z;
-    rng.normals(z.data(), kNx + kNy);
-    Gw.noalias() = GLw_ * z.head<kNx>();
-    eta.noalias() = Leta_ * z.tail<kNy>();
+  /// G w(k) through the one factor G L_w, and then eta(k + 1), in one block of nx + ny normals
+  /// (the Monte Carlo episodes use it; the SASC draw keeps w itself).
+  void sample_Gw_eta(Rng& rng, State& Gw, Output& eta) const {
+    if constexpr (Model::kFixedSize) {
+      Eigen::Matrix<double, Model::kNx + Model::kNy, 1> z;
+      rng.normals(z.data(), Model::kNx + Model::kNy);
+      Gw.noalias() = GLw_ * z.template head<Model::kNx>();
+      eta.noalias() = Leta_ * z.template tail<Model::kNy>();
+    } else {
+      Eigen::VectorXd z(nx_ + ny_);
+      rng.normals(z.data(), nx_ + ny_);
+      Gw.noalias() = GLw_ * z.head(nx_);
+      eta.noalias() = Leta_ * z.tail(ny_);
+    }
   }
-  Output sample_eta(Rng& rng) const noexcept {
-    Output z;
-    rng.normals(z.data(), kNy);
+  Output sample_eta(Rng& rng) const {
+    Output z = sized<Output>(ny_);
+    rng.normals(z.data(), ny_);
     return Leta_ * z;
   }
-  State sample_x0(const State& x0bar, Rng& rng) const noexcept;
+  State sample_x0(const State& x0bar, Rng& rng) const;
 
  private:
-  NoiseParams p_;
+  NoiseParams<Model> p_;
+  int nx_, ny_;
   MatXX Lw_, L0_, GLw_;
   MatYY Leta_;
 };
 
 /// One realisation of the noise over a horizon N: x(0), w(0..N-1), eta(0..N).
+template <class Model>
 struct NoiseDraw {
-  State x0 = State::Zero();
+  SASC_MODEL_TYPES(Model);
+  State x0;
   Trajectory<State> w;
   Trajectory<Output> eta;
 
-  /// Sizes w and eta for horizon N; throws std::invalid_argument unless 1 <= N <= kMaxHorizon.
-  void resize(int N);
+  /// Sizes w and eta for horizon N and the model's nx, ny; throws std::invalid_argument unless
+  /// 1 <= N <= kMaxHorizon.
+  void resize(int N, int nx, int ny);
   /// Fills every entry from `rng` in a fixed order: x(0) (when random_x0), then w(k), eta(k) for k = 0..N.
-  void draw(const NoiseModel& noise, const State& x0bar, bool random_x0, Rng& rng);
+  void draw(const NoiseModel<Model>& noise, const State& x0bar, bool random_x0, Rng& rng);
   /// The noise-free realisation: x(0) = x0bar, w = 0, eta = 0.
   void clear(const State& x0bar);
 };
 
-/// Open-loop simulation of eqs. (21)-(22) under the control sequence u (size N) with the given
-/// noise realisation; writes x (N+1 states) and y (N+1 outputs). Throws std::invalid_argument
-/// when the sizes of u, draw.w and draw.eta disagree or u, G or x(0) are not finite. The
-/// trajectory is the raw model output: it is not finite when the model overflows (callers check).
-void simulate(const CartPole& model, const MatXX& G, const NoiseDraw& draw, const Eigen::Ref<const Eigen::VectorXd>& u,
-              Trajectory<State>& x, Trajectory<Output>& y);
+/// Open-loop simulation of eqs. (21)-(22) under the control sequence u (N nu entries, time-major)
+/// with the given noise realisation; writes x (N+1 states) and y (N+1 outputs). Throws
+/// std::invalid_argument when the sizes of u, draw.w and draw.eta disagree or u, G or x(0) are not
+/// finite. The trajectory is the raw model output: it is not finite when the model overflows
+/// (callers check).
+template <class Model>
+void simulate(const Model& model, const typename Model::MatXX& G, const NoiseDraw<Model>& draw,
+              const Eigen::Ref<const Eigen::VectorXd>& u, Trajectory<typename Model::State>& x,
+              Trajectory<typename Model::Output>& y);
 
 inline void Rng::normals(double* out, int n) noexcept {
   std::uint64_t s0 = s_[0], s1 = s_[1], s2 = s_[2], s3 = s_[3];

@@ -1,24 +1,56 @@
 #pragma once
 /// \file policy.hpp
 /// A control policy on the state estimate: u(k) = u_ff(k) + K(k) (xhat(k) - x_ref(k)). It covers
-/// every solver's result: LQR (u_ff = 0, K = -K_lqr, x_ref = 0), SASC stabilized (u_ff = v,
-/// K = -K_lqr), SASC open loop (u_ff = u, K = 0) and iLQR (u_ff = u_nom, K = K(k), x_ref = x_nom).
+/// every solver's result: LQR (u_ff = u_eq, K = -K_lqr, x_ref = x_eq), SASC stabilized (u_ff = v + u_eq,
+/// K = -K_lqr, x_ref = x_eq), SASC open loop (u_ff = u, K = 0) and iLQR (u_ff = u_nom, K = K(k),
+/// x_ref = x_nom).
 
 #include <Eigen/Core>
+#include <stdexcept>
+#include <string>
 
+#include "sasc/model.hpp"
 #include "sasc/types.hpp"
+#include "sasc/validate.hpp"
 
 namespace sasc {
 
+template <class Model>
 struct AffinePolicy {
-  Eigen::VectorXd u_ff;     ///< feedforward, N entries
-  Trajectory<RowX> K;       ///< feedback gains, N rows
+  SASC_MODEL_TYPES(Model);
+  Eigen::VectorXd u_ff;     ///< feedforward, N nu entries, time-major (u_ff(k nu + j))
+  Trajectory<MatUX> K;      ///< feedback gains, N matrices (nu, nx)
   Trajectory<State> x_ref;  ///< reference states, N entries
 
-  int horizon() const noexcept { return static_cast<int>(u_ff.size()); }
-  double operator()(int k, const State& xhat) const noexcept { return u_ff(k) + K[k].dot(xhat - x_ref[k]); }
-  /// Throws std::invalid_argument unless all parts have N entries and are finite.
-  void validate(int N) const;
+  int horizon() const noexcept { return static_cast<int>(K.size()); }
+  Control operator()(int k, const State& xhat) const {
+    const Eigen::Index nu = K[k].rows();
+    if constexpr (Model::kNu == 1) {
+      Control u;
+      u(0) = u_ff(k) + K[k].row(0).dot(xhat - x_ref[k]);
+      return u;
+    } else {
+      Control u = Eigen::Map<const Control>(u_ff.data() + k * nu, nu);
+      u.noalias() += K[k] * (xhat - x_ref[k]);
+      return u;
+    }
+  }
+  /// Throws std::invalid_argument unless all parts have N entries of the model's sizes and are finite.
+  void validate(int N, int nx, int nu) const {
+    const auto n = [](auto size) { return std::to_string(size); };
+    if (static_cast<int>(K.size()) != N) throw std::invalid_argument("policy K must have " + n(N) + " rows, got " + n(K.size()));
+    if (u_ff.size() != Eigen::Index(N) * nu)
+      throw std::invalid_argument("policy u_ff must have " + n(Eigen::Index(N) * nu) + " entries, got " + n(u_ff.size()));
+    if (static_cast<int>(x_ref.size()) != N)
+      throw std::invalid_argument("policy x_ref must have " + n(N) + " rows, got " + n(x_ref.size()));
+    require_finite("policy u_ff", u_ff);
+    for (int k = 0; k < N; ++k) {
+      require_shape("policy K", K[k], nu, nx);
+      require_shape("policy x_ref", x_ref[k], nx, 1);
+      require_finite("policy K", K[k]);
+      require_finite("policy x_ref", x_ref[k]);
+    }
+  }
 };
 
 }  // namespace sasc

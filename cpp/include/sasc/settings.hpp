@@ -56,6 +56,9 @@ StateEstimator parse_state_estimator(const std::string& name);
 
 InitialEstimate parse_initial_estimate(const std::string& name);
 
+/// Largest Anderson depth accepted (the small normal equations have this fixed maximum size).
+inline constexpr int kMaxAndersonDepth = 8;
+
 struct SascSettings {
   Variant variant = Variant::kStabilized;
   StepRule step_rule = StepRule::kNewton;       ///< control update (46)

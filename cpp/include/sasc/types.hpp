@@ -1,6 +1,7 @@
 #pragma once
 /// \file types.hpp
-/// Fixed-size Eigen aliases for the cart-pole's dimensions, used everywhere in the core.
+/// What every part of the core shares: the forced-inline marker, trajectories of fixed-size Eigen
+/// vectors and the interrupt check. Each model's own types come from ModelTypes (model.hpp).
 
 #include <Eigen/Core>
 #include <functional>
@@ -15,18 +16,6 @@
 #endif
 
 namespace sasc {
-
-/// State dimension: x = (theta, theta_dot, x_cart, x_cart_dot), paper eq. (13).
-inline constexpr int kNx = 4;
-/// Output dimension: y = (theta, x_cart), paper eq. (20).
-inline constexpr int kNy = 2;
-
-using State = Eigen::Matrix<double, kNx, 1>;
-using Output = Eigen::Matrix<double, kNy, 1>;
-using MatXX = Eigen::Matrix<double, kNx, kNx>;
-using MatYY = Eigen::Matrix<double, kNy, kNy>;
-using MatYX = Eigen::Matrix<double, kNy, kNx>;
-using RowX = Eigen::Matrix<double, 1, kNx>;
 
 /// Aligned std::vector for fixed-size Eigen members (one entry per time step).
 template <class T>

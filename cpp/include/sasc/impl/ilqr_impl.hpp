@@ -1,136 +1,154 @@
-#include "sasc/ilqr.hpp"
+#pragma once
+// Definitions of ilqr.hpp's templates; included by instantiate.hpp only.
 
+#include <Eigen/Cholesky>
 #include <chrono>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 
+#include "sasc/ilqr.hpp"
 #include "sasc/lqr.hpp"
 #include "sasc/validate.hpp"
 
 namespace sasc {
 
-IlqrSolver::IlqrSolver(const SascProblem& problem, const IlqrSettings& settings)
-    : problem_(problem), settings_(settings), model_(problem.model) {
-  require_horizon("N", problem_.N);
-  require_finite("x0", problem_.x0bar);
-  require_positive("R", problem_.R);
-  require_covariance("Q", problem_.Q, kNx, false);
-  if (!problem_.S_from_dare) require_covariance("S", problem_.S, kNx, false);
+template <class Model>
+IlqrSolver<Model>::IlqrSolver(const SascProblem<Model>& problem, const IlqrSettings& settings)
+    : problem_(problem), settings_(settings), objective_(problem.cost()) {
+  validate_problem(problem_);
+  const Model& model = problem_.model;
+  const int nx = model.nx(), nu = model.nu();
   require_iterations("max_iter", settings_.max_iter);
   require_positive("tol", settings_.tol);
   require_positive("mu_init", settings_.mu_init);
   require_positive("mu_max", settings_.mu_max);
   if (settings_.mu_max < settings_.mu_init) throw std::invalid_argument("mu_max must be >= mu_init");
   require_in_range("line_search_steps", settings_.line_search_steps, 1, 60);
-  if (settings_.second_order && problem_.model.integrator != Integrator::kEuler)
-    throw std::invalid_argument("second_order: the second-order (DDP) pass needs integrator 'euler'");
-  State next, B;
-  MatXX A;
-  model_.step_jacobians(State::Zero(), 0.0, next, A, B);
-  if (A.allFinite() && B.allFinite()) {
-    const LqrSolution lqr = solve_dare(A, B, problem_.Q, 2.0 * problem_.R);
+  if (settings_.second_order && !model_has_curvature(model))
+    throw std::invalid_argument("second_order: the second-order (DDP) pass needs the model's second derivatives, which the " +
+                                model.name() + " model does not provide here" +
+                                (model.name() == "cartpole" ? std::string(" (they need integrator 'euler')") : std::string()));
+  try {
+    const LqrSolution<Model> lqr = equilibrium_lqr(model, problem_.Q, problem_.R, false);
     lqr_ok_ = lqr.converged && lqr.K.allFinite();
     if (lqr_ok_) K_lqr_ = lqr.K;
     if (lqr_ok_ && problem_.S_from_dare) problem_.S = lqr.P;
+  } catch (const std::invalid_argument&) {
+    lqr_ok_ = false;  // Jacobians at the equilibrium not finite: no LQR start (u_init is then needed)
   }
   if (problem_.S_from_dare && !lqr_ok_)
     throw std::invalid_argument(
-        "S: S is None, which means the Riccati solution P, but the Riccati equation at the upright equilibrium did "
+        "S: S is None, which means the Riccati solution P, but the Riccati equation at the model's equilibrium did "
         "not converge for this model and Q, R; pass S explicitly");
-  if (problem_.S_from_dare) require_covariance("S", problem_.S, kNx, false);
+  if (problem_.S_from_dare) require_covariance("S", problem_.S, nx, false);
+  objective_ = problem_.cost();
   const int N = problem_.N;
-  x_.assign(N + 1, State::Zero());
-  x_new_.assign(N + 1, State::Zero());
-  A_.assign(N, MatXX::Zero());
-  A_new_.assign(N, MatXX::Zero());
-  B_.assign(N, State::Zero());
-  B_new_.assign(N, State::Zero());
-  if (settings_.second_order) {
-    H_.assign(N, CartPole::EulerCurvature{});
-    H_new_.assign(N, CartPole::EulerCurvature{});
-  }
-  Kfb_.assign(N, RowX::Zero());
-  Kfb_new_.assign(N, RowX::Zero());
-  u_ = u_new_ = kff_ = Eigen::VectorXd::Zero(N);
+  x_.assign(N + 1, State::Zero(nx));
+  x_new_.assign(N + 1, State::Zero(nx));
+  A_.assign(N, MatXX::Zero(nx, nx));
+  A_new_.assign(N, MatXX::Zero(nx, nx));
+  B_.assign(N, MatXU::Zero(nx, nu));
+  B_new_.assign(N, MatXU::Zero(nx, nu));
+  Kfb_.assign(N, MatUX::Zero(nu, nx));
+  Kfb_new_.assign(N, MatUX::Zero(nu, nx));
+  u_ = u_new_ = kff_ = Eigen::VectorXd::Zero(Eigen::Index(N) * nu);
   history_.reserve(settings_.max_iter + 1);
 }
 
-double IlqrSolver::rollout(const Eigen::VectorXd& u, Trajectory<State>& x) const {
+template <class Model>
+double IlqrSolver<Model>::rollout(const Eigen::VectorXd& u, Trajectory<State>& x) const {
   double J = 0.0;
   x[0] = problem_.x0bar;
   for (int k = 0; k < problem_.N; ++k) {
-    J += 0.5 * x[k].dot(problem_.Q * x[k]) + problem_.R * u(k) * u(k);
-    x[k + 1] = model_.step(x[k], u(k));
+    const Control uk = control_at(u, k);
+    J += objective_.stage(x[k], uk);
+    x[k + 1] = problem_.model.step(x[k], uk);
   }
-  return J + 0.5 * x[problem_.N].dot(problem_.S * x[problem_.N]);
+  return J + objective_.terminal(x[problem_.N]);
 }
 
-void IlqrSolver::linearize() {
-  State next;
-  for (int k = 0; k < problem_.N; ++k) {
-    model_.step_jacobians(x_[k], u_(k), next, A_[k], B_[k]);
-    if (settings_.second_order) H_[k] = model_.euler_curvature(x_[k], u_(k));
-  }
+template <class Model>
+void IlqrSolver<Model>::linearize() {
+  State next = x_[0];
+  for (int k = 0; k < problem_.N; ++k) problem_.model.step_jacobians(x_[k], control_at(u_, k), next, A_[k], B_[k]);
 }
 
-int IlqrSolver::backward(double mu) {
-  const int N = problem_.N;
+template <class Model>
+int IlqrSolver<Model>::backward(double mu) {
+  const Model& model = problem_.model;
+  const int N = problem_.N, nu = model.nu();
   const MatXX& Q = problem_.Q;
-  const double r2 = 2.0 * problem_.R;
-  State Vx = problem_.S * x_[N];
+  const MatUU R2 = 2.0 * problem_.R;
+  State Vx = problem_.S * (x_[N] - objective_.x_eq);
   MatXX Vxx = problem_.S;
   dV1_ = dV2_ = 0.0;
   for (int k = N - 1; k >= 0; --k) {
     const MatXX& A = A_[k];
-    const State& B = B_[k];
-    State Qx = Q * x_[k];
+    const MatXU& B = B_[k];
+    State Qx = Q * (x_[k] - objective_.x_eq);
     Qx.noalias() += A.transpose() * Vx;
-    const double Qu = r2 * u_(k) + B.dot(Vx);
-    const State VB = Vxx * B;
+    const MatXU VB = Vxx * B;
     MatXX Qxx = Q;
     Qxx.noalias() += A.transpose() * (Vxx * A);
-    const double Quu = r2 + B.dot(VB);
-    RowX Qux = VB.transpose() * A;
-    if (settings_.second_order) {
-      // DDP: + sum_i Vx_i d2f_i, with Vx = V_x(k+1); only rows 1 and 3 of f are curved.
-      const CartPole::EulerCurvature& H = H_[k];
-      const double v1 = Vx(1), v3 = Vx(3);
-      Qxx(0, 0) += v1 * H.tt[0] + v3 * H.tt[1];
-      const double tw = v1 * H.tw[0] + v3 * H.tw[1];
-      Qxx(0, 1) += tw;
-      Qxx(1, 0) += tw;
-      Qxx(1, 1) += v1 * H.ww[0] + v3 * H.ww[1];
-      Qux(0) += v1 * H.tu[0] + v3 * H.tu[1];
+    MatUX Qux = VB.transpose() * A;
+    if constexpr (Model::kNu == 1) {
+      const double Qu = R2(0, 0) * (u_(k) - objective_.u_eq(0)) + B.col(0).dot(Vx);
+      MatUU Quu;
+      Quu(0, 0) = R2(0, 0) + B.col(0).dot(VB.col(0));
+      // DDP: + sum_i Vx_i d2f_i, with Vx = V_x(k+1).
+      if (settings_.second_order) model.add_curvature(x_[k], control_at(u_, k), Vx, Qxx, Qux, Quu);
+      const double quu = Quu(0, 0);
+      const double Quu_reg = quu + mu;
+      if (!(Quu_reg > 0.0) || !std::isfinite(Quu_reg)) return k;
+      const double kff = -Qu / Quu_reg;
+      const MatUX Kfb = -Qux / Quu_reg;
+      kff_(k) = kff;
+      Kfb_new_[k] = Kfb;
+      Vx = Qx + Kfb.transpose() * (quu * kff + Qu) + Qux.transpose() * kff;
+      // Qxx + K'(Quu K + Qux) + Qux'K with K = -Qux / Quu_reg: one symmetric rank-one update.
+      Vxx = Qxx;
+      Vxx.noalias() += (quu / (Quu_reg * Quu_reg) - 2.0 / Quu_reg) * (Qux.transpose() * Qux);
+      Vxx = 0.5 * (Vxx + Vxx.transpose()).eval();
+      dV1_ += kff * Qu;
+      dV2_ += 0.5 * kff * kff * quu;
+    } else {
+      const Control Qu = R2 * (control_at(u_, k) - objective_.u_eq) + B.transpose() * Vx;
+      MatUU Quu = R2;
+      Quu.noalias() += B.transpose() * VB;
+      if (settings_.second_order) model.add_curvature(x_[k], control_at(u_, k), Vx, Qxx, Qux, Quu);
+      const MatUU Quu_reg = Quu + mu * MatUU::Identity(nu, nu);
+      const Eigen::LLT<MatUU> llt(Quu_reg);
+      if (llt.info() != Eigen::Success || !Quu_reg.allFinite()) return k;
+      const Control kff = -llt.solve(Qu);
+      const MatUX Kfb = -llt.solve(Qux);
+      kff_.segment(Eigen::Index(k) * nu, nu) = kff;
+      Kfb_new_[k] = Kfb;
+      Vx = Qx + Kfb.transpose() * (Quu * kff + Qu) + Qux.transpose() * kff;
+      Vxx = Qxx + Kfb.transpose() * Quu * Kfb + Kfb.transpose() * Qux + Qux.transpose() * Kfb;
+      Vxx = 0.5 * (Vxx + Vxx.transpose()).eval();
+      dV1_ += kff.dot(Qu);
+      dV2_ += 0.5 * kff.dot(Quu * kff);
     }
-    const double Quu_reg = Quu + mu;
-    if (!(Quu_reg > 0.0) || !std::isfinite(Quu_reg)) return k;
-    const double kff = -Qu / Quu_reg;
-    const RowX Kfb = -Qux / Quu_reg;
-    kff_(k) = kff;
-    Kfb_new_[k] = Kfb;
-    Vx = Qx + Kfb.transpose() * (Quu * kff + Qu) + Qux.transpose() * kff;
-    // Qxx + K'(Quu K + Qux) + Qux'K with K = -Qux / Quu_reg: one symmetric rank-one update.
-    Vxx = Qxx;
-    Vxx.noalias() += (Quu / (Quu_reg * Quu_reg) - 2.0 / Quu_reg) * (Qux.transpose() * Qux);
-    Vxx = 0.5 * (Vxx + Vxx.transpose()).eval();
-    dV1_ += kff * Qu;
-    dV2_ += 0.5 * kff * kff * Quu;
   }
   return Vx.allFinite() && Vxx.allFinite() && kff_.allFinite() ? -1 : N;
 }
 
-SascStatus IlqrSolver::solve(const Eigen::VectorXd* u_init) {
+template <class Model>
+SascStatus IlqrSolver<Model>::solve(const Eigen::VectorXd* u_init) {
   const auto t0 = std::chrono::steady_clock::now();
-  const int N = problem_.N;
+  const Model& model = problem_.model;
+  const int N = problem_.N, nu = model.nu();
   history_.clear();
   message_.clear();
   status_ = SascStatus::kMaxIterations;
   iterations_ = 0;
   if (u_init) {
-    if (u_init->size() != N)
-      throw std::invalid_argument("u_init must have shape (" + std::to_string(N) + ",), got (" +
-                                  std::to_string(u_init->size()) + ",)");
+    if (u_init->size() != Eigen::Index(N) * nu)
+      throw std::invalid_argument("u_init must have shape (" + std::to_string(N) +
+                                  (nu == 1 ? ",)" : ", " + std::to_string(nu) + ")") + ", got " +
+                                  (nu == 1 ? "(" + std::to_string(u_init->size()) + ",)"
+                                           : std::to_string(u_init->size()) + " entries"));
     require_finite("u_init", *u_init);
     u_ = *u_init;
   } else {
@@ -140,8 +158,14 @@ SascStatus IlqrSolver::solve(const Eigen::VectorXd* u_init) {
           "equation for this model and Q, R did not converge); pass u_init");
     State x = problem_.x0bar;
     for (int k = 0; k < N; ++k) {
-      u_(k) = -K_lqr_.dot(x);
-      x = model_.step(x, u_(k));
+      Control uk = model.u_eq();
+      if constexpr (Model::kNu == 1) {
+        uk(0) = -K_lqr_.row(0).dot(x - objective_.x_eq) + objective_.u_eq(0);
+      } else {
+        uk.noalias() -= K_lqr_ * (x - objective_.x_eq);
+      }
+      u_.segment(Eigen::Index(k) * nu, nu) = uk;
+      x = model.step(x, uk);
     }
   }
   for (auto& K : Kfb_) K.setZero();
@@ -209,14 +233,20 @@ SascStatus IlqrSolver::solve(const Eigen::VectorXd* u_init) {
         x_new_[0] = problem_.x0bar;
         double J = 0.0;
         for (int k = 0; k < N; ++k) {
-          u_new_(k) = u_(k) + alpha * kff_(k) + Kfb_[k].dot(x_new_[k] - x_[k]);
-          J += 0.5 * x_new_[k].dot(problem_.Q * x_new_[k]) + problem_.R * u_new_(k) * u_new_(k);
-          // The Jacobians (and curvature) come with the rollout: if it is accepted they are the
-          // next iteration's linearisation, so there is no separate pass.
-          model_.step_jacobians(x_new_[k], u_new_(k), x_new_[k + 1], A_new_[k], B_new_[k]);
-          if (settings_.second_order) H_new_[k] = model_.euler_curvature(x_new_[k], u_new_(k));
+          Control uk = sized<Control>(nu);
+          if constexpr (Model::kNu == 1) {
+            uk(0) = u_(k) + alpha * kff_(k) + Kfb_[k].row(0).dot(x_new_[k] - x_[k]);
+          } else {
+            uk = control_at(u_, k) + alpha * kff_.segment(Eigen::Index(k) * nu, nu);
+            uk.noalias() += Kfb_[k] * (x_new_[k] - x_[k]);
+          }
+          u_new_.segment(Eigen::Index(k) * nu, nu) = uk;
+          J += objective_.stage(x_new_[k], uk);
+          // The Jacobians come with the rollout: if it is accepted they are the next iteration's
+          // linearisation, so there is no separate pass.
+          model.step_jacobians(x_new_[k], uk, x_new_[k + 1], A_new_[k], B_new_[k]);
         }
-        J += 0.5 * x_new_[N].dot(problem_.S * x_new_[N]);
+        J += objective_.terminal(x_new_[N]);
         const double expected = -(alpha * dV1_ + alpha * alpha * dV2_);
         // Late in the iteration the predicted decrease falls below what double precision resolves
         // in J (about 1e-13 of it here); such a step is accepted when J did not rise beyond that
@@ -236,7 +266,6 @@ SascStatus IlqrSolver::solve(const Eigen::VectorXd* u_init) {
         std::swap(u_, u_new_);
         std::swap(A_, A_new_);
         std::swap(B_, B_new_);
-        std::swap(H_, H_new_);
         mu = std::max(settings_.mu_init, mu / 10.0);
         if (step < settings_.tol) status_ = SascStatus::kConverged;
         completed = true;

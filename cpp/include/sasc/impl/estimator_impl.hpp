@@ -1,22 +1,24 @@
-#include "sasc/estimator.hpp"
+#pragma once
+// Definitions of estimator.hpp's templates; included by instantiate.hpp only.
 
 #include <Eigen/Cholesky>
 #include <sstream>
 #include <stdexcept>
 #include <utility>
 
+#include "sasc/estimator.hpp"
 #include "sasc/validate.hpp"
 
 namespace sasc {
 
-namespace {
+namespace detail {
 /// Validates before the Adam buffers are sized from it.
-int checked_horizon(int N) {
+inline int checked_horizon(int N) {
   require_horizon("N", N);
   return N;
 }
 
-std::string show(double v) {
+inline std::string show(double v) {
   std::ostringstream s;
   s.precision(3);
   s << v;
@@ -24,23 +26,32 @@ std::string show(double v) {
 }
 
 /// Empty when x is finite with every entry within `limit`, otherwise what is wrong with it.
+template <class State>
 std::string state_problem(const char* name, const State& x, int k, double limit) {
   if (!x.allFinite()) return std::string(name) + " became non-finite at k = " + std::to_string(k);
   const double a = x.cwiseAbs().maxCoeff();
   if (a > limit) return std::string(name) + " exploded at k = " + std::to_string(k) + " (" + show(a) + " > " + show(limit) + ")";
   return "";
 }
-}  // namespace
+}  // namespace detail
 
-Estimator::Estimator(const MatXX& M0, const MatYY& R_eta, int N, StepRule rule, const AdamParams& adam)
-    : rule_(rule), adam_(adam), m_(checked_horizon(N) + 1, State::Zero()), s_(N + 1, State::Zero()) {
-  require_covariance("M0", M0, kNx, true);
-  require_covariance("R_eta", R_eta, kNy, true);
+template <class Model>
+Estimator<Model>::Estimator(const Model& model, const MatXX& M0, const MatYY& R_eta, int N, StepRule rule,
+                            const AdamParams& adam)
+    : model_(model),
+      linear_(model.linear_output()),
+      rule_(rule),
+      adam_(adam),
+      m_(detail::checked_horizon(N) + 1, State::Zero(model.nx())),
+      s_(N + 1, State::Zero(model.nx())) {
+  const int nx = model.nx(), ny = model.ny();
+  require_covariance("M0", M0, nx, true);
+  require_covariance("R_eta", R_eta, ny, true);
   require_step_rule("estimator step rule", rule);
   require_adam(adam);
-  M0inv_ = M0.llt().solve(MatXX::Identity());
-  Rinv_ = R_eta.llt().solve(MatYY::Identity());
-  const MatYX C = CartPole::output_jacobian();
+  M0inv_ = M0.llt().solve(MatXX::Identity(nx, nx));
+  Rinv_ = R_eta.llt().solve(MatYY::Identity(ny, ny));
+  const MatYX C = model_.output_jacobian(model_.x_eq());
   const MatXX H = M0inv_ + C.transpose() * Rinv_ * C;
   Hinv_ = H.llt().solve(MatXX::Identity());
   Wx_ = Hinv_ * M0inv_;
@@ -53,21 +64,32 @@ Estimator::Estimator(const MatXX& M0, const MatYY& R_eta, int N, StepRule rule, 
     throw std::invalid_argument("M0, R_eta: the estimator gains H^-1 M0^-1 and H^-1 C'R_eta^-1 overflow double precision");
 }
 
-double Estimator::loss(const State& xhat, const State& xbar, const Output& y) const noexcept {
+template <class Model>
+double Estimator<Model>::loss(const State& xhat, const State& xbar, const Output& y) const {
   const State dx = xhat - xbar;
-  const Output r = y - CartPole::output(xhat);
+  const Output r = y - model_.output(xhat);
   return 0.5 * dx.dot(M0inv_ * dx) + 0.5 * r.dot(Rinv_ * r);
 }
 
-State Estimator::gradient(const State& xhat, const State& xbar, const Output& y) const noexcept {
-  const Output r = Rinv_ * (y - CartPole::output(xhat));
+template <class Model>
+typename Model::State Estimator<Model>::gradient(const State& xhat, const State& xbar, const Output& y) const {
+  const Output r = Rinv_ * (y - model_.output(xhat));
   State g = M0inv_ * (xhat - xbar);
-  g(0) -= r(0);  // C' r with C selecting theta and x_cart
-  g(2) -= r(1);
+  g.noalias() -= model_.output_jacobian(xhat).transpose() * r;
   return g;
 }
 
-State Estimator::step(int k, int i, const State& xhat, const State& xbar, const Output& y, double a1) noexcept {
+template <class Model>
+typename Model::State Estimator<Model>::gauss_newton(const State& xbar, const Output& y) const {
+  const MatYX C = model_.output_jacobian(xbar);
+  const MatXX H = M0inv_ + C.transpose() * Rinv_ * C;
+  const State g = C.transpose() * (Rinv_ * (y - model_.output(xbar)));
+  return xbar + H.llt().solve(g);
+}
+
+template <class Model>
+typename Model::State Estimator<Model>::step(int k, int i, const State& xhat, const State& xbar, const Output& y,
+                                             double a1) {
   if (rule_ == StepRule::kNewton) {
     const State x_map = map_estimate(xbar, y);
     return a1 == 1.0 ? x_map : State(xhat + a1 * (x_map - xhat));
@@ -75,8 +97,8 @@ State Estimator::step(int k, int i, const State& xhat, const State& xbar, const 
   const State g = gradient(xhat, xbar, y);
   switch (rule_) {
     case StepRule::kAdam: {
-      State d;
-      for (int j = 0; j < kNx; ++j) d(j) = adam_direction(g(j), m_[k](j), s_[k](j), i + 1, adam_);
+      State d = sized<State>(xhat.size());
+      for (int j = 0; j < xhat.size(); ++j) d(j) = adam_direction(g(j), m_[k](j), s_[k](j), i + 1, adam_);
       return xhat - a1 * d;
     }
     default:
@@ -84,16 +106,23 @@ State Estimator::step(int k, int i, const State& xhat, const State& xbar, const 
   }
 }
 
-void Estimator::reset() noexcept {
+template <class Model>
+void Estimator<Model>::reset() noexcept {
   for (auto& v : m_) v.setZero();
   for (auto& v : s_) v.setZero();
 }
 
-EstimateRun run_estimator(const CartPole& model, Estimator& estimator, const State& x0bar,
-                          const Trajectory<Output>& y, const Eigen::VectorXd& u, const GainSequence& a1, double eps,
-                          int max_iter, double explode, const InterruptCheck& interrupt, InitialEstimate initial) {
-  require_horizon("N (the length of u)", u.size());
-  const int N = static_cast<int>(u.size());
+template <class Model>
+EstimateRun<Model> run_estimator(const Model& model, Estimator<Model>& estimator, const typename Model::State& x0bar,
+                                 const Trajectory<typename Model::Output>& y, const Eigen::VectorXd& u,
+                                 const GainSequence& a1, double eps, int max_iter, double explode,
+                                 const InterruptCheck& interrupt, InitialEstimate initial) {
+  SASC_MODEL_TYPES(Model);
+  const int nu = model.nu();
+  if (u.size() % nu != 0)
+    throw std::invalid_argument("u must have N x " + std::to_string(nu) + " entries, got " + std::to_string(u.size()));
+  require_horizon("N (the length of u)", u.size() / nu);
+  const int N = static_cast<int>(u.size() / nu);
   if (N > estimator.horizon())
     throw std::invalid_argument("u has N = " + std::to_string(N) + " entries but the estimator was built for N = " +
                                 std::to_string(estimator.horizon()));
@@ -106,7 +135,8 @@ EstimateRun run_estimator(const CartPole& model, Estimator& estimator, const Sta
   require_gain("a1", a1);
   require_positive("eps", eps);
   require_iterations("max_iter", max_iter);
-  EstimateRun run;
+  require_shape("x0", x0bar, model.nx(), 1);
+  EstimateRun<Model> run;
   run.x_hat.assign(N + 1, x0bar);
   run.x_bar.assign(N + 1, x0bar);
   // The sweep writes into these; they replace x_hat, x_bar only once the whole sweep is finite.
@@ -123,13 +153,13 @@ EstimateRun run_estimator(const CartPole& model, Estimator& estimator, const Sta
     double dx = 0.0;
     State prediction = x0bar;
     for (int k = 0; k <= N; ++k) {
-      std::string problem = state_problem("the prior x_bar", prediction, k, explode);
+      std::string problem = detail::state_problem("the prior x_bar", prediction, k, explode);
       if (problem.empty()) {
         x_bar[k] = prediction;
         x_hat[k] = k == 0 && initial == InitialEstimate::kPrior
                        ? x0bar  // eq. (40)
                        : estimator.step(k, i, run.x_hat[k], prediction, y[k], a1.at(i));  // eq. (31)
-        problem = state_problem("the state estimate x_hat", x_hat[k], k, explode);
+        problem = detail::state_problem("the state estimate x_hat", x_hat[k], k, explode);
       }
       if (!problem.empty()) {
         run.diverged = true;
@@ -139,7 +169,7 @@ EstimateRun run_estimator(const CartPole& model, Estimator& estimator, const Sta
         return run;
       }
       dx = std::max(dx, (x_hat[k] - run.x_hat[k]).cwiseAbs().maxCoeff());
-      if (k < N) prediction = model.step(x_hat[k], u(k));
+      if (k < N) prediction = model.step(x_hat[k], Control(Eigen::Map<const Control>(u.data() + Eigen::Index(k) * nu, nu)));
     }
     std::swap(run.x_hat, x_hat);
     std::swap(run.x_bar, x_bar);

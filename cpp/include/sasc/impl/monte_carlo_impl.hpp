@@ -1,0 +1,359 @@
+#pragma once
+// Definitions of monte_carlo.hpp's templates; included by instantiate.hpp only.
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <exception>
+#include <limits>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+#include <system_error>
+#include <thread>
+
+#include "sasc/monte_carlo.hpp"
+#include "sasc/validate.hpp"
+
+namespace sasc {
+
+namespace detail {
+
+std::string megabytes(double bytes);
+double available_memory_bytes();
+
+
+constexpr long kChunk = 64;  ///< episodes per reduction chunk: sums are added chunk by chunk, in order
+constexpr int kStopCheckSteps = 1024;  ///< an episode looks at the stop flag every this many steps
+constexpr auto kPollInterval = std::chrono::milliseconds(50);
+
+/// One thread's buffers, sized once.
+template <class Model>
+struct Workspace {
+  Trajectory<typename Model::State> x;
+  Eigen::VectorXd u;
+  Workspace(int N, int nx, int nu)
+      : x(N + 1, Model::State::Zero(nx)), u(Eigen::VectorXd::Zero(Eigen::Index(N) * nu)) {}
+};
+
+template <class Model>
+struct ChunkSums {
+  Trajectory<typename Model::State> x, x2;
+  Eigen::VectorXd u, u2;
+  long finite = 0;
+  ChunkSums(int N, int nx, int nu)
+      : x(N + 1, Model::State::Zero(nx)),
+        x2(N + 1, Model::State::Zero(nx)),
+        u(Eigen::VectorXd::Zero(Eigen::Index(N) * nu)),
+        u2(Eigen::VectorXd::Zero(Eigen::Index(N) * nu)) {}
+  void clear() {
+    for (auto& s : x) s.setZero();
+    for (auto& s : x2) s.setZero();
+    u.setZero();
+    u2.setZero();
+    finite = 0;
+  }
+  void add(const ChunkSums& s) {
+    for (std::size_t k = 0; k < x.size(); ++k) {
+      x[k] += s.x[k];
+      x2[k] += s.x2[k];
+    }
+    u += s.u;
+    u2 += s.u2;
+    finite += s.finite;
+  }
+};
+
+/// The chunks' sums, added into the total in chunk order whichever thread finishes first, with at
+/// most `window` chunks in flight: memory stays bounded (a run of N = 1e6 steps holds about 80 MB
+/// per slot) and the sums are bit-identical for any thread count.
+template <class Model>
+class OrderedSums {
+ public:
+  using Sums = ChunkSums<Model>;
+  OrderedSums(int N, int nx, int nu, long window)
+      : slots_(window, Sums(N, nx, nu)), done_(window, 0), total_(N, nx, nu) {}
+
+  /// Waits until chunk c has a free slot and returns it cleared; nullptr once `stop` is set.
+  Sums* acquire(long c, const std::atomic<bool>& stop) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    freed_.wait(lock, [&] { return c < reduced_ + window() || stop.load(); });
+    if (stop.load()) return nullptr;
+    Sums& s = slots_[c % window()];
+    lock.unlock();
+    s.clear();
+    return &s;
+  }
+  /// Chunk c is complete: add every complete chunk that is next in order to the total.
+  void release(long c) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      done_[c % window()] = 1;
+      while (done_[reduced_ % window()]) {
+        total_.add(slots_[reduced_ % window()]);
+        done_[reduced_ % window()] = 0;
+        ++reduced_;
+      }
+    }
+    freed_.notify_all();
+  }
+  void wake() {
+    { std::lock_guard<std::mutex> lock(mutex_); }
+    freed_.notify_all();
+  }
+  Sums& total() { return total_; }
+
+ private:
+  long window() const { return static_cast<long>(slots_.size()); }
+  std::mutex mutex_;
+  std::condition_variable freed_;
+  std::vector<Sums> slots_;
+  std::vector<char> done_;
+  long reduced_ = 0;  ///< chunks [0, reduced_) are in the total
+  Sums total_;
+};
+
+/// Worker threads that are stopped and joined on every way out (return, exception), so that no
+/// joinable std::thread is ever destroyed (which would call std::terminate).
+template <class Sums>
+class WorkerPool {
+ public:
+  WorkerPool(std::atomic<bool>& stop, Sums& sums) : stop_(stop), sums_(sums) {}
+  ~WorkerPool() {
+    stop_.store(true);
+    sums_.wake();
+    join();
+  }
+  /// Starts `count` threads running `work`; if one cannot be started, stops and joins the others and
+  /// throws std::runtime_error naming the thread count.
+  template <class Work>
+  void start(int count, Work&& work) {
+    threads_.reserve(count);
+    for (int t = 0; t < count; ++t) {
+      try {
+        threads_.emplace_back([this, &work] {
+          work();
+          {
+            std::lock_guard<std::mutex> lock(mutex_);
+            ++finished_;
+          }
+          finished_cv_.notify_all();
+        });
+      } catch (const std::system_error& e) {
+        stop_.store(true);
+        sums_.wake();
+        join();
+        throw std::runtime_error("threads: could not start worker thread " + std::to_string(t + 1) + " of " +
+                                 std::to_string(count) + " (" + e.what() + "); ask for fewer threads");
+      }
+    }
+  }
+  /// Waits up to `timeout` for all threads to finish; true when they have.
+  bool wait_for(std::chrono::milliseconds timeout) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    return finished_cv_.wait_for(lock, timeout, [&] { return finished_ == threads_.size(); });
+  }
+  void join() {
+    for (std::thread& th : threads_)
+      if (th.joinable()) th.join();
+  }
+
+ private:
+  std::atomic<bool>& stop_;
+  Sums& sums_;
+  std::vector<std::thread> threads_;
+  std::mutex mutex_;
+  std::condition_variable finished_cv_;
+  std::size_t finished_ = 0;
+};
+
+template <class Model>
+struct Runner {
+  SASC_MODEL_TYPES(Model);
+  const Model& model;
+  const SascProblem<Model>& problem;
+  const QuadraticCost<Model>& cost_fn;
+  const AffinePolicy<Model>& policy;
+  const MonteCarloSettings& settings;
+  const NoiseModel<Model>& noise;
+  const Estimator<Model>& sa;
+
+  /// One episode; returns false if it went non-finite. Fills ws.x, ws.u; writes cost, rmse, fell.
+  /// Returns false early, with nothing written, when `stop` is set (checked every kStopCheckSteps).
+  bool episode(long index, Workspace<Model>& ws, Ekf<Model>& ekf, double& cost, double& rmse, bool& fell,
+               const std::atomic<bool>& stop) const {
+    const int N = problem.N, nx = model.nx(), nu = model.nu(), ny = model.ny();
+    Rng rng(episode_seed(settings.seed, index));
+    State x = settings.random_x0 ? noise.sample_x0(problem.x0bar, rng) : problem.x0bar;
+    const auto measure = [&](const State& xs) {
+      return settings.noise ? Output(model.output(xs) + noise.sample_eta(rng)) : model.output(xs);
+    };
+    Output y = measure(x);
+    State xhat = settings.estimator == EstimatorKind::kSa ? sa.map_estimate(problem.x0bar, y) : ekf.start(problem.x0bar, y);
+    double J = 0.0, err2 = 0.0;
+    bool down = false;
+    // Blocks of kStopCheckSteps steps with the stop flag read between them: the step loop itself
+    // stays as it was (a check inside it cost 2% more instructions per episode, callgrind).
+    for (int k0 = 0; k0 < N; k0 += kStopCheckSteps) {
+     if (k0 > 0 && stop.load(std::memory_order_relaxed)) return false;
+     const int k_end = std::min(N, k0 + kStopCheckSteps);
+     for (int k = k0; k < k_end; ++k) {
+      const Control u = policy(k, xhat);
+      ws.x[k] = x;
+      if constexpr (Model::kNu == 1) {
+        ws.u(k) = u(0);
+      } else {
+        ws.u.segment(Eigen::Index(k) * nu, nu) = u;
+      }
+      J += cost_fn.stage(x, u);  // eq. (42) on the true state
+      err2 += (xhat - x).squaredNorm();
+      down = down || model_fallen(model, x, settings.fall_limit);
+      // The plant and the SA estimator's prediction f(xhat, u) share u: one paired evaluation.
+      State prediction = sized<State>(nx);
+      if (settings.estimator == EstimatorKind::kSa)
+        model_step_pair(model, x, xhat, u, x, prediction);
+      else
+        x = model.step(x, u);
+      Output eta = Output::Zero(ny);
+      if (settings.noise) {
+        State Gw = sized<State>(nx);
+        noise.sample_Gw_eta(rng, Gw, eta);  // w(k), then eta(k+1): the order of the draws is unchanged
+        x += Gw;                            // eq. (21)
+      }
+      if (!(x.cwiseAbs().maxCoeff() <= settings.explode)) {  // also catches NaN
+        fell = down;
+        return false;
+      }
+      y = model.output(x) + eta;  // eq. (22)
+      xhat = settings.estimator == EstimatorKind::kSa ? sa.map_estimate(prediction, y) : ekf.step(u, y);
+     }
+    }
+    ws.x[N] = x;
+    J += cost_fn.terminal(x);  // eq. (41)
+    err2 += (xhat - x).squaredNorm();
+    down = down || model_fallen(model, x, settings.fall_limit);
+    cost = J;
+    rmse = std::sqrt(err2 / double(nx * (N + 1)));
+    fell = down;
+    return std::isfinite(J) && std::isfinite(rmse);
+  }
+};
+
+}  // namespace detail
+
+template <class Model>
+MonteCarloResult<Model> run_monte_carlo(const SascProblem<Model>& problem, const AffinePolicy<Model>& policy,
+                                        const MonteCarloSettings& settings) {
+  SASC_MODEL_TYPES(Model);
+  const Model& model = problem.model;
+  const int N = problem.N, nx = model.nx(), nu = model.nu();
+  require_horizon("N", N);
+  require_in_range("episodes", settings.episodes, 1, kMaxEpisodes);
+  if (settings.first_episode < 0) throw std::invalid_argument("first_episode must be >= 0");
+  require_in_range("threads", settings.threads, 1, kMaxThreads);
+  require_positive("fall_limit", settings.fall_limit);
+  require_positive("explode", settings.explode);
+  if (problem.S_from_dare)
+    throw std::invalid_argument("S: the Monte Carlo runner needs the terminal weight itself (S_from_dare is not supported)");
+  validate_problem(problem);
+  policy.validate(N, nx, nu);
+  const long n = settings.episodes;
+  const long chunks = (n + detail::kChunk - 1) / detail::kChunk;
+  const int threads = static_cast<int>(std::min<long>(settings.threads, chunks));
+  // The caller keeps a copy of the per-episode results too: count them twice.
+  const double need = monte_carlo_memory_bytes(N, n, threads, nx, nu) + n * (2 * sizeof(double) + 2);
+  const double avail = detail::available_memory_bytes();
+  if (need > avail)
+    throw std::invalid_argument("episodes, N: a run of " + std::to_string(n) + " episodes of N = " + std::to_string(N) +
+                                " steps on " + std::to_string(threads) + " threads needs about " + detail::megabytes(need) +
+                                ", more than the " + detail::megabytes(avail) + " available; run fewer episodes per call "
+                                "(36 bytes each) or fewer threads (about 200 bytes per time step each)");
+  const NoiseModel<Model> noise(problem.noise, nx, model.ny());
+  const Estimator<Model> sa(model, problem.noise.M0, problem.noise.R_eta, N, StepRule::kNewton);
+  const MatXX Qp = problem.noise.G * problem.noise.Q_w * problem.noise.G.transpose();
+  const Ekf<Model> ekf_prototype(model, problem.noise.M0, 0.5 * (Qp + Qp.transpose()), problem.noise.R_eta);
+  const QuadraticCost<Model> cost_fn = problem.cost();
+
+  MonteCarloResult<Model> out;
+  out.cost = Eigen::VectorXd::Zero(n);
+  out.est_rmse = Eigen::VectorXd::Zero(n);
+  out.fell.assign(n, 0);
+  out.finite.assign(n, 0);
+  detail::OrderedSums<Model> sums(N, nx, nu, 2L * threads);
+  const detail::Runner<Model> runner{model, problem, cost_fn, policy, settings, noise, sa};
+  std::atomic<long> next_chunk{0}, episodes_done{0};
+  std::atomic<bool> stop{false};
+  std::mutex error_mutex;
+  std::exception_ptr error;
+
+  const auto work = [&]() {
+    try {
+      detail::Workspace<Model> ws(N, nx, nu);
+      Ekf<Model> ekf = ekf_prototype;
+      for (long c = next_chunk++; c < chunks && !stop.load(); c = next_chunk++) {
+        auto* s = sums.acquire(c, stop);
+        if (s == nullptr) return;
+        const long last = std::min(n, (c + 1) * detail::kChunk);
+        for (long i = c * detail::kChunk; i < last; ++i) {
+          double cost = 0.0, rmse = 0.0;
+          bool fell = false;
+          const bool ok = runner.episode(settings.first_episode + i, ws, ekf, cost, rmse, fell, stop);
+          if (stop.load(std::memory_order_relaxed)) return;  // the run is abandoned: its numbers are not used
+          out.finite[i] = ok;
+          out.fell[i] = fell;
+          out.cost(i) = ok ? cost : std::numeric_limits<double>::infinity();
+          out.est_rmse(i) = ok ? rmse : std::numeric_limits<double>::infinity();
+          if (!ok) continue;
+          ++s->finite;
+          for (int k = 0; k <= N; ++k) {
+            s->x[k] += ws.x[k];
+            s->x2[k] += ws.x[k].cwiseAbs2();
+          }
+          s->u += ws.u;
+          s->u2 += ws.u.cwiseAbs2();
+        }
+        sums.release(c);
+        episodes_done.fetch_add(last - c * detail::kChunk, std::memory_order_relaxed);
+      }
+    } catch (...) {
+      {
+        std::lock_guard<std::mutex> lock(error_mutex);
+        if (!error) error = std::current_exception();
+      }
+      stop.store(true);
+      sums.wake();
+    }
+  };
+
+  if (threads == 1 && !settings.interrupt && !settings.progress) {
+    work();
+  } else {
+    // The calling thread watches: Ctrl-C (through `interrupt`) and progress, about every 50 ms.
+    detail::WorkerPool<detail::OrderedSums<Model>> pool(stop, sums);
+    pool.start(threads, work);
+    if (settings.progress) settings.progress(0);
+    bool finished = false;
+    do {
+      finished = pool.wait_for(detail::kPollInterval);
+      if (!finished && settings.interrupt && settings.interrupt()) {
+        out.interrupted = true;
+        break;
+      }
+      if (settings.progress) settings.progress(episodes_done.load());
+    } while (!finished);
+  }  // the pool stops and joins its threads here, on every way out
+  if (error) std::rethrow_exception(error);
+  if (out.interrupted) return out;
+
+  auto& total = sums.total();
+  out.sum_x = std::move(total.x);
+  out.sum_x2 = std::move(total.x2);
+  out.sum_u = std::move(total.u);
+  out.sum_u2 = std::move(total.u2);
+  out.finite_count = total.finite;
+  return out;
+}
+
+}  // namespace sasc

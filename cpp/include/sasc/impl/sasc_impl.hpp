@@ -1,0 +1,427 @@
+#pragma once
+// Definitions of sasc.hpp's templates; included by instantiate.hpp only.
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+#include "sasc/divergence.hpp"
+#include "sasc/sasc.hpp"
+#include "sasc/validate.hpp"
+
+namespace sasc {
+
+template <class Model>
+void SascPass<Model>::resize(int N, int nx, int nu, int ny) {
+  x_true.assign(N + 1, State::Zero(nx));
+  x_hat.assign(N + 1, State::Zero(nx));
+  x_bar.assign(N + 1, State::Zero(nx));
+  p.assign(N + 1, State::Zero(nx));
+  y.assign(N + 1, Output::Zero(ny));
+  y_hat.assign(N + 1, Output::Zero(ny));
+  A.assign(N, MatXX::Zero(nx, nx));
+  B.assign(N, MatXU::Zero(nx, nu));
+  Q_xbar.assign(N + 1, State::Zero(nx));
+  v = Eigen::VectorXd::Zero(Eigen::Index(N) * nu);
+  u = Eigen::VectorXd::Zero(Eigen::Index(N) * nu);
+  grad = Eigen::VectorXd::Zero(Eigen::Index(N) * nu);
+  cost = std::numeric_limits<double>::infinity();
+}
+
+template <class Model>
+void SascPass<Model>::reset(const State& x0bar, const Eigen::VectorXd& v0) {
+  for (auto* traj : {&x_true, &x_bar, &p, &Q_xbar})
+    for (auto& s : *traj) s.setZero();
+  for (auto& s : x_hat) s = x0bar;
+  for (auto* traj : {&y, &y_hat})
+    for (auto& s : *traj) s.setZero();
+  for (auto& a : A) a.setZero();
+  for (auto& b : B) b.setZero();
+  v = v0;
+  u = v0;
+  grad.setZero();
+  cost = std::numeric_limits<double>::infinity();  // no pass was run: there is no cost to report
+}
+
+namespace detail {
+template <class Model>
+const SascProblem<Model>& checked_problem(const SascProblem<Model>& problem) {
+  validate_problem(problem);
+  return problem;
+}
+/// G Q_w G' (symmetrised as the Python layer's `ekf` does); zero when the EKF is not used, so that
+/// a problem the SA estimator can solve is not refused for a covariance it never reads.
+template <class Model>
+typename Model::MatXX ekf_process_noise(const SascProblem<Model>& problem, StateEstimator estimator) {
+  const int nx = problem.model.nx();
+  if (estimator != StateEstimator::kEkf) return Model::MatXX::Zero(nx, nx);
+  const NoiseParams<Model>& noise = problem.noise;
+  require_shape("G", noise.G, nx, nx);
+  require_shape("Q_w", noise.Q_w, nx, nx);
+  const typename Model::MatXX Qp = noise.G * noise.Q_w * noise.G.transpose();
+  return 0.5 * Qp + 0.5 * Qp.transpose();
+}
+}  // namespace detail
+
+template <class Model>
+SascSolver<Model>::SascSolver(const SascProblem<Model>& problem, const SascSettings& settings)
+    : problem_(detail::checked_problem(problem)),
+      settings_(settings),
+      noise_(problem.noise, problem.model.nx(), problem.model.ny()),
+      estimator_(problem.model, problem.noise.M0, problem.noise.R_eta, problem.N, settings.estimator_rule,
+                 settings.adam),
+      ekf_(problem.model, problem.noise.M0, detail::ekf_process_noise(problem, settings.estimator),
+           problem.noise.R_eta),
+      lqr_(equilibrium_lqr(problem.model, problem.Q, problem.R, true)),
+      cost_(problem.cost()) {
+  const Model& model = problem_.model;
+  const int nx = model.nx(), nu = model.nu(), ny = model.ny();
+  if (problem_.S_from_dare) problem_.S = lqr_.P;
+  require_covariance("S", problem_.S, nx, false);
+  cost_ = problem_.cost();
+  if (settings_.variant != Variant::kStabilized && settings_.variant != Variant::kOpenLoop)
+    throw std::invalid_argument("variant must be stabilized or open_loop, got the value " +
+                                std::to_string(static_cast<int>(settings_.variant)));
+  if (settings_.noise != NoiseMode::kNone && settings_.noise != NoiseMode::kCommon && settings_.noise != NoiseMode::kFresh)
+    throw std::invalid_argument("noise must be none, common or fresh, got the value " +
+                                std::to_string(static_cast<int>(settings_.noise)));
+  require_step_rule("step_rule", settings_.step_rule);
+  require_enum("estimator", kStateEstimatorNames, settings_.estimator);
+  require_enum("initial_estimate", kInitialEstimateNames, settings_.initial_estimate);
+  require_gain("a1", settings_.a1);
+  require_gain("a2", settings_.a2);
+  require_positive("eps", settings_.eps);
+  require_positive("explode", settings_.explode);
+  require_iterations("max_iter", settings_.max_iter);
+  require_in_range("anderson_depth", settings_.anderson_depth, 0, kMaxAndersonDepth);
+  K_ = settings_.variant == Variant::kStabilized ? lqr_.K : MatUX(MatUX::Zero(nu, nx));
+  R2_ = 2.0 * problem_.R;
+  const int N = problem_.N;
+  const Eigen::Index n = Eigen::Index(N) * nu;
+  draw_.resize(N, nx, ny);
+  G_w_.assign(N, State::Zero(nx));
+  passes_[0].resize(N, nx, nu, ny);
+  passes_[1].resize(N, nx, nu, ny);
+  v0_ = model.u_eq().replicate(N, 1);
+  v_ = v0_;
+  step_ = Eigen::VectorXd::Zero(n);
+  adam_m_ = Eigen::VectorXd::Zero(n);
+  adam_s_ = Eigen::VectorXd::Zero(n);
+  anderson_.resize(n, settings_.anderson_depth);
+  history_.reserve(settings_.max_iter);
+}
+
+template <class Model>
+void SascSolver<Model>::set_noise(bool clear, Rng* rng) {
+  if (clear) {
+    draw_.clear(problem_.x0bar);
+    for (auto& gw : G_w_) gw.setZero();
+    return;
+  }
+  draw_.draw(noise_, problem_.x0bar, settings_.random_x0, *rng);
+  for (int k = 0; k < problem_.N; ++k) G_w_[k].noalias() = problem_.noise.G * draw_.w[k];
+}
+
+template <class Model>
+void SascSolver<Model>::forward(const Trajectory<State>* xhat_prev, int iter, double a1, SascPass<Model>& out) {
+  const Model& model = problem_.model;
+  const int N = problem_.N, nu = model.nu();
+  const MatXX& Q = problem_.Q;
+  const State& x_eq = cost_.x_eq;
+  State x = draw_.x0;
+  State prediction = problem_.x0bar;  // xbar(0) = x0bar
+  State x_next = x;
+  Control u = model.u_eq();
+  const bool ekf = settings_.estimator == StateEstimator::kEkf;
+  double cost = 0.0;
+  out.v = v_;
+  for (int k = 0; k <= N; ++k) {
+    out.x_true[k] = x;
+    out.y[k] = model.output(x) + draw_.eta[k];  // eq. (22)
+    out.x_bar[k] = prediction;
+    if (k == 0 && settings_.initial_estimate == InitialEstimate::kPrior) {
+      out.x_hat[0] = ekf ? ekf_.start_at(prediction) : prediction;  // xhat(0) = x0bar, eq. (40)
+    } else if (ekf) {
+      // The filter's prediction is the state sweep (37) and its Jacobian the one the costate uses.
+      out.x_hat[k] = k == 0 ? ekf_.start(prediction, out.y[0]) : ekf_.step(out.A[k - 1], prediction, out.y[k]);
+    } else {
+      out.x_hat[k] = xhat_prev ? estimator_.step(k, iter, (*xhat_prev)[k], prediction, out.y[k], a1)  // eq. (31)
+                               : estimator_.map_estimate(prediction, out.y[k]);
+    }
+    out.y_hat[k] = model.output(out.x_hat[k]);  // eq. (32)
+    out.Q_xbar[k].noalias() = Q * (prediction - x_eq);
+    if (k == N) break;
+    // u = v - K (xhat - x_eq); v starts at u_eq, so the equilibrium force needs no term of its own.
+    if constexpr (Model::kNu == 1) {
+      u(0) = v_(k) - K_.row(0).dot(out.x_hat[k] - x_eq);
+      out.u(k) = u(0);
+    } else {
+      u = v_.segment(Eigen::Index(k) * nu, nu);
+      u.noalias() -= K_ * (out.x_hat[k] - x_eq);
+      out.u.segment(Eigen::Index(k) * nu, nu) = u;
+    }
+    // The plant (eq. 21) and the prediction with its Jacobians (eq. 37) share u: one paired evaluation.
+    model_step_pair_jacobians(model, x, out.x_hat[k], u, x_next, prediction, out.A[k], out.B[k]);
+    cost += 0.5 * (out.x_bar[k] - x_eq).dot(out.Q_xbar[k]) + cost_.control(u);  // eq. (42)
+    x = x_next + G_w_[k];
+  }
+  out.cost = cost + cost_.terminal(out.x_bar[N]);  // eqs. (33), (41)
+}
+
+template <class Model>
+void SascSolver<Model>::backward(SascPass<Model>& out) const {
+  const int N = problem_.N, nu = problem_.model.nu();
+  const Control& u_eq = cost_.u_eq;
+  out.p[N].noalias() = problem_.S * (out.x_bar[N] - cost_.x_eq);  // eq. (40)
+  using RowMajorXX = Eigen::Matrix<double, Model::kNx, Model::kNx, Eigen::RowMajor>;
+  if constexpr (Model::kNu == 1) {
+    const double r2 = R2_(0, 0);
+    const State Kt = K_.transpose();
+    for (int k = N - 1; k >= 0; --k) {
+      const double du = out.u(k) - u_eq(0);
+      // Stationary condition (45); with u = v - K xhat the same expression is dJ/dv.
+      out.grad(k) = r2 * du + out.B[k].col(0).dot(out.p[k + 1]);
+      // Costate (38) on the closed loop: Q xbar + (A - BK)' p(k+1), with dL/dx gaining -2R u K'.
+      // Equal to Q xbar + A' p(k+1) - grad(k) K', but with only one product on the chain from
+      // p(k+1) to p(k); A - BK does not depend on p and overlaps with the previous step.
+      // A - BK in row-major order, so that its transpose times p(k+1) is a sum of packed columns:
+      // as dot products the entries of p(k) were written one by one and read back as packets one
+      // step later, which stalled store forwarding (perf annotate: 40% of the sweep).
+      const RowMajorXX A_cl = out.A[k] - out.B[k] * K_;
+      out.p[k] = out.Q_xbar[k] - (r2 * du) * Kt;
+      out.p[k].noalias() += A_cl.transpose() * out.p[k + 1];
+    }
+  } else {
+    for (int k = N - 1; k >= 0; --k) {
+      const Control r2du = R2_ * (out.u.segment(Eigen::Index(k) * nu, nu) - u_eq);
+      out.grad.segment(Eigen::Index(k) * nu, nu) = r2du + out.B[k].transpose() * out.p[k + 1];  // eq. (45)
+      const RowMajorXX A_cl = out.A[k] - out.B[k] * K_;
+      out.p[k] = out.Q_xbar[k] - K_.transpose() * r2du;  // eq. (38) on the closed loop
+      out.p[k].noalias() += A_cl.transpose() * out.p[k + 1];
+    }
+  }
+}
+
+template <class Model>
+double SascSolver<Model>::control_step(const SascPass<Model>& pass, int iter, double a2) {
+  double dv = 0.0;
+  const int nu = problem_.model.nu();
+  const MatXX& P = lqr_.P;
+  for (int k = 0; k < problem_.N; ++k) {
+    if constexpr (Model::kNu == 1) {
+      const double g = pass.grad(k);
+      double d = g;
+      if (settings_.step_rule == StepRule::kNewton) {
+        d = g / (R2_(0, 0) + pass.B[k].col(0).dot(P * pass.B[k].col(0)));
+      } else if (settings_.step_rule == StepRule::kAdam) {
+        d = adam_direction(g, adam_m_(k), adam_s_(k), iter + 1, settings_.adam);
+      }
+      step_(k) = a2 * d;
+      dv = std::max(dv, std::abs(step_(k)));
+    } else {
+      const Eigen::Index o = Eigen::Index(k) * nu;
+      Control d = pass.grad.segment(o, nu);
+      if (settings_.step_rule == StepRule::kNewton) {
+        // The curvature of the cost-to-go in u(k): 2R + B'PB, a small positive definite matrix.
+        MatUU H = R2_;
+        H.noalias() += pass.B[k].transpose() * P * pass.B[k];
+        d = H.ldlt().solve(d);
+      } else if (settings_.step_rule == StepRule::kAdam) {
+        for (int j = 0; j < nu; ++j)
+          d(j) = adam_direction(d(j), adam_m_(o + j), adam_s_(o + j), iter + 1, settings_.adam);
+      }
+      step_.segment(o, nu) = a2 * d;
+      dv = std::max(dv, step_.segment(o, nu).cwiseAbs().maxCoeff());
+    }
+  }
+  return dv;
+}
+
+template <class Model>
+bool SascSolver<Model>::anderson_active() const noexcept {
+  return settings_.anderson_depth > 0 && settings_.noise != NoiseMode::kFresh && settings_.step_rule != StepRule::kAdam;
+}
+
+template <class Model>
+std::string SascSolver<Model>::check(const SascPass<Model>& pass, double lim) const {
+  const Eigen::Index n = pass.u.size();
+  const int N = problem_.N;
+  if (all_within(pass.x_true, lim) && all_within(pass.x_hat, lim) && all_within(pass.x_bar, lim) &&
+      all_within(pass.y, lim) && all_within(pass.u.data(), n, lim) && all_within(pass.p, lim * lim) &&
+      all_within(pass.grad.data(), n, lim * lim) && std::isfinite(pass.cost))
+    return "";
+  // Something is wrong: find the first offender, in the order below, for the message.
+  std::string m;
+  const auto traj = [&](const char* name, const auto& t, int count, double limit) {
+    return first_divergence(name, [&](int k) { return inf_norm_or_nan(t[k]); }, count, limit);
+  };
+  const int nu = problem_.model.nu();
+  const auto per_step = [&](const char* name, const Eigen::VectorXd& v, double limit) {
+    return first_divergence(name, [&](int k) { return inf_norm_or_nan(v.segment(Eigen::Index(k) * nu, nu)); }, N, limit);
+  };
+  if (!(m = traj("the true state x_true", pass.x_true, N + 1, lim)).empty()) return m;
+  if (!(m = traj("the state estimate x_hat", pass.x_hat, N + 1, lim)).empty()) return m;
+  if (!(m = traj("the predicted state x_bar", pass.x_bar, N + 1, lim)).empty()) return m;
+  if (!(m = traj("the measured output y", pass.y, N + 1, lim)).empty()) return m;
+  if (!(m = per_step("the control u", pass.u, lim)).empty()) return m;
+  if (!(m = traj("the costate p", pass.p, N + 1, lim * lim)).empty()) return m;
+  if (!(m = per_step("the gradient dH/du", pass.grad, lim * lim)).empty()) return m;
+  if (!std::isfinite(pass.cost)) return "the cost J became non-finite";
+  return "";
+}
+
+template <class Model>
+SascStatus SascSolver<Model>::solve() {
+  const auto t0 = std::chrono::steady_clock::now();
+  const int N = problem_.N, nu = problem_.model.nu();
+  v_ = v0_;
+  adam_m_.setZero();
+  adam_s_.setZero();
+  anderson_.reset();
+  estimator_.reset();
+  history_.clear();
+  Rng rng(settings_.seed);
+  set_noise(settings_.noise == NoiseMode::kNone, &rng);
+  // xhat(k)^(0) = x0bar, v^(0) = u_eq; both buffers, so that no earlier solve shows through.
+  passes_[0].reset(problem_.x0bar, v0_);
+  passes_[1].reset(problem_.x0bar, v0_);
+  status_ = SascStatus::kMaxIterations;
+  message_.clear();
+  iterations_ = 0;
+  const char* no_iterate = "; no finite iterate to report: the result is the initial iterate (x_hat = x0, u = u_eq, the rest zeros) and the cost is inf";
+  for (int i = 0; i < settings_.max_iter; ++i) {
+    if (settings_.interrupt && settings_.interrupt()) {
+      status_ = SascStatus::kInterrupted;
+      message_ = "interrupted before iteration " + std::to_string(i + 1) + "; the result is the last iterate";
+      break;
+    }
+    iterations_ = i + 1;  // started: a message naming "iteration i" names this one
+    if (settings_.noise == NoiseMode::kFresh && i > 0) set_noise(false, &rng);
+    const double a1 = settings_.a1.at(i), a2 = settings_.a2.at(i);
+    forward(&last().x_hat, i, a1, work());
+    backward(work());
+    const std::string problem = check(work(), settings_.explode);
+    if (!problem.empty()) {
+      status_ = SascStatus::kDiverged;
+      message_ = divergence_message(i + 1, problem, no_iterate);
+      break;
+    }
+    double dx = 0.0;
+    for (int k = 0; k <= N; ++k) dx = std::max(dx, (work().x_hat[k] - last().x_hat[k]).cwiseAbs().maxCoeff());
+    const double du = i == 0 ? std::numeric_limits<double>::infinity() : (work().u - last().u).cwiseAbs().maxCoeff();
+    const double grad_norm = work().grad.cwiseAbs().maxCoeff();
+    // dv: the larger of the plain step (46) and the step taken, so that a short accelerated step
+    // alone never counts as convergence.
+    double dv = control_step(work(), i, a2);
+    anderson_.clear_used();
+    if (anderson_active()) dv = std::max(dv, anderson_.mix(v_, step_));
+    // The step must leave v finite and within `explode`; otherwise this pass is not accepted.
+    const auto v_problem = [&] {
+      return first_divergence(
+          "the control parameter v",
+          [&](int k) { return inf_norm_or_nan(v_.segment(Eigen::Index(k) * nu, nu) - step_.segment(Eigen::Index(k) * nu, nu)); },
+          N, settings_.explode);
+    };
+    std::string bad_v = v_problem();
+    if (!bad_v.empty() && anderson_active()) {
+      // An extrapolation too far: forget the history and take the plain step instead.
+      anderson_.restart();
+      dv = control_step(work(), i, a2);
+      bad_v = v_problem();
+    }
+    if (!bad_v.empty()) {
+      status_ = SascStatus::kDiverged;
+      message_ = divergence_message(i + 1, "after the control step (46) " + bad_v, no_iterate);
+      break;
+    }
+    v_ -= step_;  // eq. (46)
+    last_ = 1 - last_;
+    history_.push_back(IterationRecord{last().cost, grad_norm, dx, du, dv, a1, a2, measured_mse(last()), anderson_.used()});
+    if (settings_.noise != NoiseMode::kFresh && dx < settings_.eps && du < settings_.eps && dv < settings_.eps) {
+      status_ = SascStatus::kConverged;
+      break;
+    }
+  }
+  if (status_ == SascStatus::kMaxIterations)
+    message_ = settings_.noise == NoiseMode::kFresh
+                   ? "ran " + std::to_string(iterations_) + " iterations on fresh noise (no fixed point to converge to)"
+                   : "stopped at max_iter = " + std::to_string(settings_.max_iter) + " before the tolerance eps was met";
+  else if (status_ == SascStatus::kConverged)
+    message_ = "converged in " + std::to_string(iterations_) + " iterations";
+  // Cost statistics over the second half of the iterations (the SA estimate of eq. 25 in fresh mode),
+  // as a running mean and a scaled sum of squares so that costs near the double range do not overflow.
+  // No completed iteration (the first one diverged): no cost to average, +inf rather than a zero.
+  cost_mean_ = cost_std_ = history_.empty() ? std::numeric_limits<double>::infinity() : 0.0;
+  const std::size_t n = history_.size(), first = n / 2;
+  if (n > 0) {
+    for (std::size_t i = first; i < n; ++i) cost_mean_ += (history_[i].cost - cost_mean_) / double(i - first + 1);
+    double scale = 0.0, sum = 0.0;
+    for (std::size_t i = first; i < n; ++i) scale = std::max(scale, std::abs(history_[i].cost - cost_mean_));
+    if (scale > 0.0)
+      for (std::size_t i = first; i < n; ++i) sum += std::pow((history_[i].cost - cost_mean_) / scale, 2);
+    cost_std_ = n - first > 1 ? scale * std::sqrt(sum / double(n - first - 1)) : 0.0;
+  }
+  elapsed_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return status_;
+}
+
+template <class Model>
+double SascSolver<Model>::cost_and_gradient(const Eigen::VectorXd& v, Eigen::VectorXd& grad) {
+  const Eigen::Index n = v_.size();
+  if (v.size() != n) {
+    const int nu = problem_.model.nu();
+    throw std::invalid_argument(
+        "v must have shape (" + std::to_string(problem_.N) + (nu == 1 ? ",)" : ", " + std::to_string(nu) + ")") +
+        ", got " + std::to_string(v.size()) + " entries");
+  }
+  require_finite("v", v);
+  v_ = v;
+  set_noise(true, nullptr);
+  forward(nullptr, 0, 1.0, work());
+  backward(work());
+  const std::string problem = check(work(), std::numeric_limits<double>::infinity());
+  if (!problem.empty())
+    throw std::invalid_argument("v: the noise-free rollout under v overflows double precision (" + problem +
+                                "), so J(v) and dJ/dv are not defined");
+  grad = work().grad;
+  return work().cost;
+}
+
+template <class Model>
+double SascSolver<Model>::measured_mse(const SascPass<Model>& pass) noexcept {
+  double s = 0.0;
+  for (std::size_t k = 0; k < pass.y.size(); ++k) s += (pass.y[k] - pass.y_hat[k]).squaredNorm();
+  return s / double(pass.y[0].size() * pass.y.size());
+}
+
+template <class Model>
+double SascSolver<Model>::mse_measured() const noexcept {
+  // Without a completed iteration pass() is the initial iterate, whose y and y_hat were never formed.
+  return history_.empty() ? std::numeric_limits<double>::infinity() : measured_mse(last());
+}
+
+template <class Model>
+typename Model::State SascSolver<Model>::est_rmse() const {
+  const int nx = problem_.model.nx();
+  if (history_.empty()) return State::Constant(nx, std::numeric_limits<double>::infinity());
+  // An accepted pass has every state within `explode` (<= 1e10 by default), so the squares cannot overflow.
+  const SascPass<Model>& pass = last();
+  State sum = State::Zero(nx);
+  for (std::size_t k = 0; k < pass.x_hat.size(); ++k) sum += (pass.x_hat[k] - pass.x_true[k]).cwiseAbs2();
+  return (sum / double(pass.x_hat.size())).cwiseSqrt();
+}
+
+template <class Model>
+double SascSolver<Model>::mse_true() const {
+  if (history_.empty()) return std::numeric_limits<double>::infinity();
+  double s = 0.0;
+  for (std::size_t k = 0; k < last().y.size(); ++k)
+    s += (problem_.model.output(last().x_true[k]) - last().y_hat[k]).squaredNorm();
+  return s / double(problem_.model.ny() * last().y.size());
+}
+
+}  // namespace sasc

@@ -1,0 +1,66 @@
+#pragma once
+/// \file problem.hpp
+/// Problem (P) of the paper for any model: the plant, the noise of eqs. (21)-(24), the horizon, the
+/// initial mean, and the quadratic cost of eqs. (41)-(42) about the model's equilibrium.
+
+#include "sasc/model.hpp"
+#include "sasc/noise.hpp"
+#include "sasc/types.hpp"
+
+namespace sasc {
+
+/// L = 0.5 (x - x_eq)'Q(x - x_eq) + (u - u_eq)'R(u - u_eq), eq. (42) (no 1/2 on the control term,
+/// as the paper writes it), and phi = 0.5 (x - x_eq)'S(x - x_eq), eq. (41). The one place the cost
+/// is written; the solvers that cache Q (x - x_eq) for the costate use `deviation` and the same sums.
+/// Holds copies (a solver that is moved keeps a valid cost).
+template <class Model>
+struct QuadraticCost {
+  SASC_MODEL_TYPES(Model);
+  MatXX Q;
+  MatUU R;
+  MatXX S;
+  State x_eq;
+  Control u_eq;
+
+  State deviation(const State& x) const { return x - x_eq; }
+  Control deviation(const Control& u) const { return u - u_eq; }
+  /// u'Ru of the control's deviation.
+  double control(const Control& u) const {
+    const Control du = u - u_eq;
+    return du.dot(R * du);
+  }
+  double stage(const State& x, const Control& u) const {
+    const State dx = x - x_eq;
+    return 0.5 * dx.dot(Q * dx) + control(u);
+  }
+  double terminal(const State& x) const {
+    const State dx = x - x_eq;
+    return 0.5 * dx.dot(S * dx);
+  }
+};
+
+/// The problem every solver takes: SASC (noise and all), iLQR (the noise-free part), Monte Carlo.
+template <class Model>
+struct SascProblem {
+  SASC_MODEL_TYPES(Model);
+  Model model;
+  NoiseParams<Model> noise;
+  State x0bar;  ///< mean initial state x0_bar, eq. (24)
+  int N = 100;  ///< final time step: controls u(0..N-1), states x(0..N)
+  MatXX Q;      ///< state weight of L, eq. (42)
+  MatUU R;      ///< control weight of L, eq. (42)
+  MatXX S;      ///< terminal weight S(N), eq. (41)
+  /// Use the DARE solution P at the model's equilibrium as S (S is then ignored): the Python
+  /// layer's S = None, solved once in the solver instead of once more before it.
+  bool S_from_dare = false;
+
+  QuadraticCost<Model> cost() const { return {Q, R, S, model.x_eq(), model.u_eq()}; }
+};
+
+/// Checks the model-independent parts against the model's sizes, naming the parameter: x0 (nx,),
+/// Q and S (nx, nx) symmetric PSD (S unless S_from_dare), R (nu, nu) symmetric positive definite
+/// (for nu = 1: finite and > 0), 1 <= N <= kMaxHorizon. The noise is checked by NoiseModel.
+template <class Model>
+void validate_problem(const SascProblem<Model>& problem);
+
+}  // namespace sasc
