@@ -91,11 +91,11 @@ class Rng {
 };
 
 namespace detail {
-/// s I for a fixed-size square matrix type; an empty matrix for a run-time-sized one (whose size
+/// s I for a fixed-size matrix type (s e_0 for a vector: used with s = 0); an empty matrix for a run-time-sized one (whose size
 /// only the model knows): the defaults of NoiseParams.
 template <class Mat>
 Mat default_scaled_identity(double s) {
-  if constexpr (Mat::RowsAtCompileTime == Eigen::Dynamic) {
+  if constexpr (Mat::SizeAtCompileTime == Eigen::Dynamic) {
     return Mat();
   } else {
     return s * Mat::Identity();

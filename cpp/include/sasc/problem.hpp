@@ -45,11 +45,13 @@ struct SascProblem {
   SASC_MODEL_TYPES(Model);
   Model model;
   NoiseParams<Model> noise;
-  State x0bar;  ///< mean initial state x0_bar, eq. (24)
+  // Zeros for fixed-size models (R = 0 is refused: set it), empty for run-time-sized ones;
+  // paper_problem() (paper.hpp) gives the cart-pole's Tables 1-2.
+  State x0bar = detail::default_scaled_identity<State>(0.0);  ///< mean initial state x0_bar, eq. (24)
   int N = 100;  ///< final time step: controls u(0..N-1), states x(0..N)
-  MatXX Q;      ///< state weight of L, eq. (42)
-  MatUU R;      ///< control weight of L, eq. (42)
-  MatXX S;      ///< terminal weight S(N), eq. (41)
+  MatXX Q = detail::default_scaled_identity<MatXX>(0.0);  ///< state weight of L, eq. (42)
+  MatUU R = detail::default_scaled_identity<MatUU>(0.0);  ///< control weight of L, eq. (42)
+  MatXX S = detail::default_scaled_identity<MatXX>(0.0);  ///< terminal weight S(N), eq. (41)
   /// Use the DARE solution P at the model's equilibrium as S (S is then ignored): the Python
   /// layer's S = None, solved once in the solver instead of once more before it.
   bool S_from_dare = false;
