@@ -64,13 +64,6 @@ py::array_t<double> map_states(const StateBatch& b, const char* what, Fn&& fn) {
   return out;
 }
 
-/// Index of the first state that is not finite, or -1.
-int first_nonfinite(const Trajectory<State>& x) {
-  for (std::size_t k = 0; k < x.size(); ++k)
-    if (!x[k].allFinite()) return static_cast<int>(k);
-  return -1;
-}
-
 }  // namespace
 
 void bind_model(py::module_& m) {
@@ -165,49 +158,6 @@ with integrator="rk4", one classical Runge-Kutta step of eq. (13).
       },
       py::arg("name"), py::arg("a"), py::arg("n"), py::arg("definite"),
       "Raise ValueError naming `name` unless `a` is an (n, n) finite symmetric positive (semi-)definite matrix.");
-
-  m.def(
-      "simulate",
-      [](const CartPole& model, const py::object& G, const py::object& Q_w, const py::object& R_eta,
-         const py::object& M0, const py::object& x0, const py::object& u, Eigen::Index N_expected,
-         std::uint64_t seed, bool random_x0, bool noise) {
-        const NoiseModel nm(read_noise(G, Q_w, R_eta, M0));
-        const State x0bar = as_state(x0, "x0");
-        const Eigen::VectorXd uv = as_vector(u, "u", N_expected);
-        if (uv.size() < 1) throw std::invalid_argument("u must have at least one entry (N >= 1), got 0");
-        require_horizon("N (the length of u)", uv.size());
-        const int N = static_cast<int>(uv.size());
-        NoiseDraw draw;
-        draw.resize(N);
-        if (noise) {
-          Rng rng(seed);
-          draw.draw(nm, x0bar, random_x0, rng);
-        } else {
-          draw.clear(x0bar);
-        }
-        Trajectory<State> x;
-        Trajectory<Output> y;
-        {
-          ReleasedGil released;
-          simulate(model, nm.params().G, draw, uv, x, y);
-        }
-        if (const int k = first_nonfinite(x); k >= 0)
-          throw std::invalid_argument(std::string(noise ? "u, x0, G, Q_w" : "u, x0") +
-                                      ": the simulated state is not finite in double precision from k = " +
-                                      std::to_string(k) + " (the model overflows under this control" +
-                                      (noise ? " or this noise G w" : "") +
-                                      "; simulate returns finite trajectories only)");
-        py::dict out;
-        out["x"] = to_array(x);
-        out["y"] = to_array(y);
-        out["w"] = to_array(draw.w);
-        out["eta"] = to_array(draw.eta);
-        return out;
-      },
-      py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"), py::arg("x0"), py::arg("u"),
-      py::arg("N"), py::arg("seed"), py::arg("random_x0"), py::arg("noise"),
-      "Simulate eqs. (21)-(22) under the control sequence u (N,) (N = -1: any length); returns a dict of "
-      "x (N+1, 4), y (N+1, 2), w (N, 4), eta (N+1, 2). ValueError when the trajectory overflows.");
 
   m.attr("MAX_HORIZON") = kMaxHorizon;
   m.attr("MAX_ITERATIONS") = kMaxIterations;

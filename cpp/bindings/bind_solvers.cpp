@@ -1,21 +1,17 @@
-// Bindings for the solvers: SASC (sasc.hpp), iLQR (ilqr.hpp), the DARE (lqr.hpp) and the
-// estimator alone (estimator.hpp). The Python layer (sasc.solve, sasc.estimate) builds results from these.
+// What the solvers' bindings share (the history, the gains, the choices) and the DARE on given
+// matrices; the solvers themselves are bound per model by bind_plant.hpp.
 
 #include <pybind11/stl.h>
 
 #include <iterator>
 
+#include "bind_plant.hpp"
 #include "convert.hpp"
-#include "gil.hpp"
-#include "sasc/estimator.hpp"
-#include "sasc/ilqr.hpp"
+#include "sasc/cartpole.hpp"
 #include "sasc/lqr.hpp"
 #include "sasc/sasc.hpp"
-#include "sasc/validate.hpp"
 
 namespace sasc::bind {
-
-namespace {
 
 GainSequence gain(const std::string& schedule, double a, double A, double alpha) {
   return GainSequence{parse_gain_schedule(schedule), a, A, alpha};
@@ -49,15 +45,6 @@ py::dict history_dict(const std::vector<IterationRecord>& h) {
   return d;
 }
 
-py::array_t<double> rows_to_array(const Trajectory<RowX>& rows) {
-  py::array_t<double> out({static_cast<py::ssize_t>(rows.size()), py::ssize_t(kNx)});
-  for (std::size_t k = 0; k < rows.size(); ++k)
-    for (int j = 0; j < kNx; ++j) out.mutable_data()[k * kNx + j] = rows[k](j);
-  return out;
-}
-
-}  // namespace
-
 void bind_solvers(py::module_& m) {
   // The choices of SascSettings' estimator and initial_estimate, in enumerator order (Settings reads them).
   py::tuple estimators(std::size(kStateEstimatorNames)), initial(std::size(kInitialEstimateNames));
@@ -66,134 +53,11 @@ void bind_solvers(py::module_& m) {
   m.attr("STATE_ESTIMATORS") = estimators;
   m.attr("INITIAL_ESTIMATES") = initial;
 
-  py::class_<SascSolver>(m, "SascSolver", "The SASC iteration of paper section 3.4 (use sasc.solve).")
-      .def(py::init([](const CartPole& model, const py::object& G, const py::object& Q_w, const py::object& R_eta,
-                       const py::object& M0, const py::object& x0, int N, const py::object& Q, double R,
-                       const py::object& S, const std::string& variant, const std::string& step_rule,
-                       const std::string& estimator_step, const std::string& gain_schedule,
-                       const std::string& estimator_gain, double a1, double a2, double spall_A, double spall_alpha,
-                       double eps, int max_iter, const std::string& noise, bool random_x0, std::uint64_t seed,
-                       int anderson_depth, const std::string& estimator, const std::string& initial_estimate) {
-             SascSettings s;
-             s.variant = parse_variant(variant);
-             s.step_rule = parse_step_rule(step_rule);
-             s.estimator_rule = parse_step_rule(estimator_step);
-             s.estimator = parse_state_estimator(estimator);
-             s.initial_estimate = parse_initial_estimate(initial_estimate);
-             s.a1 = gain(estimator_gain, a1, spall_A, spall_alpha);
-             s.a2 = gain(gain_schedule, a2, spall_A, spall_alpha);
-             s.eps = eps;
-             s.max_iter = max_iter;
-             s.anderson_depth = anderson_depth;
-             s.noise = parse_noise_mode(noise);
-             s.random_x0 = random_x0;
-             s.seed = seed;
-             s.interrupt = python_interrupt();
-             SascProblem p = read_problem(model.params(), x0, N, Q, R, S);
-             p.noise = read_noise(G, Q_w, R_eta, M0);
-             return SascSolver(p, s);
-           }),
-           py::kw_only(), py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"),
-           py::arg("x0"), py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg("variant"),
-           py::arg("step_rule"), py::arg("estimator_step"), py::arg("gain"), py::arg("estimator_gain"), py::arg("a1"), py::arg("a2"), py::arg("spall_A"),
-           py::arg("spall_alpha"), py::arg("eps"), py::arg("max_iter"), py::arg("noise"), py::arg("random_x0"),
-           py::arg("seed"), py::arg("anderson_depth"), py::arg("estimator"), py::arg("initial_estimate"))
-      .def(
-          "solve",
-          [](SascSolver& s) {
-            SascStatus status;
-            {
-              ReleasedGil released;
-              status = s.solve();
-            }
-            if (status == SascStatus::kInterrupted) raise_interrupt();
-            return std::string(status_name(status));
-          },
-          "Run the iteration with the GIL released; Ctrl-C raises KeyboardInterrupt within about 50 ms "
-          "plus one iteration.")
-      .def(
-          "cost_and_gradient",
-          [](SascSolver& s, const py::object& v) {
-            Eigen::VectorXd grad;
-            const double J = s.cost_and_gradient(as_vector(v, "v", -1), grad);
-            return py::make_tuple(J, to_array(grad));
-          },
-          py::arg("v"), "Noise-free J(v) and its costate gradient dJ/dv (estimator at its fixed point).")
-      .def_property_readonly("x_true", [](const SascSolver& s) { return to_array(s.pass().x_true); })
-      .def_property_readonly("x_hat", [](const SascSolver& s) { return to_array(s.pass().x_hat); })
-      .def_property_readonly("x_bar", [](const SascSolver& s) { return to_array(s.pass().x_bar); })
-      .def_property_readonly("costate", [](const SascSolver& s) { return to_array(s.pass().p); })
-      .def_property_readonly("y", [](const SascSolver& s) { return to_array(s.pass().y); })
-      .def_property_readonly("y_hat", [](const SascSolver& s) { return to_array(s.pass().y_hat); })
-      .def_property_readonly(
-          "y_bar",
-          [](const SascSolver& s) {
-            // Output equation (39): ybar(k) = h(xbar(k)), the model's output map over the state sweep.
-            const Trajectory<State>& x_bar = s.pass().x_bar;
-            Trajectory<Output> y_bar(x_bar.size());
-            for (std::size_t k = 0; k < x_bar.size(); ++k) y_bar[k] = CartPole::output(x_bar[k]);
-            return to_array(y_bar);
-          },
-          "Output equation (39): h(x_bar(k)), (N+1, 2).")
-      .def_property_readonly("u", [](const SascSolver& s) { return to_array(s.pass().u); })
-      .def_property_readonly("dH_du", [](const SascSolver& s) { return to_array(s.pass().grad); })
-      .def_property_readonly("v", [](const SascSolver& s) { return to_array(s.v()); })
-      .def_property_readonly("cost", [](const SascSolver& s) { return s.pass().cost; })
-      .def_property_readonly("K", [](const SascSolver& s) { return to_array(Eigen::VectorXd(s.K().transpose())); })
-      .def_property_readonly("P", [](const SascSolver& s) { return to_array(Eigen::MatrixXd(s.lqr().P)); })
-      .def_property_readonly("mse_measured", &SascSolver::mse_measured)
-      .def_property_readonly("mse_true", &SascSolver::mse_true)
-      .def_property_readonly("est_rmse", [](const SascSolver& s) { return to_array(Eigen::VectorXd(s.est_rmse())); })
-      .def_property_readonly("est_rmse_total", &SascSolver::est_rmse_total)
-      .def_property_readonly("cost_mean", &SascSolver::cost_mean)
-      .def_property_readonly("cost_std", &SascSolver::cost_std)
-      .def_property_readonly("iterations", &SascSolver::iterations)
-      .def_property_readonly("elapsed_s", &SascSolver::elapsed_s)
-      .def_property_readonly("status", [](const SascSolver& s) { return std::string(status_name(s.status())); })
-      .def_property_readonly("message", &SascSolver::message)
-      .def_property_readonly("history", [](const SascSolver& s) { return history_dict(s.history()); });
-
-  py::class_<IlqrSolver>(m, "IlqrSolver", "iLQR (Gauss-Newton DDP) on the noise-free problem.")
-      .def(py::init([](const CartPole& model, const py::object& x0, int N, const py::object& Q, double R,
-                       const py::object& S, int max_iter, double tol, bool second_order) {
-             const SascProblem p = read_problem(model.params(), x0, N, Q, R, S);
-             IlqrSettings s;
-             s.max_iter = max_iter;
-             s.tol = tol;
-             s.second_order = second_order;
-             s.interrupt = python_interrupt();
-             return IlqrSolver(p, s);
-           }),
-           py::kw_only(), py::arg("model"), py::arg("x0"), py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"),
-           py::arg("max_iter") = 200, py::arg("tol") = 1e-10, py::arg("second_order") = false)
-      .def(
-          "solve",
-          [](IlqrSolver& s, const py::object& u_init) {
-            Eigen::VectorXd u;
-            if (!u_init.is_none()) u = as_vector(u_init, "u_init", -1);
-            SascStatus status;
-            {
-              ReleasedGil released;
-              status = s.solve(u_init.is_none() ? nullptr : &u);
-            }
-            if (status == SascStatus::kInterrupted) raise_interrupt();
-            return std::string(status_name(status));
-          },
-          py::arg("u_init") = py::none())
-      .def_property_readonly("x", [](const IlqrSolver& s) { return to_array(s.x()); })
-      .def_property_readonly("u", [](const IlqrSolver& s) { return to_array(s.u()); })
-      .def_property_readonly("K", [](const IlqrSolver& s) { return rows_to_array(s.K()); })
-      .def_property_readonly("cost", &IlqrSolver::cost)
-      .def_property_readonly("cost_history", &IlqrSolver::cost_history)
-      .def_property_readonly("iterations", &IlqrSolver::iterations)
-      .def_property_readonly("elapsed_s", &IlqrSolver::elapsed_s)
-      .def_property_readonly("status", [](const IlqrSolver& s) { return std::string(status_name(s.status())); })
-      .def_property_readonly("message", &IlqrSolver::message);
-
   m.def(
       "solve_dare",
       [](const py::object& A, const py::object& B, const py::object& Q, double r) {
-        const LqrSolution sol = solve_dare(as_matrix(A, "A", 4, 4), as_matrix(B, "B", 4, 1), as_matrix(Q, "Q", 4, 4), r);
+        const LqrSolution<CartPole> sol = solve_dare<CartPole>(
+            as_matrix(A, "A", 4, 4), as_matrix(B, "B", 4, 1), as_matrix(Q, "Q", 4, 4), CartPole::MatUU::Constant(r));
         py::dict d;
         d["P"] = to_array(Eigen::MatrixXd(sol.P));
         d["K"] = to_array(Eigen::VectorXd(sol.K.transpose()));
@@ -205,42 +69,6 @@ void bind_solvers(py::module_& m) {
       "DARE for x+ = Ax + Bu with stage cost 0.5 x'Qx + 0.5 r u^2: dict of P (4, 4), K (4,) (u = -K x), "
       "iterations, converged.");
 
-  m.def(
-      "estimate",
-      [](const CartPole& model, const py::object& M0, const py::object& R_eta, const py::object& x0,
-         const py::object& y, const py::object& u, const std::string& step_rule, const std::string& gain_schedule,
-         double a1, double spall_A, double spall_alpha, double eps, int max_iter, long long N,
-         const std::string& initial_estimate) {
-        const MeasuredRun data = read_measured_run(y, u, N);
-        const InitialEstimate initial = parse_initial_estimate(initial_estimate);
-        Estimator est(as_matrix(M0, "M0", 4, 4), as_matrix(R_eta, "R_eta", 2, 2), static_cast<int>(data.u.size()),
-                      parse_step_rule(step_rule));
-        const GainSequence g = gain(gain_schedule, a1, spall_A, spall_alpha);
-        const State x0bar = as_state(x0, "x0");
-        EstimateRun run;
-        {
-          ReleasedGil released;
-          run = run_estimator(model, est, x0bar, data.y, data.u, g, eps, max_iter, SascSettings{}.explode,
-                              python_interrupt(), initial);
-        }
-        if (run.interrupted) raise_interrupt();
-        py::dict d;
-        d["x_hat"] = to_array(run.x_hat);
-        d["x_bar"] = to_array(run.x_bar);
-        d["y"] = data.y_array;
-        d["dx"] = run.dx;
-        d["iterations"] = run.iterations;
-        d["status"] = run.diverged ? "diverged" : (run.converged ? "converged" : "max_iterations");
-        d["message"] = run.message;
-        return d;
-      },
-      py::kw_only(), py::arg("model"), py::arg("M0"), py::arg("R_eta"), py::arg("x0"), py::arg("y"), py::arg("u"),
-      py::arg("step_rule"), py::arg("gain"), py::arg("a1"), py::arg("spall_A"), py::arg("spall_alpha"),
-      py::arg("eps"), py::arg("max_iter"), py::arg("N") = -1, py::arg("initial_estimate"),
-      "SA estimation alone (eqs. 29-32) of y (N+1, 2) under u (N,), xhat(0) by `initial_estimate` (eq. 40: "
-      "'prior'); N, when given (the problem's horizon), only "
-      "decides which of y and u a length mismatch blames. Returns x_hat, x_bar, y (as read), dx, iterations, "
-      "status, message.");
 }
 
 }  // namespace sasc::bind

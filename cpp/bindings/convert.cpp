@@ -207,51 +207,6 @@ std::string values_str(const double* v, int n) {
   return s.str();
 }
 
-NoiseParams read_noise(const py::object& G, const py::object& Q_w, const py::object& R_eta, const py::object& M0) {
-  return NoiseParams{as_matrix(G, "G", 4, 4), as_matrix(Q_w, "Q_w", 4, 4), as_matrix(R_eta, "R_eta", 2, 2),
-                     as_matrix(M0, "M0", 4, 4)};
-}
-
-SascProblem read_problem(const CartPoleParams& model, const py::object& x0, int N, const py::object& Q, double R,
-                         const py::object& S) {
-  SascProblem p;
-  p.model = model;
-  p.x0bar = as_state(x0, "x0");
-  p.N = N;
-  p.Q = as_matrix(Q, "Q", 4, 4);
-  p.R = R;
-  if (S.is_none())
-    p.S_from_dare = true;  // the Riccati solution P, solved by the solver itself
-  else
-    p.S = as_matrix(S, "S", 4, 4);
-  return p;
-}
-
-MeasuredRun read_measured_run(const py::object& y, const py::object& u, long long N) {
-  MeasuredRun run;
-  run.u = as_vector(u, "u", -1);
-  run.y_array = as_shaped(y, "y", {-1, 2});
-  const py::ssize_t rows = run.y_array.shape(0);
-  if (rows < 2)
-    throw std::invalid_argument("y must have at least 2 rows (y(0), ..., y(N) with N >= 1), got shape " +
-                                shape_str(run.y_array));
-  const auto len = static_cast<py::ssize_t>(run.u.size());
-  if (len != rows - 1) {
-    // Either can be the wrong one: y(0..N) has one row more than u(0..N-1) has entries. Blame
-    // the one that disagrees with the problem's N when that is known, u otherwise.
-    if (len == N)
-      throw std::invalid_argument("y must have shape (" + std::to_string(len + 1) + ", 2) (len(u) + 1 = " +
-                                  std::to_string(len + 1) + " rows), got " + shape_str(run.y_array));
-    throw std::invalid_argument("u must have length len(y) - 1 = " + std::to_string(rows - 1) + " (y has " +
-                                std::to_string(rows) + " rows), got " + std::to_string(len));
-  }
-  require_horizon("N (the length of u)", len);
-  run.y.resize(rows);
-  const auto v = run.y_array.unchecked<2>();
-  for (py::ssize_t k = 0; k < rows; ++k) run.y[k] = Output(v(k, 0), v(k, 1));
-  return run;
-}
-
 py::array_t<double> to_array(const Eigen::VectorXd& v) {
   py::array_t<double> out(v.size());
   std::copy(v.data(), v.data() + v.size(), out.mutable_data());

@@ -8,7 +8,7 @@
 #include <Eigen/Core>
 #include <string>
 
-#include "sasc/sasc.hpp"
+#include "sasc/cartpole.hpp"
 #include "sasc/types.hpp"
 
 namespace sasc::bind {
@@ -28,6 +28,7 @@ Array as_shaped(const py::object& obj, const std::string& name, std::initializer
 Eigen::MatrixXd as_matrix(const py::object& obj, const std::string& name, Eigen::Index rows, Eigen::Index cols);
 /// Reads a finite vector of length n (n = -1: any length >= 0).
 Eigen::VectorXd as_vector(const py::object& obj, const std::string& name, Eigen::Index n);
+/// A cart-pole state (4,).
 State as_state(const py::object& obj, const std::string& name);
 /// A finite Python float (or 0-d / size-1 array).
 double as_scalar(const py::object& obj, const std::string& name);
@@ -39,22 +40,6 @@ std::string as_choice(const py::object& obj, const std::string& name, const char
 std::string shape_str(const py::array& a);
 /// "(0.1, 2, ...)" for messages.
 std::string values_str(const double* v, int n);
-
-/// The noise fields of eqs. (21)-(24), each read as a finite matrix of its shape.
-NoiseParams read_noise(const py::object& G, const py::object& Q_w, const py::object& R_eta, const py::object& M0);
-/// Horizon, initial mean and cost of a problem (noise left at its defaults: set it with read_noise).
-SascProblem read_problem(const CartPoleParams& model, const py::object& x0, int N, const py::object& Q, double R,
-                         const py::object& S);
-
-/// Measured outputs y(0..N) (N+1, 2) and the controls u(0..N-1) (N,) they were taken under.
-struct MeasuredRun {
-  Trajectory<Output> y;
-  Eigen::VectorXd u;
-  Array y_array;  ///< y as read (finite float64), for results computed from it in Python
-};
-/// Reads y and u, finite, with 1 <= N <= kMaxHorizon. When the lengths disagree, the one that
-/// disagrees with `N` (the problem's horizon; -1 when there is none) is named, u otherwise.
-MeasuredRun read_measured_run(const py::object& y, const py::object& u, long long N);
 
 /// Copies a trajectory of fixed-size vectors into a new (T, n) array.
 template <class Vec>

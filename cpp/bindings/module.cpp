@@ -8,11 +8,14 @@ namespace sasc::bind {
 void bind_model(py::module_& m);
 void bind_solvers(py::module_& m);
 void bind_monte_carlo(py::module_& m);
+void bind_cartpole_solvers(py::module_& m);
 }
 
 PYBIND11_MODULE(_core, m) {
-  m.doc() = "C++/Eigen core of sasc: cart-pole model, noise, estimator and solvers.";
+  m.doc() = "C++/Eigen core of sasc: the models, noise, estimators and solvers.";
   sasc::bind::bind_model(m);
   sasc::bind::bind_solvers(m);
   sasc::bind::bind_monte_carlo(m);
+  // The solvers, once per model (bind_plant.hpp); the model classes above come first.
+  sasc::bind::bind_cartpole_solvers(m);
 }

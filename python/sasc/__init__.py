@@ -7,7 +7,7 @@ The paper's cart-pole example in three lines::
     print(result.table())
 """
 
-from ._core import CartPole, LinearModel
+from ._core import CartPole
 from .monte_carlo import MonteCarloResult, monte_carlo
 from .policy import Lqr, Policy, lqr
 from .problem import Problem, Settings

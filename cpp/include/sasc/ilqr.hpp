@@ -45,6 +45,7 @@ class IlqrSolver {
   /// kDiverged (kInterrupted: the completed iterations, iterations() + 1 or iterations()).
   SascStatus solve(const Eigen::VectorXd* u_init = nullptr);
 
+  const SascProblem<Model>& problem() const noexcept { return problem_; }
   const Trajectory<State>& x() const noexcept { return x_; }
   /// The controls, N nu entries, time-major.
   const Eigen::VectorXd& u() const noexcept { return u_; }

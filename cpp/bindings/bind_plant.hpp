@@ -1,0 +1,367 @@
+#pragma once
+// The solvers for one model, bound once as a template: `bind_plant<Model>(m, "CartPole")` adds the
+// classes SascSolverCartPole and IlqrSolverCartPole and one overload, taking that model, of each
+// factory function (SascSolver, IlqrSolver, estimate, run_ekf, simulate, monte_carlo,
+// equilibrium_lqr). pybind11 picks the overload by the type of `model`, so a new plant is one call
+// here and no dispatch on types anywhere.
+
+#include <pybind11/stl.h>
+
+#include <string>
+
+#include "gil.hpp"
+#include "plant.hpp"
+#include "sasc/ekf.hpp"
+#include "sasc/estimator.hpp"
+#include "sasc/ilqr.hpp"
+#include "sasc/lqr.hpp"
+#include "sasc/monte_carlo.hpp"
+#include "sasc/sasc.hpp"
+#include "sasc/validate.hpp"
+
+namespace sasc::bind {
+
+py::dict history_dict(const std::vector<IterationRecord>& h);
+GainSequence gain(const std::string& schedule, double a, double A, double alpha);
+
+template <class Model>
+void bind_plant(py::module_& m, const std::string& suffix) {
+  SASC_MODEL_TYPES(Model);
+  using Solver = SascSolver<Model>;
+  using Ilqr = IlqrSolver<Model>;
+  const auto nx_of = [](const Solver& s) { return s.problem().model.nx(); };
+  const auto nu_of = [](const Solver& s) { return s.problem().model.nu(); };
+
+  py::class_<Solver>(m, ("SascSolver" + suffix).c_str(),
+                     ("The SASC iteration of paper section 3.4 for the " + suffix + " model (use sasc.solve).").c_str())
+      .def(
+          "solve",
+          [](Solver& s) {
+            SascStatus status;
+            {
+              ReleasedGil released;
+              status = s.solve();
+            }
+            if (status == SascStatus::kInterrupted) raise_interrupt();
+            return std::string(status_name(status));
+          },
+          "Run the iteration with the GIL released; Ctrl-C raises KeyboardInterrupt within about 50 ms "
+          "plus one iteration.")
+      .def(
+          "cost_and_gradient",
+          [](Solver& s, const py::object& v) {
+            Eigen::VectorXd grad;
+            const double J = s.cost_and_gradient(read_controls(v, "v", s.problem().N, s.problem().model.nu()), grad);
+            return py::make_tuple(J, controls_to_array(grad, s.problem().model.nu()));
+          },
+          py::arg("v"), "Noise-free J(v) and its costate gradient dJ/dv (estimator at its fixed point).")
+      .def_property_readonly("x_true", [nx_of](const Solver& s) { return trajectory_to_array(s.pass().x_true, nx_of(s)); })
+      .def_property_readonly("x_hat", [nx_of](const Solver& s) { return trajectory_to_array(s.pass().x_hat, nx_of(s)); })
+      .def_property_readonly("x_bar", [nx_of](const Solver& s) { return trajectory_to_array(s.pass().x_bar, nx_of(s)); })
+      .def_property_readonly("costate", [nx_of](const Solver& s) { return trajectory_to_array(s.pass().p, nx_of(s)); })
+      .def_property_readonly("y", [](const Solver& s) { return trajectory_to_array(s.pass().y, s.problem().model.ny()); })
+      .def_property_readonly("y_hat", [](const Solver& s) { return trajectory_to_array(s.pass().y_hat, s.problem().model.ny()); })
+      .def_property_readonly(
+          "y_bar",
+          [](const Solver& s) {
+            // Output equation (39): ybar(k) = h(xbar(k)), the model's output map over the state sweep.
+            const Trajectory<State>& x_bar = s.pass().x_bar;
+            Trajectory<Output> y_bar(x_bar.size());
+            for (std::size_t k = 0; k < x_bar.size(); ++k) y_bar[k] = s.problem().model.output(x_bar[k]);
+            return trajectory_to_array(y_bar, s.problem().model.ny());
+          },
+          "Output equation (39): h(x_bar(k)), (N+1, ny).")
+      .def_property_readonly("u", [nu_of](const Solver& s) { return controls_to_array(s.pass().u, nu_of(s)); })
+      .def_property_readonly("dH_du", [nu_of](const Solver& s) { return controls_to_array(s.pass().grad, nu_of(s)); })
+      .def_property_readonly("v", [nu_of](const Solver& s) { return controls_to_array(s.v(), nu_of(s)); })
+      .def_property_readonly("cost", [](const Solver& s) { return s.pass().cost; })
+      .def_property_readonly("K",
+                             [nu_of](const Solver& s) {
+                               // One input: the row K as an (nx,) vector (u = v - K . (xhat - x_eq)).
+                               if (nu_of(s) == 1) return to_array(Eigen::VectorXd(s.K().row(0).transpose()));
+                               return matrix_to_array(s.K());
+                             })
+      .def_property_readonly("P", [](const Solver& s) { return matrix_to_array(s.lqr().P); })
+      .def_property_readonly("mse_measured", &Solver::mse_measured)
+      .def_property_readonly("mse_true", &Solver::mse_true)
+      .def_property_readonly("est_rmse", [](const Solver& s) { return to_array(Eigen::VectorXd(s.est_rmse())); })
+      .def_property_readonly("est_rmse_total", &Solver::est_rmse_total)
+      .def_property_readonly("cost_mean", &Solver::cost_mean)
+      .def_property_readonly("cost_std", &Solver::cost_std)
+      .def_property_readonly("iterations", &Solver::iterations)
+      .def_property_readonly("elapsed_s", &Solver::elapsed_s)
+      .def_property_readonly("status", [](const Solver& s) { return std::string(status_name(s.status())); })
+      .def_property_readonly("message", &Solver::message)
+      .def_property_readonly("history", [](const Solver& s) { return history_dict(s.history()); });
+
+  m.def(
+      "SascSolver",
+      [](const Model& model, const py::object& G, const py::object& Q_w, const py::object& R_eta, const py::object& M0,
+         const py::object& x0, int N, const py::object& Q, const py::object& R, const py::object& S,
+         const std::string& variant, const std::string& step_rule, const std::string& estimator_step,
+         const std::string& gain_schedule, const std::string& estimator_gain, double a1, double a2, double spall_A,
+         double spall_alpha, double eps, int max_iter, const std::string& noise, bool random_x0, std::uint64_t seed,
+         int anderson_depth, const std::string& estimator, const std::string& initial_estimate) {
+        SascSettings s;
+        s.variant = parse_variant(variant);
+        s.step_rule = parse_step_rule(step_rule);
+        s.estimator_rule = parse_step_rule(estimator_step);
+        s.estimator = parse_state_estimator(estimator);
+        s.initial_estimate = parse_initial_estimate(initial_estimate);
+        s.a1 = gain(estimator_gain, a1, spall_A, spall_alpha);
+        s.a2 = gain(gain_schedule, a2, spall_A, spall_alpha);
+        s.eps = eps;
+        s.max_iter = max_iter;
+        s.anderson_depth = anderson_depth;
+        s.noise = parse_noise_mode(noise);
+        s.random_x0 = random_x0;
+        s.seed = seed;
+        s.interrupt = python_interrupt();
+        return Solver(read_problem(model, x0, N, Q, R, S, G, Q_w, R_eta, M0), s);
+      },
+      py::kw_only(), py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"), py::arg("x0"),
+      py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg("variant"), py::arg("step_rule"),
+      py::arg("estimator_step"), py::arg("gain"), py::arg("estimator_gain"), py::arg("a1"), py::arg("a2"),
+      py::arg("spall_A"), py::arg("spall_alpha"), py::arg("eps"), py::arg("max_iter"), py::arg("noise"),
+      py::arg("random_x0"), py::arg("seed"), py::arg("anderson_depth"), py::arg("estimator"),
+      py::arg("initial_estimate"));
+
+  py::class_<Ilqr>(m, ("IlqrSolver" + suffix).c_str(),
+                   ("iLQR (Gauss-Newton DDP) on the noise-free problem for the " + suffix + " model.").c_str())
+      .def(
+          "solve",
+          [](Ilqr& s, const py::object& u_init) {
+            Eigen::VectorXd u;
+            if (!u_init.is_none()) u = read_controls(u_init, "u_init", -1, s.problem().model.nu());
+            SascStatus status;
+            {
+              ReleasedGil released;
+              status = s.solve(u_init.is_none() ? nullptr : &u);
+            }
+            if (status == SascStatus::kInterrupted) raise_interrupt();
+            return std::string(status_name(status));
+          },
+          py::arg("u_init") = py::none())
+      .def_property_readonly("x", [](const Ilqr& s) { return trajectory_to_array(s.x(), s.problem().model.nx()); })
+      .def_property_readonly("u", [](const Ilqr& s) { return controls_to_array(s.u(), s.problem().model.nu()); })
+      .def_property_readonly("K", [](const Ilqr& s) {
+        return gains_to_array(s.K(), s.problem().model.nu(), s.problem().model.nx());
+      })
+      .def_property_readonly("cost", &Ilqr::cost)
+      .def_property_readonly("cost_history", &Ilqr::cost_history)
+      .def_property_readonly("iterations", &Ilqr::iterations)
+      .def_property_readonly("elapsed_s", &Ilqr::elapsed_s)
+      .def_property_readonly("status", [](const Ilqr& s) { return std::string(status_name(s.status())); })
+      .def_property_readonly("message", &Ilqr::message);
+
+  m.def(
+      "IlqrSolver",
+      [](const Model& model, const py::object& x0, int N, const py::object& Q, const py::object& R, const py::object& S,
+         int max_iter, double tol, bool second_order) {
+        IlqrSettings s;
+        s.max_iter = max_iter;
+        s.tol = tol;
+        s.second_order = second_order;
+        s.interrupt = python_interrupt();
+        return Ilqr(read_problem(model, x0, N, Q, R, S), s);
+      },
+      py::kw_only(), py::arg("model"), py::arg("x0"), py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"),
+      py::arg("max_iter") = 200, py::arg("tol") = 1e-10, py::arg("second_order") = false);
+
+  m.def(
+      "equilibrium_lqr",
+      [](const Model& model, const py::object& Q, const py::object& R) {
+        const int nx = model.nx(), nu = model.nu();
+        const LqrSolution<Model> sol =
+            equilibrium_lqr(model, read_matrix<MatXX>(Q, "Q", nx, nx), read_control_weight<Model>(R, nu), false);
+        py::dict d;
+        d["P"] = matrix_to_array(sol.P);
+        d["K"] = nu == 1 ? to_array(Eigen::VectorXd(sol.K.row(0).transpose())) : matrix_to_array(sol.K);
+        d["iterations"] = sol.iterations;
+        d["converged"] = sol.converged;
+        return d;
+      },
+      py::kw_only(), py::arg("model"), py::arg("Q"), py::arg("R"),
+      "DARE of the model linearised at its equilibrium, stage cost 0.5 dx'Q dx + du'R du: dict of P (nx, nx), "
+      "K ((nx,) for one input, else (nu, nx); u = u_eq - K (x - x_eq)), iterations, converged.");
+
+  m.def(
+      "estimate",
+      [](const Model& model, const py::object& M0, const py::object& R_eta, const py::object& x0, const py::object& y,
+         const py::object& u, const std::string& step_rule, const std::string& gain_schedule, double a1, double spall_A,
+         double spall_alpha, double eps, int max_iter, long long N, const std::string& initial_estimate) {
+        const MeasuredOutputs<Model> data = read_outputs(model, y, u, N);
+        const InitialEstimate initial = parse_initial_estimate(initial_estimate);
+        const int nx = model.nx(), ny = model.ny();
+        Estimator<Model> est(model, read_matrix<MatXX>(M0, "M0", nx, nx), read_matrix<MatYY>(R_eta, "R_eta", ny, ny),
+                             static_cast<int>(data.u.size() / model.nu()), parse_step_rule(step_rule));
+        const GainSequence g = gain(gain_schedule, a1, spall_A, spall_alpha);
+        const State x0bar = read_vector<State>(x0, "x0", nx);
+        EstimateRun<Model> run;
+        {
+          ReleasedGil released;
+          run = run_estimator(model, est, x0bar, data.y, data.u, g, eps, max_iter, SascSettings{}.explode,
+                              python_interrupt(), initial);
+        }
+        if (run.interrupted) raise_interrupt();
+        py::dict d;
+        d["x_hat"] = trajectory_to_array(run.x_hat, nx);
+        d["x_bar"] = trajectory_to_array(run.x_bar, nx);
+        d["y"] = data.y_array;
+        d["dx"] = run.dx;
+        d["iterations"] = run.iterations;
+        d["status"] = run.diverged ? "diverged" : (run.converged ? "converged" : "max_iterations");
+        d["message"] = run.message;
+        return d;
+      },
+      py::kw_only(), py::arg("model"), py::arg("M0"), py::arg("R_eta"), py::arg("x0"), py::arg("y"), py::arg("u"),
+      py::arg("step_rule"), py::arg("gain"), py::arg("a1"), py::arg("spall_A"), py::arg("spall_alpha"),
+      py::arg("eps"), py::arg("max_iter"), py::arg("N") = -1, py::arg("initial_estimate"),
+      "SA estimation alone (eqs. 29-32) of y (N+1, ny) under u, xhat(0) by `initial_estimate` (eq. 40: "
+      "'prior'); N, when given (the problem's horizon), only decides which of y and u a length mismatch blames. "
+      "Returns x_hat, x_bar, y (as read), dx, iterations, status, message.");
+
+  m.def(
+      "run_ekf",
+      [](const Model& model, const py::object& M0, const py::object& Q_proc, const py::object& R_eta,
+         const py::object& x0, const py::object& y, const py::object& u, long long N) {
+        const MeasuredOutputs<Model> data = read_outputs(model, y, u, N);
+        for (std::size_t k = 0; k < data.y.size(); ++k)
+          require_bounded("y(" + std::to_string(k) + ")", data.y[k], SascSettings{}.explode);
+        const int nx = model.nx(), nu = model.nu(), ny = model.ny();
+        // Q_proc is the user's G Q_w G', named so in the messages.
+        Ekf<Model> ekf(model, read_matrix<MatXX>(M0, "M0", nx, nx), read_matrix<MatXX>(Q_proc, "G Q_w G'", nx, nx),
+                       read_matrix<MatYY>(R_eta, "R_eta", ny, ny));
+        const State x0bar = read_vector<State>(x0, "x0", nx);
+        // The filter's estimates xhat(0..N) and its priors xbar(0) = x0bar, xbar(k) = f(xhat(k-1), u(k-1)).
+        Trajectory<State> xhat(data.y.size()), xbar(data.y.size());
+        {
+          ReleasedGil released;
+          xbar[0] = x0bar;
+          xhat[0] = ekf.start(x0bar, data.y[0]);
+          for (std::size_t k = 1; k < data.y.size(); ++k) {
+            const Control uk = Eigen::Map<const Control>(data.u.data() + (k - 1) * nu, nu);
+            xbar[k] = model.step(xhat[k - 1], uk);
+            xhat[k] = ekf.step(uk, data.y[k]);
+          }
+        }
+        py::dict d;
+        d["x_hat"] = trajectory_to_array(xhat, nx);
+        d["x_bar"] = trajectory_to_array(xbar, nx);
+        d["y"] = data.y_array;
+        return d;
+      },
+      py::kw_only(), py::arg("model"), py::arg("M0"), py::arg("Q_proc"), py::arg("R_eta"), py::arg("x0"), py::arg("y"),
+      py::arg("u"), py::arg("N") = -1,
+      "EKF of the outputs y (N+1, ny) under controls u, process noise Q_proc = G Q_w G': dict of x_hat and "
+      "x_bar (N+1, nx) and y (as read). N, when given (the problem's horizon), only decides which of y and u a "
+      "length mismatch blames.");
+
+  m.def(
+      "simulate",
+      [](const Model& model, const py::object& G, const py::object& Q_w, const py::object& R_eta, const py::object& M0,
+         const py::object& x0, const py::object& u, Eigen::Index N_expected, std::uint64_t seed, bool random_x0,
+         bool noise) {
+        const int nx = model.nx(), nu = model.nu(), ny = model.ny();
+        NoiseParams<Model> params;
+        params.G = read_matrix<MatXX>(G, "G", nx, nx);
+        params.Q_w = read_matrix<MatXX>(Q_w, "Q_w", nx, nx);
+        params.R_eta = read_matrix<MatYY>(R_eta, "R_eta", ny, ny);
+        params.M0 = read_matrix<MatXX>(M0, "M0", nx, nx);
+        const NoiseModel<Model> nm(params, nx, ny);
+        const State x0bar = read_vector<State>(x0, "x0", nx);
+        const Eigen::VectorXd uv = read_controls(u, "u", N_expected, nu);
+        if (uv.size() < 1) throw std::invalid_argument("u must have at least one entry (N >= 1), got 0");
+        require_horizon("N (the length of u)", uv.size() / nu);
+        const int N = static_cast<int>(uv.size() / nu);
+        NoiseDraw<Model> draw;
+        draw.resize(N, nx, ny);
+        if (noise) {
+          Rng rng(seed);
+          draw.draw(nm, x0bar, random_x0, rng);
+        } else {
+          draw.clear(x0bar);
+        }
+        Trajectory<State> x;
+        Trajectory<Output> y;
+        {
+          ReleasedGil released;
+          simulate(model, nm.params().G, draw, uv, x, y);
+        }
+        for (std::size_t k = 0; k < x.size(); ++k)
+          if (!x[k].allFinite())
+            throw std::invalid_argument(std::string(noise ? "u, x0, G, Q_w" : "u, x0") +
+                                        ": the simulated state is not finite in double precision from k = " +
+                                        std::to_string(k) + " (the model overflows under this control" +
+                                        (noise ? " or this noise G w" : "") +
+                                        "; simulate returns finite trajectories only)");
+        py::dict out;
+        out["x"] = trajectory_to_array(x, nx);
+        out["y"] = trajectory_to_array(y, ny);
+        out["w"] = trajectory_to_array(draw.w, nx);
+        out["eta"] = trajectory_to_array(draw.eta, ny);
+        return out;
+      },
+      py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"), py::arg("x0"), py::arg("u"),
+      py::arg("N"), py::arg("seed"), py::arg("random_x0"), py::arg("noise"),
+      "Simulate eqs. (21)-(22) under the control sequence u ((N,) or (N, nu); N = -1: any length); returns a dict "
+      "of x (N+1, nx), y (N+1, ny), w (N, nx), eta (N+1, ny). ValueError when the trajectory overflows.");
+
+  m.def(
+      "monte_carlo",
+      [](const Model& model, const py::object& G, const py::object& Q_w, const py::object& R_eta, const py::object& M0,
+         const py::object& x0, int N, const py::object& Q, const py::object& R, const py::object& S,
+         const py::object& u_ff, const py::object& K, const py::object& x_ref, long long episodes, std::uint64_t seed,
+         int threads, bool noise, bool random_x0, double fall_limit, const std::string& estimator,
+         const py::object& progress) {
+        if (N < 1) throw std::invalid_argument("N must be >= 1, got " + std::to_string(N));
+        const int nx = model.nx(), nu = model.nu();
+        SascProblem<Model> p = read_problem(model, x0, N, Q, R, S, G, Q_w, R_eta, M0);
+        AffinePolicy<Model> policy{read_controls(u_ff, "policy u_ff", N, nu), read_gains<MatUX>(K, "policy K", N, nu, nx),
+                                   read_trajectory<State>(x_ref, "policy x_ref", N, nx)};
+        require_in_range("episodes", episodes, 1, kMaxEpisodes);
+        MonteCarloSettings s;
+        s.episodes = static_cast<long>(episodes);
+        s.seed = seed;
+        s.threads = threads;
+        s.noise = noise;
+        s.random_x0 = random_x0;
+        s.fall_limit = fall_limit;
+        s.estimator = parse_estimator_kind(estimator);
+        s.interrupt = python_interrupt();
+        // Progress only from the main thread: elsewhere the GIL is not taken during the run at all.
+        if (!progress.is_none() && in_main_thread())
+          s.progress = [&progress](long done) {
+            py::gil_scoped_acquire gil;
+            progress(done);
+          };
+        MonteCarloResult<Model> r;
+        {
+          ReleasedGil released;
+          r = run_monte_carlo(p, policy, s);
+        }
+        if (r.interrupted) raise_interrupt();
+        py::dict d;
+        d["cost"] = to_array(r.cost);
+        d["est_rmse"] = to_array(r.est_rmse);
+        py::array_t<bool> fell(s.episodes), finite(s.episodes);
+        std::copy(r.fell.begin(), r.fell.end(), fell.mutable_data());
+        std::copy(r.finite.begin(), r.finite.end(), finite.mutable_data());
+        d["fell"] = fell;
+        d["finite"] = finite;
+        d["sum_x"] = trajectory_to_array(r.sum_x, nx);
+        d["sum_x2"] = trajectory_to_array(r.sum_x2, nx);
+        d["sum_u"] = controls_to_array(r.sum_u, nu);
+        d["sum_u2"] = controls_to_array(r.sum_u2, nu);
+        d["finite_count"] = r.finite_count;
+        return d;
+      },
+      py::kw_only(), py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"), py::arg("x0"),
+      py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg("u_ff"), py::arg("K"), py::arg("x_ref"),
+      py::arg("episodes"), py::arg("seed"), py::arg("threads"), py::arg("noise"), py::arg("random_x0"),
+      py::arg("fall_limit"), py::arg("estimator"), py::arg("progress") = py::none(),
+      "Run the episodes in the core with the GIL released; `progress(done)` is called about every 50 ms "
+      "(main thread only) and Ctrl-C raises KeyboardInterrupt within about 0.1 s.");
+}
+
+}  // namespace sasc::bind
