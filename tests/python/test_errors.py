@@ -163,7 +163,7 @@ def test_simulate_overflow_is_an_error(paper):
 
 def test_model_parameters_out_of_double_range(paper):
     # M + m - m cos^2(0) rounds to zero: the linearisation is not finite.
-    with pytest.raises(ValueError, match="M, m, l, g, tau: the model's Jacobians at the upright equilibrium"):
+    with pytest.raises(ValueError, match="M, m, l, g, tau: the model's Jacobians at its equilibrium"):
         sasc.solve(paper.replace(M=1e-20))
     with pytest.raises(ValueError, match="S: S is None, which means the Riccati solution P, but the Riccati equation"):
         sasc.ilqr(paper.replace(tau=1e10))

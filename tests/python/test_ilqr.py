@@ -69,7 +69,7 @@ def test_ddp_reaches_the_ilqr_optimum_in_fewer_iterations(paper):
 
 
 def test_ddp_refuses_rk4_by_name(paper):
-    with pytest.raises(ValueError, match="second_order: the second-order \\(DDP\\) pass needs integrator 'euler'"):
+    with pytest.raises(ValueError, match="second_order: the second-order \\(DDP\\) pass needs the model's second derivatives, which the cartpole model does not provide here \\(they need integrator 'euler'\\)"):
         sasc.ilqr(paper.replace(integrator="rk4"), second_order=True)
     with pytest.raises(TypeError, match="second_order must be True or False"):
         sasc.ilqr(paper, second_order=1)

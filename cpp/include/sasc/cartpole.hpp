@@ -59,6 +59,7 @@ class CartPole : public CartPoleTypes {
   static constexpr int nu() noexcept { return kNu; }
   static constexpr int ny() noexcept { return kNy; }
   std::string name() const { return "cartpole"; }
+  std::string parameter_names() const { return "M, m, l, g, tau"; }
   static constexpr bool linear_output() noexcept { return true; }
   static State x_eq() noexcept { return State::Zero(); }  ///< upright, at rest
   static Control u_eq() noexcept { return Control::Zero(); }

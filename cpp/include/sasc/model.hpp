@@ -32,6 +32,7 @@
 ///     void add_curvature(const State& x, const Control& u, const State& Vx, MatXX& Qxx, MatUX& Qux,
 ///                        MatUU& Quu) const;  // adds sum_i Vx(i) d2 f_i / d(x,u)2, blockwise
 ///     bool fallen(const State& x, double limit) const;  // Monte Carlo's "fell" (e.g. |angle| > limit)
+///     std::string parameter_names() const;  // "M, m, l, g, tau": named by messages about the model
 ///
 /// Models of fixed size evaluate without allocating; none of the functions may throw for finite
 /// inputs except a run-time model's (its errors propagate out of the solver as exceptions).
@@ -109,6 +110,10 @@ struct HasCurvature : std::false_type {};
 template <class M>
 struct HasCurvature<M, std::void_t<decltype(std::declval<const M&>().has_curvature())>> : std::true_type {};
 template <class M, class = void>
+struct HasParameterNames : std::false_type {};
+template <class M>
+struct HasParameterNames<M, std::void_t<decltype(std::declval<const M&>().parameter_names())>> : std::true_type {};
+template <class M, class = void>
 struct HasFallen : std::false_type {};
 template <class M>
 struct HasFallen<M, std::void_t<decltype(std::declval<const M&>().fallen(std::declval<const typename M::State&>(),
@@ -152,6 +157,16 @@ template <class Model>
 bool model_has_curvature(const Model& model) {
   if constexpr (detail::HasCurvature<Model>::value) return model.has_curvature();
   return false;
+}
+
+/// The names a message about the model's values names: its parameter_names(), else "the <name> model".
+template <class Model>
+std::string model_parameter_names(const Model& model) {
+  if constexpr (detail::HasParameterNames<Model>::value) {
+    return model.parameter_names();
+  } else {
+    return "the " + model.name() + " model";
+  }
 }
 
 /// Monte Carlo's "fell" test; false for a model without one.

@@ -35,8 +35,10 @@ LqrSolution<Model> solve_dare(const typename Model::MatXX& A, const typename Mod
   const Eigen::Index nx = A.rows(), nu = B.cols();
   require_shape("A", A, nx, nx);
   require_shape("B", B, nx, nu);
-  if (nu == 1) require_positive("r", r(0, 0));
-  require_covariance("r", r, nu, true);
+  if (nu == 1)
+    require_positive("r", r(0, 0));
+  else
+    require_covariance("r", r, nu, true);
   require_covariance("Q", Q, nx, false);
   require_finite("A", A);
   require_finite("B", B);
@@ -76,8 +78,10 @@ FiniteHorizonLqr<Model> solve_finite_horizon(const typename Model::MatXX& A, con
   const Eigen::Index nx = A.rows(), nu = B.cols();
   require_shape("A", A, nx, nx);
   require_shape("B", B, nx, nu);
-  if (nu == 1) require_positive("r", r(0, 0));
-  require_covariance("r", r, nu, true);
+  if (nu == 1)
+    require_positive("r", r(0, 0));
+  else
+    require_covariance("r", r, nu, true);
   require_covariance("Q", Q, nx, false);
   require_covariance("S", S, nx, false);
   require_finite("A", A);
@@ -105,8 +109,8 @@ LqrSolution<Model> equilibrium_lqr(const Model& model, const typename Model::Mat
   MatXU B = sized<MatXU>(model.nx(), model.nu());
   model.step_jacobians(model.x_eq(), model.u_eq(), next, A, B);
   if (!A.allFinite() || !B.allFinite())
-    throw std::invalid_argument(model.name() + ": the model's Jacobians at its equilibrium are not finite in double "
-                                "precision (check its parameters)");
+    throw std::invalid_argument(model_parameter_names(model) +
+                                ": the model's Jacobians at its equilibrium are not finite in double precision");
   const MatUU r = 2.0 * R;
   LqrSolution<Model> sol = solve_dare<Model>(A, B, Q, r);
   if (require_converged && (!sol.converged || !sol.K.allFinite()))

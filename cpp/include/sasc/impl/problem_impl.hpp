@@ -15,8 +15,10 @@ void validate_problem(const SascProblem<Model>& problem) {
   require_shape("x0", problem.x0bar, nx, 1);
   require_finite("x0", problem.x0bar);
   require_shape("R", problem.R, nu, nu);
-  if (nu == 1) require_positive("R", problem.R(0, 0));
-  require_covariance("R", problem.R, nu, true);
+  if (nu == 1)
+    require_positive("R", problem.R(0, 0));
+  else
+    require_covariance("R", problem.R, nu, true);
   require_covariance("Q", problem.Q, nx, false);
   if (!problem.S_from_dare) require_covariance("S", problem.S, nx, false);
 }
