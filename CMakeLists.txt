@@ -48,6 +48,7 @@ endif()
 set(SASC_CORE_SOURCES
   cpp/src/validate.cpp
   cpp/src/cartpole.cpp
+  cpp/src/double_pendulum.cpp
   cpp/src/noise.cpp
   cpp/src/step_rule.cpp
   cpp/src/estimator.cpp
