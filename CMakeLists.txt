@@ -115,6 +115,7 @@ if(SASC_BUILD_TESTS)
   add_executable(sasc_tests
     tests/cpp/test_validate.cpp
     tests/cpp/test_cartpole.cpp
+    tests/cpp/test_double_pendulum.cpp
     tests/cpp/test_trig.cpp
     tests/cpp/test_noise.cpp
     tests/cpp/test_sasc.cpp
