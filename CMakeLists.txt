@@ -48,6 +48,7 @@ endif()
 set(SASC_CORE_SOURCES
   cpp/src/validate.cpp
   cpp/src/cartpole.cpp
+  cpp/src/double_pendulum.cpp
   cpp/src/noise.cpp
   cpp/src/step_rule.cpp
   cpp/src/anderson.cpp
@@ -111,6 +112,7 @@ if(SASC_BUILD_TESTS)
   add_executable(sasc_tests
     tests/cpp/test_validate.cpp
     tests/cpp/test_cartpole.cpp
+    tests/cpp/test_double_pendulum.cpp
     tests/cpp/test_trig.cpp
     tests/cpp/test_noise.cpp
     tests/cpp/test_sasc.cpp
