@@ -56,6 +56,7 @@ set(SASC_CORE_SOURCES
   cpp/src/linear_model.cpp
   cpp/src/monte_carlo.cpp
   cpp/src/instances/cartpole.cpp
+  cpp/src/instances/double_pendulum.cpp
 )
 function(sasc_add_core name)
   add_library(${name} STATIC ${SASC_CORE_SOURCES})
@@ -93,6 +94,7 @@ if(SASC_BUILD_PYTHON)
     cpp/bindings/bind_solvers.cpp
     cpp/bindings/bind_monte_carlo.cpp
     cpp/bindings/plants/cartpole.cpp
+    cpp/bindings/plants/double_pendulum.cpp
   )
   target_link_libraries(_core PRIVATE sasc_core)
   install(TARGETS _core DESTINATION sasc)
@@ -132,6 +134,11 @@ if(SASC_BUILD_TESTS)
   add_executable(sasc_no_alloc_tests tests/cpp/test_no_alloc.cpp)
   target_link_libraries(sasc_no_alloc_tests PRIVATE sasc_core_malloc_checked GTest::gtest GTest::gtest_main)
   gtest_discover_tests(sasc_no_alloc_tests)
+
+  # A model written by a user, in C++ (examples/cpp_model): one header and SASC_INSTANTIATE.
+  add_executable(example_cpp_model examples/cpp_model/pendulum.cpp)
+  target_link_libraries(example_cpp_model PRIVATE sasc_core)
+  add_test(NAME ExampleCppModel.SascAndIlqrAgree COMMAND example_cpp_model)
 endif()
 
 if(SASC_FUZZ)

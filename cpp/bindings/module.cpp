@@ -9,6 +9,7 @@ void bind_model(py::module_& m);
 void bind_solvers(py::module_& m);
 void bind_monte_carlo(py::module_& m);
 void bind_cartpole_solvers(py::module_& m);
+void bind_double_pendulum(py::module_& m);
 }
 
 PYBIND11_MODULE(_core, m) {
@@ -18,4 +19,5 @@ PYBIND11_MODULE(_core, m) {
   sasc::bind::bind_monte_carlo(m);
   // The solvers, once per model (bind_plant.hpp); the model classes above come first.
   sasc::bind::bind_cartpole_solvers(m);
+  sasc::bind::bind_double_pendulum(m);
 }

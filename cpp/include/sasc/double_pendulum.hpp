@@ -57,6 +57,7 @@ class DoublePendulumCart : public ModelTypes<6, 1, 3> {
   static constexpr int ny() noexcept { return kNy; }
   /// "double_pendulum", for messages.
   std::string name() const { return "double_pendulum"; }
+  std::string parameter_names() const { return "M, m1, m2, l1, l2, g, tau"; }
 
   /// xdot = (qdot, qddot) with qddot = M(q)^-1 rhs(q, qdot, u) (the derivation is in the .cpp).
   State continuous(const State& x, const Control& u) const noexcept;

@@ -67,16 +67,16 @@ struct ModelTypes {
 
 /// Brings a model's types into a class or function template: `SASC_MODEL_TYPES(Model);`.
 #define SASC_MODEL_TYPES(Model)                  \
-  using State = typename Model::State;           \
-  using Control = typename Model::Control;       \
-  using Output = typename Model::Output;         \
-  using MatXX = typename Model::MatXX;           \
-  using MatXU = typename Model::MatXU;           \
-  using MatUX = typename Model::MatUX;           \
-  using MatUU = typename Model::MatUU;           \
-  using MatYX = typename Model::MatYX;           \
-  using MatXY = typename Model::MatXY;           \
-  using MatYY = typename Model::MatYY
+  using State [[maybe_unused]] = typename Model::State;           \
+  using Control [[maybe_unused]] = typename Model::Control;       \
+  using Output [[maybe_unused]] = typename Model::Output;         \
+  using MatXX [[maybe_unused]] = typename Model::MatXX;           \
+  using MatXU [[maybe_unused]] = typename Model::MatXU;           \
+  using MatUX [[maybe_unused]] = typename Model::MatUX;           \
+  using MatUU [[maybe_unused]] = typename Model::MatUU;           \
+  using MatYX [[maybe_unused]] = typename Model::MatYX;           \
+  using MatXY [[maybe_unused]] = typename Model::MatXY;           \
+  using MatYY [[maybe_unused]] = typename Model::MatYY
 
 /// An uninitialised vector or matrix of type Mat with the given run-time size; a fixed-size type
 /// ignores it. (Never `Mat(n)`: for a 1-vector Eigen reads the n as the value.)
@@ -157,6 +157,15 @@ template <class Model>
 bool model_has_curvature(const Model& model) {
   if constexpr (detail::HasCurvature<Model>::value) return model.has_curvature();
   return false;
+}
+
+/// Adds the model's curvature terms (see the concept); a model without second derivatives adds none
+/// (the solvers refuse second_order for it before they get here).
+template <class Model>
+void model_add_curvature(const Model& model, const typename Model::State& x, const typename Model::Control& u,
+                         const typename Model::State& Vx, typename Model::MatXX& Qxx, typename Model::MatUX& Qux,
+                         typename Model::MatUU& Quu) {
+  if constexpr (detail::HasCurvature<Model>::value) model.add_curvature(x, u, Vx, Qxx, Qux, Quu);
 }
 
 /// The names a message about the model's values names: its parameter_names(), else "the <name> model".

@@ -97,7 +97,7 @@ int IlqrSolver<Model>::backward(double mu) {
       MatUU Quu;
       Quu(0, 0) = R2(0, 0) + B.col(0).dot(VB.col(0));
       // DDP: + sum_i Vx_i d2f_i, with Vx = V_x(k+1).
-      if (settings_.second_order) model.add_curvature(x_[k], control_at(u_, k), Vx, Qxx, Qux, Quu);
+      if (settings_.second_order) model_add_curvature(model, x_[k], control_at(u_, k), Vx, Qxx, Qux, Quu);
       const double quu = Quu(0, 0);
       const double Quu_reg = quu + mu;
       if (!(Quu_reg > 0.0) || !std::isfinite(Quu_reg)) return k;
@@ -116,7 +116,7 @@ int IlqrSolver<Model>::backward(double mu) {
       const Control Qu = R2 * (control_at(u_, k) - objective_.u_eq) + B.transpose() * Vx;
       MatUU Quu = R2;
       Quu.noalias() += B.transpose() * VB;
-      if (settings_.second_order) model.add_curvature(x_[k], control_at(u_, k), Vx, Qxx, Qux, Quu);
+      if (settings_.second_order) model_add_curvature(model, x_[k], control_at(u_, k), Vx, Qxx, Qux, Quu);
       const MatUU Quu_reg = Quu + mu * MatUU::Identity(nu, nu);
       const Eigen::LLT<MatUU> llt(Quu_reg);
       if (llt.info() != Eigen::Success || !Quu_reg.allFinite()) return k;
