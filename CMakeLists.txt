@@ -55,11 +55,19 @@ set(SASC_CORE_SOURCES
   cpp/src/settings.cpp
   cpp/src/linear_model.cpp
   cpp/src/monte_carlo.cpp
+)
+# The solvers compiled for each built-in model (instantiate.hpp): one file per plant.
+set(SASC_MODEL_INSTANCES
   cpp/src/instances/cartpole.cpp
   cpp/src/instances/double_pendulum.cpp
 )
+# sasc_add_core(name [instances...]): the core library with the given model instances (all by default).
 function(sasc_add_core name)
-  add_library(${name} STATIC ${SASC_CORE_SOURCES})
+  set(instances ${ARGN})
+  if(NOT instances)
+    set(instances ${SASC_MODEL_INSTANCES})
+  endif()
+  add_library(${name} STATIC ${SASC_CORE_SOURCES} ${instances})
   target_include_directories(${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include)
   find_package(Threads REQUIRED)
   target_link_libraries(${name} PUBLIC Eigen3::Eigen Threads::Threads)
@@ -128,7 +136,8 @@ if(SASC_BUILD_TESTS)
 
   # Allocation checks: a second build of the core with Eigen's run-time malloc check on
   # (EIGEN_RUNTIME_NO_MALLOC, assertions enabled), and a test binary that also counts operator new.
-  sasc_add_core(sasc_core_malloc_checked)
+  # Only the cart-pole's instances: the allocation tests run the cart-pole's hot loops.
+  sasc_add_core(sasc_core_malloc_checked cpp/src/instances/cartpole.cpp)
   target_compile_definitions(sasc_core_malloc_checked PUBLIC EIGEN_RUNTIME_NO_MALLOC)
   target_compile_options(sasc_core_malloc_checked PUBLIC -UNDEBUG)
   add_executable(sasc_no_alloc_tests tests/cpp/test_no_alloc.cpp)

@@ -142,7 +142,7 @@ def main() -> None:
     p = sasc.Problem.paper()
     reps = args.repeats
     lq = sasc.lqr(p)
-    model = p.model()
+    model = p.plant()
     x_init, u_init = [p.x0], []
     for _ in range(p.N):
         u_init.append(-lq.K @ x_init[-1])

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "convert.hpp"
+#include "model_methods.hpp"
 #include "gil.hpp"
 #include "sasc/cartpole.hpp"
 #include "sasc/noise.hpp"
@@ -67,13 +68,15 @@ py::array_t<double> map_states(const StateBatch& b, const char* what, Fn&& fn) {
 }  // namespace
 
 void bind_model(py::module_& m) {
-  py::class_<CartPole>(m, "CartPole", R"doc(
+  py::class_<CartPole> cartpole(m, "CartPole", R"doc(
 Inverted pendulum on a cart, paper eqs. (1)-(20).
 
 State x = (theta, theta_dot, x_cart, x_cart_dot) [rad, rad/s, m, m/s], control u = force [N],
 output y = h(x) = (theta, x_cart). The discrete map is the paper's Euler step (eqs. 15-18) or,
 with integrator="rk4", one classical Runge-Kutta step of eq. (13).
-)doc")
+)doc");
+  bind_model_properties<CartPole>(cartpole);
+  cartpole
       .def(py::init([](const py::object& M, const py::object& m_, const py::object& l, const py::object& g,
                        const py::object& tau, const py::object& integrator) {
              return CartPole(CartPoleParams{as_real(M, "M"), as_real(m_, "m"), as_real(l, "l"), as_real(g, "g"),
@@ -146,7 +149,18 @@ with integrator="rk4", one classical Runge-Kutta step of eq. (13).
                py::repr(py::float_(p.m)).cast<std::string>() + ", l=" + py::repr(py::float_(p.l)).cast<std::string>() +
                ", g=" + py::repr(py::float_(p.g)).cast<std::string>() + ", tau=" +
                py::repr(py::float_(p.tau)).cast<std::string>() + ", integrator='" + integrator_name(p.integrator) + "')";
-      });
+      })
+      .def(py::pickle(
+          [](const CartPole& c) {
+            const auto& p = c.params();
+            return py::make_tuple(p.M, p.m, p.l, p.g, p.tau, std::string(integrator_name(p.integrator)));
+          },
+          [](const py::tuple& t) {
+            if (t.size() != 6) throw std::invalid_argument("CartPole: a pickled state has 6 entries");
+            return CartPole(CartPoleParams{t[0].cast<double>(), t[1].cast<double>(), t[2].cast<double>(),
+                                           t[3].cast<double>(), t[4].cast<double>(),
+                                           parse_integrator(t[5].cast<std::string>())});
+          }));
 
   m.def(
       "require_covariance",

@@ -24,6 +24,14 @@ namespace sasc::bind {
 py::dict history_dict(const std::vector<IterationRecord>& h);
 GainSequence gain(const std::string& schedule, double a, double A, double alpha);
 
+/// h(x(k)) for each state of a trajectory, (T, ny).
+template <class Model>
+py::array_t<double> outputs_of(const Model& model, const Trajectory<typename Model::State>& x) {
+  Trajectory<typename Model::Output> y(x.size());
+  for (std::size_t k = 0; k < x.size(); ++k) y[k] = model.output(x[k]);
+  return trajectory_to_array(y, model.ny());
+}
+
 template <class Model>
 void bind_plant(py::module_& m, const std::string& suffix) {
   SASC_MODEL_TYPES(Model);
@@ -186,6 +194,33 @@ void bind_plant(py::module_& m, const std::string& suffix) {
       "K ((nx,) for one input, else (nu, nx); u = u_eq - K (x - x_eq)), iterations, converged.");
 
   m.def(
+      "equilibrium_finite_horizon",
+      [](const Model& model, const py::object& Q, const py::object& R, const py::object& S, int N) {
+        const int nx = model.nx(), nu = model.nu();
+        State next = sized<State>(nx);
+        MatXX A = sized<MatXX>(nx, nx);
+        MatXU B = sized<MatXU>(nx, nu);
+        model.step_jacobians(model.x_eq(), model.u_eq(), next, A, B);
+        if (!A.allFinite() || !B.allFinite())
+          throw std::invalid_argument(model_parameter_names(model) +
+                                      ": the model's Jacobians at its equilibrium are not finite in double precision");
+        const FiniteHorizonLqr<Model> sol = solve_finite_horizon<Model>(
+            A, B, read_matrix<MatXX>(Q, "Q", nx, nx), MatUU(2.0 * read_control_weight<Model>(R, nu)),
+            read_matrix<MatXX>(S, "S", nx, nx), N);
+        py::array_t<double> P({py::ssize_t(N + 1), py::ssize_t(nx), py::ssize_t(nx)});
+        for (int k = 0; k <= N; ++k)
+          for (int i = 0; i < nx; ++i)
+            for (int j = 0; j < nx; ++j) P.mutable_data()[(k * nx + i) * nx + j] = sol.P[k](i, j);
+        py::dict d;
+        d["K"] = gains_to_array(sol.K, nu, nx);
+        d["P"] = P;
+        return d;
+      },
+      py::kw_only(), py::arg("model"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg("N"),
+      "Finite-horizon LQR of the model linearised at its equilibrium, stage cost 0.5 dx'Q dx + du'R du, terminal "
+      "0.5 dx'S dx: K ((N, nx) for one input, else (N, nu, nx); u = u_eq - K(k) (x - x_eq)), P (N+1, nx, nx).");
+
+  m.def(
       "estimate",
       [](const Model& model, const py::object& M0, const py::object& R_eta, const py::object& x0, const py::object& y,
          const py::object& u, const std::string& step_rule, const std::string& gain_schedule, double a1, double spall_A,
@@ -207,6 +242,7 @@ void bind_plant(py::module_& m, const std::string& suffix) {
         py::dict d;
         d["x_hat"] = trajectory_to_array(run.x_hat, nx);
         d["x_bar"] = trajectory_to_array(run.x_bar, nx);
+        d["y_hat"] = outputs_of(model, run.x_hat);
         d["y"] = data.y_array;
         d["dx"] = run.dx;
         d["iterations"] = run.iterations;
@@ -248,6 +284,10 @@ void bind_plant(py::module_& m, const std::string& suffix) {
         py::dict d;
         d["x_hat"] = trajectory_to_array(xhat, nx);
         d["x_bar"] = trajectory_to_array(xbar, nx);
+        // h(x_hat) only where every estimate is finite (the Python layer reports the others as diverged).
+        bool finite = true;
+        for (const State& x : xhat) finite = finite && x.allFinite();
+        d["y_hat"] = finite ? py::object(outputs_of(model, xhat)) : py::object(py::none());
         d["y"] = data.y_array;
         return d;
       },

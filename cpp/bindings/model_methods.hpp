@@ -25,9 +25,9 @@ template <class Model>
                               ": the input is too large for the model");
 }
 
+/// Sizes, name and equilibrium as read-only properties.
 template <class Model, class Class>
-void bind_model_methods(Class& cls) {
-  SASC_MODEL_TYPES(Model);
+void bind_model_properties(Class& cls) {
   cls.def_property_readonly("nx", [](const Model& m) { return m.nx(); }, "Number of states.")
       .def_property_readonly("nu", [](const Model& m) { return m.nu(); }, "Number of controls.")
       .def_property_readonly("ny", [](const Model& m) { return m.ny(); }, "Number of outputs.")
@@ -37,6 +37,25 @@ void bind_model_methods(Class& cls) {
       .def_property_readonly("u_eq", [](const Model& m) { return to_array(Eigen::VectorXd(m.u_eq())); },
                              "The control that holds the equilibrium.")
       .def(
+          "output",
+          [](const Model& m, const py::object& x) {
+            return to_array(Eigen::VectorXd(m.output(read_vector<typename Model::State>(x, "x", m.nx()))));
+          },
+          py::arg("x"), "The output map y = h(x) (ny,).")
+      .def(
+          "output_jacobian",
+          [](const Model& m, const py::object& x) {
+            return matrix_to_array(m.output_jacobian(read_vector<typename Model::State>(x, "x", m.nx())));
+          },
+          py::arg("x"), "C = dh/dx at x (ny, nx).");
+}
+
+/// The properties above, and step and jacobians on one state and one control.
+template <class Model, class Class>
+void bind_model_methods(Class& cls) {
+  SASC_MODEL_TYPES(Model);
+  bind_model_properties<Model>(cls);
+  cls.def(
           "step",
           [](const Model& m, const py::object& x, const py::object& u) {
             const State xs = read_vector<State>(x, "x", m.nx());
@@ -58,19 +77,7 @@ void bind_model_methods(Class& cls) {
             if (!A.allFinite() || !B.allFinite()) not_finite<Model>("the Jacobian A = df/dx or B = df/du", xs, us);
             return py::make_tuple(matrix_to_array(A), matrix_to_array(B));
           },
-          py::arg("x"), py::arg("u"), "Jacobians (A, B) of the discrete map: A = df/dx (nx, nx), B = df/du (nx, nu).")
-      .def(
-          "output",
-          [](const Model& m, const py::object& x) {
-            return to_array(Eigen::VectorXd(m.output(read_vector<State>(x, "x", m.nx()))));
-          },
-          py::arg("x"), "The output map y = h(x) (ny,).")
-      .def(
-          "output_jacobian",
-          [](const Model& m, const py::object& x) {
-            return matrix_to_array(m.output_jacobian(read_vector<State>(x, "x", m.nx())));
-          },
-          py::arg("x"), "C = dh/dx at x (ny, nx).");
+          py::arg("x"), py::arg("u"), "Jacobians (A, B) of the discrete map: A = df/dx (nx, nx), B = df/du (nx, nu).");
 }
 
 }  // namespace sasc::bind

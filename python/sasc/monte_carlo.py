@@ -55,9 +55,9 @@ class MonteCarloResult:
         mean_finite +- 1.96 std_finite / sqrt(number of finite episodes).
     fall_rate, nonfinite_rate : float
         Fractions of all episodes.
-    x_mean, x_std : (N+1, 4) arrays
+    x_mean, x_std : (N+1, nx) arrays
         Mean and standard deviation of the true state over the finite episodes (zeros if none).
-    u_mean, u_std : (N,) arrays
+    u_mean, u_std : (N,) arrays ((N, nu) for a model with several inputs)
     episodes, threads : int
     fall_limit : float
     estimator : str
@@ -164,9 +164,12 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = 10_000, rng: int 
         same seed, whatever the policy: common random numbers across policies); False, None or
         "none" run every episode noise-free (all identical).
     fall_limit : float
-        An episode "fell" if |theta| exceeds this [rad] (default pi/2: the pendulum below horizontal).
-    model : sasc.CartPole or sasc.LinearModel, optional
-        The plant and the estimator's model (default: `problem.model()`).
+        An episode "fell" if an angle of the model exceeds this [rad] (default pi/2: a pendulum below
+        horizontal; the model's own test, `fallen`: |theta| for the cart-pole, either link for the
+        double pendulum; never for a model without one).
+    model : a model, optional
+        The plant and the estimator's model, of the problem's sizes (default: `problem.plant()`;
+        e.g. the RK4 cart-pole, or a linearisation, to test a policy on a plant it was not solved for).
     progress : bool, optional
         Show a progress bar (default: when stderr is a terminal).
 
@@ -197,7 +200,7 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = 10_000, rng: int 
     if progress is not None:
         progress = _check_bool("progress", progress)
     seed = seed_from(rng)
-    plant = problem.model() if model is None else model
+    plant = problem.plant() if model is None else model
     S = problem.terminal_weight()
     bar = _progress(episodes, progress)
     update = None if bar is None else (lambda done: bar.update(done - bar.n))

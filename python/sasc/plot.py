@@ -104,7 +104,7 @@ def hamiltonian_gradient(result: "Result", problem: "Problem") -> np.ndarray:
     converged stabilized iterate dH/du is that residual times up to about 1e11, not zero.
     """
     N = result.u.shape[0]
-    A, B = problem.model().jacobians(result.x_hat[:N], result.u)
+    A, B = problem.plant().jacobians(result.x_hat[:N], result.u)
     S = problem.terminal_weight()
     p = S @ result.x_bar[N]
     grad = np.empty(N)

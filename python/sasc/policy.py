@@ -3,11 +3,22 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from . import _core
 from .problem import Problem, _check_array
+
+
+def _controls(name: str, u: Any) -> np.ndarray:
+    """A control sequence: (N,) for one input, (N, nu) for several; N >= 1."""
+    raw = np.asarray(u) if not isinstance(u, np.ndarray) else u
+    shape: tuple[Any, ...] = ("N",) if raw.ndim <= 1 else ("N", "nu")
+    arr = _check_array(name, u, shape)
+    if arr.shape[0] < 1 or (arr.ndim == 2 and arr.shape[1] < 1):
+        raise ValueError(f"{name} must have shape (N,) or (N, nu) with N, nu >= 1, got {arr.shape}")
+    return arr
 
 
 @dataclass(frozen=True)
@@ -17,11 +28,11 @@ class Policy:
     Attributes
     ----------
     name : str
-    u_ff : (N,) array
-        Feedforward force [N].
-    K : (N, 4) array
+    u_ff : (N,) array, or (N, nu) for a model with several inputs
+        Feedforward control (the cart-pole's force [N]).
+    K : (N, nx) array, or (N, nu, nx)
         Feedback gains on the estimate (note the sign: u = u_ff + K (xhat - x_ref)).
-    x_ref : (N, 4) array
+    x_ref : (N, nx) array
         Reference states.
     """
 
@@ -32,45 +43,52 @@ class Policy:
 
     def __post_init__(self) -> None:
         # The checker Problem uses: bool, complex, string and date entries are refused, not cast.
-        u_ff = _check_array("policy u_ff", self.u_ff, ("N",))
+        u_ff = _controls("policy u_ff", self.u_ff)
         N = u_ff.shape[0]
-        if N < 1:
-            raise ValueError(f"policy u_ff must have shape (N,) with N >= 1, got {u_ff.shape}")
         object.__setattr__(self, "u_ff", u_ff)
-        for name in ("K", "x_ref"):
-            object.__setattr__(self, name, _check_array(f"policy {name}", getattr(self, name), (N, 4)))
+        x_ref = _check_array("policy x_ref", self.x_ref, (N, "nx"))
+        nx = x_ref.shape[1]
+        object.__setattr__(self, "x_ref", x_ref)
+        shape = (N, nx) if u_ff.ndim == 1 else (N, u_ff.shape[1], nx)
+        object.__setattr__(self, "K", _check_array("policy K", self.K, shape))
 
     @property
     def N(self) -> int:
         return self.u_ff.shape[0]
 
     @classmethod
-    def feedback(cls, name: str, u_ff: np.ndarray, K: np.ndarray) -> "Policy":
-        """u(k) = u_ff(k) - K xhat(k) for a constant gain K (4,)."""
-        u_ff = _check_array("u_ff", u_ff, ("N",))
-        K = _check_array("K", K, (4,))
+    def feedback(cls, name: str, u_ff: np.ndarray, K: np.ndarray, x_ref: np.ndarray | None = None) -> "Policy":
+        """u(k) = u_ff(k) - K (xhat(k) - x_ref) for a constant gain K ((nx,) for one input, else
+        (nu, nx)) and a constant reference x_ref (nx,) (default: zeros)."""
+        u_ff = _controls("u_ff", u_ff)
+        K = np.asarray(K)
+        K = _check_array("K", K, ("nx",) if u_ff.ndim == 1 else (u_ff.shape[1], "nx"))
+        nx = K.shape[-1]
+        ref = np.zeros(nx) if x_ref is None else _check_array("x_ref", x_ref, (nx,))
         N = len(u_ff)
-        return cls(name, u_ff, -np.tile(K, (N, 1)), np.zeros((N, 4)))
+        return cls(name, u_ff, -np.broadcast_to(K, (N,) + K.shape).copy(), np.tile(ref, (N, 1)))
 
 
 @dataclass(frozen=True)
 class Lqr:
-    """LQR at the upright equilibrium for stage cost 0.5 x'Qx + R u^2 (python-control's dlqr with
-    weight 2R on u gives the same K).
+    """LQR at the model's equilibrium for stage cost 0.5 dx'Q dx + du'R du (python-control's dlqr
+    with weight 2R on u gives the same K), dx = x - x_eq, du = u - u_eq.
 
     Attributes
     ----------
-    K : (4,) array
-        Infinite-horizon gain from the DARE: u = -K x.
-    P : (4, 4) array
-        DARE solution: cost-to-go 0.5 x'Px.
-    K_t : (N, 4) array
-        Finite-horizon time-varying gains with terminal weight S(N): u(k) = -K_t(k) x(k).
-    P_t : (N+1, 4, 4) array
+    K : (nx,) array, or (nu, nx) for a model with several inputs
+        Infinite-horizon gain from the DARE: u = u_eq - K (x - x_eq).
+    P : (nx, nx) array
+        DARE solution: cost-to-go 0.5 dx'P dx.
+    K_t : (N, nx) array, or (N, nu, nx)
+        Finite-horizon time-varying gains with terminal weight S(N): u(k) = u_eq - K_t(k) (x(k) - x_eq).
+    P_t : (N+1, nx, nx) array
         Finite-horizon cost-to-go matrices, P_t(N) = S.
     iterations : int
         Riccati iterations the DARE took.
     converged : bool
+    x_eq, u_eq : arrays
+        The model's equilibrium ((nx,), (nu,)): zeros for the built-in models.
     """
 
     K: np.ndarray
@@ -79,21 +97,37 @@ class Lqr:
     P_t: np.ndarray
     iterations: int
     converged: bool
+    x_eq: np.ndarray | None = None
+    u_eq: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        nx = self.P.shape[0]
+        nu = 1 if self.K.ndim == 1 else self.K.shape[0]
+        if self.x_eq is None:
+            object.__setattr__(self, "x_eq", np.zeros(nx))
+        if self.u_eq is None:
+            object.__setattr__(self, "u_eq", np.zeros(nu))
+
+    def _feedforward(self, n: int) -> np.ndarray:
+        u_eq = np.asarray(self.u_eq, dtype=float)
+        return np.full(n, u_eq[0]) if self.K.ndim == 1 else np.tile(u_eq, (n, 1))
 
     def policy(self, N: int | None = None, *, time_varying: bool = False) -> Policy:
-        """The LQR law on the estimate, u = -K xhat (or -K_t(k) xhat with time_varying=True)."""
+        """The LQR law on the estimate, u = u_eq - K (xhat - x_eq) (or with K_t(k), time_varying=True)."""
         if time_varying:
-            return Policy("LQR (finite horizon)", np.zeros(len(self.K_t)), -self.K_t, np.zeros_like(self.K_t))
+            n = len(self.K_t)
+            return Policy("LQR (finite horizon)", self._feedforward(n), -self.K_t, np.tile(self.x_eq, (n, 1)))
         n = len(self.K_t) if N is None else N
-        return Policy.feedback("LQR", np.zeros(n), self.K)
+        return Policy.feedback("LQR", self._feedforward(n), self.K, self.x_eq)
 
 
 def lqr(problem: Problem) -> Lqr:
-    """Infinite- and finite-horizon LQR of `problem`'s linearisation at the upright equilibrium."""
+    """Infinite- and finite-horizon LQR of `problem`'s model linearised at its equilibrium."""
     if not isinstance(problem, Problem):
         raise TypeError(f"problem must be a sasc.Problem, got {type(problem).__name__}")
-    dare = problem.lqr()  # refuses, naming M, m, l, g, tau, a model whose Jacobians are not finite
-    A, B = problem.model().jacobians(np.zeros(4), 0.0)
-    finite = _core.solve_finite_horizon(A, B, problem.Q, 2.0 * problem.R, problem.terminal_weight(), problem.N)
+    dare = problem.lqr()  # refuses, naming the model's parameters, a model whose Jacobians are not finite
+    plant = problem.plant()
+    finite = _core.equilibrium_finite_horizon(model=plant, Q=problem.Q, R=problem.R, S=problem.terminal_weight(),
+                                              N=problem.N)
     return Lqr(K=dare["K"], P=dare["P"], K_t=finite["K"], P_t=finite["P"], iterations=dare["iterations"],
-               converged=dare["converged"])
+               converged=dare["converged"], x_eq=np.asarray(plant.x_eq), u_eq=np.asarray(plant.u_eq))

@@ -276,53 +276,86 @@ class Settings:
                                                               maximum=8))
 
 
-_ARRAY_SHAPES = {
-    "x0": (4,),
-    "M0": (4, 4),
-    "G": (4, 4),
-    "Q_w": (4, 4),
-    "R_eta": (2, 2),
-    "Q": (4, 4),
-    "S": (4, 4),
-}
+#: The built-in model classes a Problem takes (the run-time-sized ones join when they are bound).
+MODEL_TYPES = tuple(t for t in (getattr(_core, n, None) for n in ("CartPole", "DoublePendulumCart", "DynamicModel"))
+                    if t is not None)
+
+#: The cart-pole's parameters as Problem fields (Table 1), used when `model` is None.
+_CARTPOLE_FIELDS = ("M", "m", "l", "g", "tau", "integrator")
+
+
+#: The Problem fields that are arrays (vectors or matrices), by name.
+ARRAY_FIELDS = ("x0", "M0", "G", "Q_w", "R_eta", "Q", "S")
+
+
+def _array_shapes(nx: int, ny: int) -> dict[str, tuple[int, ...]]:
+    return {"x0": (nx,), "M0": (nx, nx), "G": (nx, nx), "Q_w": (nx, nx), "R_eta": (ny, ny), "Q": (nx, nx),
+            "S": (nx, nx)}
+
+
+def _check_model(model: Any) -> Any:
+    if not isinstance(model, MODEL_TYPES):
+        names = ", ".join(f"sasc.{t.__name__}" for t in MODEL_TYPES)
+        raise TypeError(f"model must be a model ({names}, or one made by sasc.Model.from_python), got "
+                        f"{type(model).__name__}")
+    return model
+
+
+def _model_key(model: Any) -> Any:
+    """What two equal models share: a built-in model's type and parameters; a run-time model itself."""
+    if model is None:
+        return None
+    if hasattr(type(model), "__getstate__") and isinstance(model, (_core.CartPole, getattr(_core, "DoublePendulumCart", ()))):
+        return (type(model).__name__, model.__getstate__())
+    return id(model)
 
 
 @dataclass(frozen=True, eq=False)
 class Problem:
-    """The stochastic optimal control problem (P) of the paper, eqs. (21)-(25) and (41)-(42).
+    """The stochastic optimal control problem (P) of the paper, eqs. (21)-(25) and (41)-(42), for a model.
 
-    Defaults are the paper's Tables 1-2; `G`, `S` and the solver settings are our choices.
+    With `model` None (the default) the plant is the paper's cart-pole with the parameters M, m,
+    l, g, tau and integrator, and every default is the paper's Tables 1-2; `G`, `S` and the solver
+    settings are our choices. With a model of your own (`model=sasc.DoublePendulumCart()`,
+    `sasc.Model.from_python(...)`, ...) pass x0 and Q; the other arrays default to Table 2's values
+    with the model's sizes (M0 = 0.2 I, Q_w = 1e-5 I, R_eta = 1e-5 I, G = I, R = 0.1 I).
 
     Attributes
     ----------
+    model : model or None
+        The plant f, h (the model concept: `sasc.CartPole`, `sasc.DoublePendulumCart`, a model from
+        `sasc.Model.from_python` or `sasc.LinearModel`). None: the cart-pole of the fields below.
+        The cost and the stabilising LQR gain are taken about the model's equilibrium
+        (`model.x_eq`, `model.u_eq`; the origin for the built-in models).
     M, m, l, g : float
-        Cart mass [kg], pendulum mass [kg], rod length [m], gravity [m/s^2] (Table 1).
+        Cart mass [kg], pendulum mass [kg], rod length [m], gravity [m/s^2] (Table 1); the
+        cart-pole's only (refused with another `model`).
     tau : float
-        Sampling time [s] (Table 2).
+        Sampling time [s] (Table 2); the cart-pole's (another model has its own).
     N : int
         Final time step (Table 2): controls u(0..N-1), states x(0..N).
-    x0 : (4,) array
-        Mean initial state x0_bar = (theta, theta_dot, x_cart, x_cart_dot) (Table 2).
-    M0 : (4, 4) array
+    x0 : (nx,) array
+        Mean initial state x0_bar; for the cart-pole (theta, theta_dot, x_cart, x_cart_dot) (Table 2).
+    M0 : (nx, nx) array
         Initial-state covariance (Table 2), positive definite.
-    G : (4, 4) array
+    G : (nx, nx) array
         Process-noise input matrix of eq. (21). Not given in the paper; we take the identity, so
         each state receives noise of covariance Q_w per step.
-    Q_w : (4, 4) array
+    Q_w : (nx, nx) array
         Process-noise covariance (Table 2), positive semi-definite.
-    R_eta : (2, 2) array
+    R_eta : (ny, ny) array
         Measurement-noise covariance (Table 2), positive definite.
-    Q : (4, 4) array
+    Q : (nx, nx) array
         State weight of L, eq. (42), positive semi-definite.
-    R : float
+    R : float, or (nu, nu) array for a model with several inputs
         Control weight of L, eq. (42): L = 0.5 x'Qx + u'Ru (no 1/2 on the control term).
-    S : (4, 4) array or None
+    S : (nx, nx) array or None
         Terminal weight S(N) of eq. (41). Not given in the paper. None (default) takes the solution
-        P of the discrete algebraic Riccati equation at the upright equilibrium (with Q and 2R), so
+        P of the discrete algebraic Riccati equation at the model's equilibrium (with Q and 2R), so
         the terminal cost is the LQR cost-to-go and the horizon cut-off does not distort the
         problem; `terminal_weight()` returns the matrix used.
     integrator : {"euler", "rk4"}
-        The paper's Euler step (eqs. 15-18) or RK4.
+        The cart-pole's: the paper's Euler step (eqs. 15-18) or RK4.
     settings : Settings
         How the SASC iteration is run.
     """
@@ -333,38 +366,88 @@ class Problem:
     g: float = 9.81
     tau: float = 0.05
     N: int = 100
-    x0: np.ndarray = field(default_factory=lambda: np.array([0.01, 0.0, -1.0, 0.0]))
-    M0: np.ndarray = field(default_factory=lambda: 0.2 * np.eye(4))
-    G: np.ndarray = field(default_factory=lambda: np.eye(4))
-    Q_w: np.ndarray = field(default_factory=lambda: 1e-5 * np.eye(4))
-    R_eta: np.ndarray = field(default_factory=lambda: 1e-5 * np.eye(2))
-    Q: np.ndarray = field(default_factory=lambda: np.diag([10.0, 1.0, 100.0, 1.0]))
-    R: float = 0.1
+    x0: np.ndarray | None = None
+    M0: np.ndarray | None = None
+    G: np.ndarray | None = None
+    Q_w: np.ndarray | None = None
+    R_eta: np.ndarray | None = None
+    Q: np.ndarray | None = None
+    R: float | np.ndarray = 0.1
     S: np.ndarray | None = None
     integrator: str = "euler"
     settings: Settings = field(default_factory=Settings)
+    model: Any = None
 
     def __post_init__(self) -> None:
-        for name in ("M", "m", "l", "g", "tau", "R"):
-            object.__setattr__(self, name, _check_real(name, getattr(self, name), positive=True))
-        if not math.isfinite(2.0 * self.R):
-            raise ValueError(f"R must be <= {sys.float_info.max / 2!r} (the solvers use 2R, the curvature of R u^2, "
-                             f"which must be finite in double precision), got {self.R!r}")
-        object.__setattr__(self, "N", _check_int("N", self.N, minimum=1, maximum=MAX_HORIZON,
-                                                 why=" (the solvers hold about 1 kB per time step)"))
-        for name, shape in _ARRAY_SHAPES.items():
+        set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen dataclass)
+        if self.model is not None:
+            _check_model(self.model)
+            if isinstance(self.model, _core.CartPole):
+                # A CartPole model is the cart-pole fields: one description of the plant, not two.
+                for name in _CARTPOLE_FIELDS:
+                    default = next(f.default for f in dataclasses.fields(Problem) if f.name == name)
+                    given, own = getattr(self, name), getattr(self.model, name)
+                    if given != default and given != own:
+                        raise ValueError(f"{name} = {given!r} disagrees with the model's {name} = {own!r}; set it on "
+                                         "the model")
+                    set_(name, own)
+                set_("model", None)
+            else:
+                changed = [n for n in _CARTPOLE_FIELDS
+                           if getattr(self, n) != next(f.default for f in dataclasses.fields(Problem) if f.name == n)]
+                if changed:
+                    raise ValueError(f"{', '.join(changed)}: the cart-pole's parameters, but the model is "
+                                     f"{self.model.name!r}; set its parameters on the model")
+        for name in ("M", "m", "l", "g", "tau"):
+            set_(name, _check_real(name, getattr(self, name), positive=True))
+        _check_choice("integrator", self.integrator, INTEGRATORS)
+        plant = self.plant()
+        nx, nu, ny = plant.nx, plant.nu, plant.ny
+        cartpole = self.model is None
+        defaults = {"M0": 0.2 * np.eye(nx), "G": np.eye(nx), "Q_w": 1e-5 * np.eye(nx), "R_eta": 1e-5 * np.eye(ny)}
+        if cartpole:  # Table 2
+            defaults.update(x0=np.array([0.01, 0.0, -1.0, 0.0]), Q=np.diag([10.0, 1.0, 100.0, 1.0]))
+        for name, value in defaults.items():
+            if getattr(self, name) is None:
+                set_(name, value)
+        for name in ("x0", "Q"):
+            if getattr(self, name) is None:
+                raise ValueError(f"{name} is required with model={plant.name!r} (the defaults are the cart-pole's)")
+        self._set_control_weight(nu)
+        set_("N", _check_int("N", self.N, minimum=1, maximum=MAX_HORIZON,
+                             why=" (the solvers hold about 1 kB per time step)"))
+        for name, shape in _array_shapes(nx, ny).items():
             if name == "S" and self.S is None:
                 continue
-            object.__setattr__(self, name, _check_array(name, getattr(self, name), shape))
-        _core.require_covariance("M0", self.M0, 4, True)
-        _core.require_covariance("Q_w", self.Q_w, 4, False)
-        _core.require_covariance("R_eta", self.R_eta, 2, True)
-        _core.require_covariance("Q", self.Q, 4, False)
+            set_(name, _check_array(name, getattr(self, name), shape))
+        _core.require_covariance("M0", self.M0, nx, True)
+        _core.require_covariance("Q_w", self.Q_w, nx, False)
+        _core.require_covariance("R_eta", self.R_eta, ny, True)
+        _core.require_covariance("Q", self.Q, nx, False)
         if self.S is not None:
-            _core.require_covariance("S", self.S, 4, False)
-        _check_choice("integrator", self.integrator, INTEGRATORS)
+            _core.require_covariance("S", self.S, nx, False)
         if not isinstance(self.settings, Settings):
             raise TypeError(f"settings must be a sasc.Settings, got {type(self.settings).__name__}")
+
+    def _set_control_weight(self, nu: int) -> None:
+        R = self.R
+        if nu == 1 or isinstance(R, numbers.Real) and not isinstance(R, (bool, np.bool_)):
+            if nu == 1 and isinstance(R, np.ndarray) and R.size == 1:
+                R = R.item()
+            value = _check_real("R", R, positive=True)
+            if not math.isfinite(2.0 * value):
+                raise ValueError(f"R must be <= {sys.float_info.max / 2!r} (the solvers use 2R, the curvature of R u^2, "
+                                 f"which must be finite in double precision), got {value!r}")
+            if nu > 1:  # a number means R I
+                object.__setattr__(self, "R", value * np.eye(nu))
+                return
+            object.__setattr__(self, "R", value)
+            return
+        arr = _check_array("R", R, (nu, nu))
+        if not np.all(np.isfinite(2.0 * arr)):
+            raise ValueError("R: 2R (the curvature of u'Ru) overflows double precision")
+        _core.require_covariance("R", arr, nu, True)
+        object.__setattr__(self, "R", arr)
 
     @classmethod
     def paper(cls) -> "Problem":
@@ -390,21 +473,37 @@ class Problem:
             variant="open_loop", step_rule="gradient", estimator_step="gradient", gain="constant",
             estimator_gain="constant", a1=LITERAL_A1, a2=LITERAL_A2, anderson_depth=0))
 
-    def model(self) -> _core.CartPole:
-        """The C++ cart-pole model with this problem's parameters."""
+    @classmethod
+    def double_pendulum(cls) -> "Problem":
+        """The second built-in plant's example: the double inverted pendulum on a cart
+        (`sasc.DoublePendulumCart()`, tau = 0.01 s) at rest with the cart 1 m from the origin and
+        the links tilted 0.05 and -0.05 rad, brought upright over the origin in N = 300 steps
+        (3 s). Q weighs the cart position and both angles as the paper weighs the cart-pole's
+        (position 100, angles 10, rates 1), R = 0.1; the noise is Table 2's (M0 = 0.2 I,
+        Q_w = 1e-5 I, R_eta = 1e-5 I) with the cart position and both angles measured.
+        """
+        return cls(model=_core.DoublePendulumCart(), N=300, x0=np.array([-1.0, 0.05, -0.05, 0.0, 0.0, 0.0]),
+                   Q=np.diag([100.0, 10.0, 10.0, 1.0, 1.0, 1.0]), R=0.1)
+
+    def plant(self) -> Any:
+        """The model: `model`, or the C++ cart-pole with this problem's parameters when it is None."""
+        if self.model is not None:
+            return self.model
         return _core.CartPole(M=self.M, m=self.m, l=self.l, g=self.g, tau=self.tau, integrator=self.integrator)
 
-    def lqr(self) -> dict[str, Any]:
-        """DARE at the upright equilibrium of the discrete map, stage cost 0.5 x'Qx + R u^2.
+    @property
+    def sampling_time(self) -> float:
+        """The model's sampling time [s]: `tau` for the cart-pole, the model's own `tau` otherwise
+        (nan for a model without one)."""
+        return float(getattr(self.plant(), "tau", math.nan)) if self.model is not None else self.tau
 
-        Returns a dict with P (4, 4), K (4,) for u = -K x, iterations and converged.
+    def lqr(self) -> dict[str, Any]:
+        """DARE at the model's equilibrium of the discrete map, stage cost 0.5 x'Qx + u'Ru.
+
+        Returns a dict with P (nx, nx), K ((nx,) for one input, else (nu, nx); u = u_eq - K (x - x_eq)),
+        iterations and converged.
         """
-        try:
-            A, B = self.model().jacobians(np.zeros(4), 0.0)
-        except ValueError:
-            raise ValueError("M, m, l, g, tau: the model's Jacobians at the upright equilibrium are not finite in "
-                             "double precision") from None
-        return _core.solve_dare(A, B, self.Q, 2.0 * self.R)
+        return _core.equilibrium_lqr(model=self.plant(), Q=self.Q, R=self.R)
 
     def terminal_weight(self) -> np.ndarray:
         """S(N) as used: `S`, or the Riccati solution P when `S` is None.
@@ -415,7 +514,7 @@ class Problem:
             return self.S
         lqr = self.lqr()
         if not lqr["converged"]:
-            raise ValueError("S: S is None, which means the Riccati solution P, but the Riccati equation at the upright "
+            raise ValueError("S: S is None, which means the Riccati solution P, but the Riccati equation at the model's "
                              "equilibrium did not converge for this model and Q, R; pass S explicitly")
         return lqr["P"]
 
@@ -439,7 +538,8 @@ class Problem:
                 return a is not None and b is not None and np.array_equal(a, b)
             return a == b
 
-        return all(same(getattr(self, f.name), getattr(other, f.name)) for f in dataclasses.fields(self))
+        return all(_model_key(getattr(self, f.name)) == _model_key(getattr(other, f.name)) if f.name == "model"
+                   else same(getattr(self, f.name), getattr(other, f.name)) for f in dataclasses.fields(self))
 
     __hash__ = None  # type: ignore[assignment]
 
@@ -452,6 +552,8 @@ class Problem:
             v = getattr(self, f.name)
             if f.name == "settings":
                 out["settings"] = dataclasses.asdict(v)
+            elif f.name == "model" and v is not None:
+                out["model"] = _model_table(v)
             elif v is None:
                 continue  # TOML has no null: an absent key means the default
             elif isinstance(v, np.ndarray):
@@ -470,6 +572,8 @@ class Problem:
         if unknown:
             raise ValueError(f"{source}: unknown key(s): {', '.join(sorted(unknown))}")
         kwargs = dict(data)
+        if "model" in kwargs:
+            kwargs["model"] = _model_from_table(kwargs["model"], source)
         if "settings" in kwargs:
             table = kwargs["settings"]
             if not isinstance(table, dict):
@@ -504,8 +608,37 @@ class Problem:
         atomic_write_text(path, _dump_toml(self.to_dict()))
 
 
+#: The built-in models a TOML file can name in its [model] table: type -> (class, parameters).
+_TOML_MODELS = {"double_pendulum": ("DoublePendulumCart", ("M", "m1", "m2", "l1", "l2", "g", "tau", "integrator"))}
+
+
+def _model_table(model: Any) -> dict[str, Any]:
+    for kind, (cls_name, params) in _TOML_MODELS.items():
+        if type(model).__name__ == cls_name:
+            return {"type": kind, **{p: getattr(model, p) for p in params}}
+    raise ValueError(f"model: the {model.name!r} model is defined in code and cannot be written to TOML (the "
+                     f"built-in models can: {', '.join(['cartpole', *_TOML_MODELS])})")
+
+
+def _model_from_table(table: Any, source: str) -> Any:
+    if not isinstance(table, dict):
+        raise ValueError(f"{source}: key 'model' must be a table with a 'type'")
+    kind = table.get("type")
+    if kind not in _TOML_MODELS:
+        raise ValueError(f"{source}: [model] type must be one of {', '.join(map(repr, _TOML_MODELS))} (the cart-pole "
+                         f"is the problem's own fields), got {kind!r}")
+    cls_name, params = _TOML_MODELS[kind]
+    bad = set(table) - {"type", *params}
+    if bad:
+        raise ValueError(f"{source}: unknown key(s) in [model]: {', '.join(sorted(bad))}")
+    try:
+        return getattr(_core, cls_name)(**{k: v for k, v in table.items() if k != "type"})
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{source}: [model] {exc}") from exc
+
+
 #: The named problems of `sasc run --preset`: the default first.
-PRESETS = {"paper": Problem.paper, "literal": Problem.literal}
+PRESETS = {"paper": Problem.paper, "literal": Problem.literal, "double_pendulum": Problem.double_pendulum}
 
 
 def _toml_value(v: Any) -> str:

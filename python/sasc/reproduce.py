@@ -35,7 +35,7 @@ COST_READINGS = ("x_bar", "x_hat", "x_true", "cost_mean")
 def _input_direction(problem: Problem) -> np.ndarray:
     """G = b b' / b'b with b = B(0), the force's input direction at the upright equilibrium: the
     noise acts like a disturbing force, with variance Q_w along that unit direction."""
-    _, B = problem.model().jacobians(np.zeros(4), 0.0)
+    _, B = problem.plant().jacobians(np.zeros(4), 0.0)
     b = np.asarray(B, dtype=float).ravel()
     return np.outer(b, b) / float(b @ b)
 

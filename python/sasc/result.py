@@ -61,28 +61,32 @@ class Result:
 
     Attributes
     ----------
-    x_true : (N+1, 4) array
+    Shapes are the cart-pole's for `Problem.paper()` (nx = 4, ny = 2, one input); for another
+    model they are its own, and the controls of a model with nu > 1 inputs are (N, nu).
+
+    x_true : (N+1, nx) array
         The "real" system's states (simulated with eqs. 21-22).
-    x_hat : (N+1, 4) array
+    x_hat : (N+1, nx) array
         State estimate, eq. (31).
-    x_bar : (N+1, 4) array
+    x_bar : (N+1, nx) array
         State sweep forward, eq. (37): xbar(k+1) = f(xhat(k), u(k)), xbar(0) = x0_bar.
-    y : (N+1, 2) array
+    y : (N+1, ny) array
         Measured output y(k) = h(x_true(k)) + eta(k).
-    y_hat : (N+1, 2) array
+    y_hat : (N+1, ny) array
         Output estimate h(xhat(k)), eq. (32).
-    y_bar : (N+1, 2) array
-        Output of the state sweep, eq. (39): ybar(k) = h(xbar(k)) = (theta, x_cart) of x_bar,
-        computed in the core with the model's output map.
+    y_bar : (N+1, ny) array
+        Output of the state sweep, eq. (39): ybar(k) = h(xbar(k)) (the cart-pole's (theta, x_cart)
+        of x_bar), computed in the core with the model's output map.
     u : (N,) array
-        Applied force [N]: v(k) - K xhat(k) (stabilized) or the optimised u(k) (open loop).
+        Applied control (the cart-pole's force [N]): v(k) - K (xhat(k) - x_eq) (stabilized) or the
+        optimised u(k) (open loop).
     v : (N,) array
-        The control parameters of this iterate: u = v - K x_hat (open loop: v equals u).
+        The control parameters of this iterate: u = v - K (x_hat - x_eq) (open loop: v equals u).
     dH_du : (N,) array
         Stationary condition, eq. (45): dJ/dv(k) (open loop: dH/du(k)).
-    costate : (N+1, 4) array
+    costate : (N+1, nx) array
         Costate p(k), eq. (38).
-    K : (4,) array
+    K : (nx,) array, or (nu, nx)
         Feedback gain of the stabilized variant (zeros for open loop).
     history : History
         One entry per completed iteration; ``history.cost[-1] == cost`` when it is not empty.
@@ -95,13 +99,13 @@ class Result:
         at the returned iterate; +inf when the first iteration diverged.
     mse_true : float
         Mean squared error of y_hat against the noise-free output h(x_true), likewise.
-    est_rmse : (4,) array
+    est_rmse : (nx,) array
         The state estimate's error against the true state: root mean square of x_hat - x_true
-        over k = 0..N, per component (theta [rad], theta_dot [rad/s], x [m], x_dot [m/s]). The
-        output MSEs see the positions only; this shows a drifting velocity estimate. All +inf
-        when the first iteration diverged.
+        over k = 0..N, per component (the cart-pole's theta [rad], theta_dot [rad/s], x [m],
+        x_dot [m/s]). The output MSEs see the measured components only; this shows a drifting
+        velocity estimate. All +inf when the first iteration diverged.
     est_rmse_total : float
-        The same over all 4 (N+1) entries, sqrt(mean(est_rmse**2)); +inf likewise.
+        The same over all nx (N+1) entries, sqrt(mean(est_rmse**2)); +inf likewise.
     cost_mean, cost_std : float
         Mean and standard deviation of J over the second half of the completed iterations (std 0
         when that half holds one): with noise="fresh", the SA estimate of the expected cost (25)
@@ -126,6 +130,11 @@ class Result:
     tau : float
     estimator, initial_estimate : str
         The settings of that name the run used ("sa" or "ekf"; "prior" or "measured").
+    model : str
+        The model's name ("cartpole", "double_pendulum", or a model's own).
+    x_eq : (nx,) array
+        The model's equilibrium, about which the cost and the feedback K are taken (zeros for the
+        built-in models).
     """
 
     x_true: np.ndarray
@@ -158,6 +167,12 @@ class Result:
     tau: float
     estimator: str
     initial_estimate: str
+    model: str = "cartpole"
+    x_eq: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.x_eq is None:
+            object.__setattr__(self, "x_eq", np.zeros(self.x_hat.shape[1]))
 
     @property
     def converged(self) -> bool:
@@ -170,10 +185,10 @@ class Result:
         return np.arange(self.x_hat.shape[0]) * self.tau
 
     def policy(self) -> "Policy":
-        """The solved control as a policy: u(k) = v(k) - K xhat(k) (open loop: K = 0, u = v)."""
+        """The solved control as a policy: u(k) = v(k) - K (xhat(k) - x_eq) (open loop: K = 0, u = v)."""
         from .policy import Policy
 
-        return Policy.feedback(f"SASC ({self.variant})", self.v, self.K)
+        return Policy.feedback(f"SASC ({self.variant})", self.v, self.K, self.x_eq)
 
     def table(self) -> str:
         """Table 3 of the paper beside this run's numbers.
@@ -200,9 +215,12 @@ class Result:
         lines.append("MSE (y): y_hat against the measured output; MSE (h(x)): against the noise-free output; "
                      "RMSE (x): x_hat against the true state.")
         if not diverged:
-            e = self.est_rmse
+            from .labels import state_labels
+
+            each = ", ".join(f"{name} {e:.3e}{(' ' + unit) if unit else ''}"
+                             for (name, unit), e in zip(state_labels(self.model, self.est_rmse.size), self.est_rmse))
             lines.append(f"state estimate ({self.estimator}, x_hat(0) {self.initial_estimate}), RMSE against x_true: "
-                         f"theta {e[0]:.3e} rad, theta_dot {e[1]:.3e} rad/s, x {e[2]:.3e} m, x_dot {e[3]:.3e} m/s")
+                         f"{each}")
         if self.noise == "fresh" and not diverged:
             lines.append(f"expected cost (eq. 25), SA estimate over the last half: {self.cost_mean:.4f} "
                          f"+- {self.cost_std:.4f} (std)")
@@ -235,9 +253,9 @@ class Result:
         ValueError
             Naming the file, when it is not an npz written by `save` (truncated, corrupt, another
             format, pickled arrays), when a key is missing or unexpected, or when a field is wrong:
-            arrays of float64 with shapes consistent with N (x_hat (N+1, 4), u (N,), each history
-            array (iterations,)), y_bar equal to h(x_bar) (eq. 39; a file written before y_bar
-            existed gets it from x_bar), finite (except history.du[0], inf by definition, and a
+            arrays of float64 with shapes consistent with N and the model's sizes (x_hat (N+1, nx),
+            u (N,) or (N, nu), each history array (iterations,)), for the cart-pole y_bar equal to
+            h(x_bar) (eq. 39; a file written before y_bar existed gets it from x_bar), finite (except history.du[0], inf by definition, and a
             diverged run's cost, which may be +inf), the status, variant, step rule and noise one
             of their names, the scalars of the right type and range.
         OSError
@@ -302,7 +320,10 @@ def _check_summary(path: str, fields: dict[str, Any]) -> dict[str, Any]:
     expected = {f.name for f in dataclasses.fields(Result)
                 if f.name not in _ARRAY_SHAPES and f.name not in ("history", "est_rmse")}
     new_keys = {"est_rmse_total", *_SUMMARY_BEFORE_EST}
-    _check_keys(path, "summary key(s)", set(fields), expected, optional=new_keys)
+    _check_keys(path, "summary key(s)", set(fields), expected, optional=new_keys | {"model"})
+    fields = {"model": "cartpole", **fields}  # files written before other models existed: the cart-pole's
+    if not isinstance(fields["model"], str) or not fields["model"]:
+        raise ValueError(f"{path}: model must be a model's name (a non-empty string), got {fields['model']!r:.80}")
     present = new_keys & set(fields)
     if not present:  # a file saved before these existed: est_rmse_total is set from its arrays
         fields = {**fields, **_SUMMARY_BEFORE_EST, "est_rmse_total": 0.0}
@@ -341,13 +362,16 @@ def _check_summary(path: str, fields: dict[str, Any]) -> dict[str, Any]:
     return fields
 
 
-#: The columns of the state that the output map h picks (theta, x_cart): C = dh/dx selects them.
-_MEASURED = [0, 2]
+#: The columns of the cart-pole's state that its output map h picks (theta, x_cart).
+_CARTPOLE_MEASURED = [0, 2]
 
-#: Rows of each array in units of N (None: a fixed length), and its columns.
-_ARRAY_SHAPES = {"x_true": (1, 4), "x_hat": (1, 4), "x_bar": (1, 4), "y": (1, 2), "y_hat": (1, 2), "y_bar": (1, 2),
-                 "u": (0, None),
-                 "v": (0, None), "dH_du": (0, None), "costate": (1, 4), "K": (None, 4)}
+#: Rows of each array in units of N (None: no time axis), and what its columns are: "nx" states,
+#: "ny" outputs, "nu" controls (a model with one input has none: (N,)), "K" the gain ((nx,) or (nu, nx)).
+_ARRAY_SHAPES = {"x_true": (1, "nx"), "x_hat": (1, "nx"), "x_bar": (1, "nx"), "y": (1, "ny"), "y_hat": (1, "ny"),
+                 "y_bar": (1, "ny"), "u": (0, "nu"), "v": (0, "nu"), "dH_du": (0, "nu"), "costate": (1, "nx"),
+                 "K": (None, "K"), "x_eq": (None, "nx")}
+#: Arrays a file may lack: written before they existed.
+_OPTIONAL_ARRAYS = {"history_mixing", "y_bar", "est_rmse", "x_eq"}
 
 
 def _result_from_npz(raw: bytes, path: str) -> Result:
@@ -356,8 +380,7 @@ def _result_from_npz(raw: bytes, path: str) -> Result:
     # Files written before `mixing` existed lack it: no mixing recorded means plain steps. Files
     # written before `y_bar` existed lack it: it is h(x_bar), eq. (39), taken from x_bar below.
     _check_keys(path, "array(s)", set(arrays) | ({"summary"} if fields is not None else set()),
-                set(_ARRAY_SHAPES) | history_keys | {"summary", "est_rmse"},
-                optional={"history_mixing", "y_bar", "est_rmse"})
+                set(_ARRAY_SHAPES) | history_keys | {"summary", "est_rmse"}, optional=_OPTIONAL_ARRAYS)
     before_est = "estimator" not in fields  # saved before est_rmse existed (or incomplete: refused below)
     fields = _check_summary(path, fields)
     if before_est == ("est_rmse" in arrays):
@@ -369,25 +392,32 @@ def _result_from_npz(raw: bytes, path: str) -> Result:
         if a.dtype != np.float64:
             raise ValueError(f"{path}: {name} must be an array of float64, got {a.dtype}")
 
+    cartpole = fields["model"] == "cartpole"
     x_hat = arrays["x_hat"]
     check_float("x_hat", x_hat)
-    if x_hat.ndim != 2 or x_hat.shape[1] != 4:
-        raise ValueError(f"{path}: x_hat must have shape (N+1, 4), got {x_hat.shape}")
+    if x_hat.ndim != 2 or x_hat.shape[1] < 1:
+        raise ValueError(f"{path}: x_hat must have shape (N+1, nx), got {x_hat.shape}")
     if x_hat.shape[0] < 2:
-        raise ValueError(f"{path}: x_hat must have shape (N+1, 4) with N >= 1, got {x_hat.shape}")
-    N = x_hat.shape[0] - 1
+        raise ValueError(f"{path}: x_hat must have shape (N+1, nx) with N >= 1, got {x_hat.shape}")
+    N, nx = x_hat.shape[0] - 1, x_hat.shape[1]
+    y, u = arrays["y"], arrays["u"]
+    ny = y.shape[1] if y.ndim == 2 and y.shape[1] >= 1 else -1
+    nu = 1 if u.ndim == 1 else u.shape[1] if u.ndim == 2 and u.shape[1] > 1 else -1
     x_bar = arrays["x_bar"]
-    if "y_bar" not in arrays and x_bar.ndim == 2 and x_bar.shape[1] == 4:
-        arrays["y_bar"] = np.ascontiguousarray(x_bar[:, _MEASURED])
+    if "y_bar" not in arrays and cartpole and x_bar.ndim == 2 and x_bar.shape[1] == nx:
+        arrays["y_bar"] = np.ascontiguousarray(x_bar[:, _CARTPOLE_MEASURED])
+    if "x_eq" not in arrays:
+        arrays["x_eq"] = np.zeros(nx)  # files written before x_eq existed: the built-in models' origin
+    sizes = {"nx": (nx,), "ny": (ny,), "nu": () if nu == 1 else (nu,), "K": (nx,) if nu == 1 else (nu, nx)}
     for name, (rows, cols) in _ARRAY_SHAPES.items():
         a = arrays[name]
         check_float(name, a)
-        shape = (4,) if rows is None else (N + rows,) if cols is None else (N + rows, cols)
-        if a.shape != shape:
-            raise ValueError(f"{path}: {name} must have shape {shape} (N = {N} from x_hat), got {a.shape}")
+        shape = sizes[cols] if rows is None else (N + rows, *sizes[cols])
+        if a.shape != shape or -1 in shape:
+            raise ValueError(f"{path}: {name} must have shape {shape} (N = {N}, nx = {nx} from x_hat), got {a.shape}")
         if not np.all(np.isfinite(a)):
             raise ValueError(f"{path}: {name} must be finite")
-    if not np.array_equal(arrays["y_bar"], x_bar[:, _MEASURED]):
+    if cartpole and not np.array_equal(arrays["y_bar"], x_bar[:, _CARTPOLE_MEASURED]):
         raise ValueError(f"{path}: y_bar must equal h(x_bar) (eq. 39: the theta and x_cart columns of x_bar)")
     n_iter = fields["iterations"]
     if "history_mixing" not in arrays:
@@ -425,14 +455,15 @@ def _check_est_rmse(path: str, arrays: dict[str, np.ndarray], fields: dict[str, 
     inf_allowed = no_iterate and fields["status"] == "diverged"
     err = np.sqrt(np.mean((arrays["x_hat"] - arrays["x_true"]) ** 2, axis=0))
     if "est_rmse" not in arrays:
-        rmse = np.full(4, math.inf) if inf_allowed else err
+        rmse = np.full(arrays["x_hat"].shape[1], math.inf) if inf_allowed else err
         fields["est_rmse_total"] = math.inf if inf_allowed else float(np.sqrt(np.mean(rmse**2)))
         return rmse
     rmse = arrays["est_rmse"]
     if rmse.dtype != np.float64:
         raise ValueError(f"{path}: est_rmse must be an array of float64, got {rmse.dtype}")
-    if rmse.shape != (4,):
-        raise ValueError(f"{path}: est_rmse must have shape (4,), got {rmse.shape}")
+    nx = arrays["x_hat"].shape[1]
+    if rmse.shape != (nx,):
+        raise ValueError(f"{path}: est_rmse must have shape ({nx},), got {rmse.shape}")
     total = fields["est_rmse_total"]
     if np.all(rmse == math.inf) and total == math.inf:
         if not inf_allowed:

@@ -1,4 +1,4 @@
-"""Simulation of the stochastic cart-pole, paper eqs. (21)-(24)."""
+"""Simulation of the stochastic system of a problem's model, paper eqs. (21)-(24)."""
 
 from __future__ import annotations
 
@@ -17,15 +17,15 @@ class Simulation:
 
     Attributes
     ----------
-    x : (N+1, 4) array
+    x : (N+1, nx) array
         States x(0..N).
-    y : (N+1, 2) array
+    y : (N+1, ny) array
         Measured outputs y(k) = h(x(k)) + eta(k).
-    w : (N, 4) array
+    w : (N, nx) array
         Process noise w(k) (it enters the state as G w(k)).
-    eta : (N+1, 2) array
+    eta : (N+1, ny) array
         Measurement noise eta(k).
-    u : (N,) array
+    u : (N,) array, or (N, nu)
         The control sequence applied [N].
     """
 
@@ -44,8 +44,8 @@ def simulate(problem: Problem, u: np.ndarray | None = None, *, rng: int | np.ran
     ----------
     problem : Problem
         Model, noise covariances, G, N and x0_bar.
-    u : (N,) array, optional
-        Force sequence [N]; zeros when omitted.
+    u : (N,) array (or (N, nu) for a model with several inputs), optional
+        Control sequence (the cart-pole's force [N]); zeros when omitted.
     rng : int or numpy.random.Generator
         Seed of the C++ generator; the same seed gives the same realisation bit for bit.
     random_x0 : bool
@@ -63,7 +63,8 @@ def simulate(problem: Problem, u: np.ndarray | None = None, *, rng: int | np.ran
         raise TypeError(f"problem must be a sasc.Problem, got {type(problem).__name__}")
     random_x0 = _check_bool("random_x0", random_x0)
     noise = _check_bool("noise", noise)
-    u_arr = np.zeros(problem.N) if u is None else u
-    out = _core.simulate(problem.model(), problem.G, problem.Q_w, problem.R_eta, problem.M0, problem.x0, u_arr,
+    plant = problem.plant()
+    u_arr = (np.zeros(problem.N) if plant.nu == 1 else np.zeros((problem.N, plant.nu))) if u is None else u
+    out = _core.simulate(plant, problem.G, problem.Q_w, problem.R_eta, problem.M0, problem.x0, u_arr,
                          problem.N, seed_from(rng), random_x0, noise)
     return Simulation(u=np.array(u_arr, dtype=float), **out)

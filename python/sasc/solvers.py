@@ -39,7 +39,7 @@ def _check_problem(problem: Any) -> Problem:
 def _sasc_solver(problem: Problem, *, noise: str, random_x0: bool, seed: int) -> _core.SascSolver:
     s = problem.settings
     solver = _core.SascSolver(
-        model=problem.model(), G=problem.G, Q_w=problem.Q_w, R_eta=problem.R_eta, M0=problem.M0, x0=problem.x0,
+        model=problem.plant(), G=problem.G, Q_w=problem.Q_w, R_eta=problem.R_eta, M0=problem.M0, x0=problem.x0,
         N=problem.N, Q=problem.Q, R=problem.R, S=problem.S, variant=s.variant,
         step_rule=s.step_rule, estimator_step=s.estimator_step, gain=s.gain, estimator_gain=s.estimator_gain,
         a1=s.a1, a2=s.a2, spall_A=s.spall_A, spall_alpha=s.spall_alpha, eps=s.eps, max_iter=s.max_iter,
@@ -92,6 +92,7 @@ def solve(problem: Problem, rng: int | np.random.Generator = 0, *, noise: bool |
     seed = seed_from(rng)
     solver = _sasc_solver(problem, noise=mode, random_x0=_check_bool("random_x0", random_x0), seed=seed)
     solver.solve()
+    plant = problem.plant()
     return Result(
         x_true=solver.x_true, x_hat=solver.x_hat, x_bar=solver.x_bar, y=solver.y, y_hat=solver.y_hat,
         y_bar=solver.y_bar, u=solver.u, v=solver.v, dH_du=solver.dH_du, costate=solver.costate, K=solver.K,
@@ -99,14 +100,15 @@ def solve(problem: Problem, rng: int | np.random.Generator = 0, *, noise: bool |
         cost=solver.cost, mse=solver.mse_measured, mse_true=solver.mse_true, est_rmse=solver.est_rmse,
         est_rmse_total=solver.est_rmse_total, cost_mean=solver.cost_mean,
         cost_std=solver.cost_std, iterations=solver.iterations, elapsed_s=solver.elapsed_s, status=solver.status,
-        message=solver.message, variant=s.variant, step_rule=s.step_rule, noise=mode, seed=seed, tau=problem.tau,
-        estimator=s.estimator, initial_estimate=s.initial_estimate)
+        message=solver.message, variant=s.variant, step_rule=s.step_rule, noise=mode, seed=seed, tau=problem.sampling_time,
+        estimator=s.estimator, initial_estimate=s.initial_estimate, model=plant.name, x_eq=np.asarray(plant.x_eq))
 
 
 def cost_and_gradient(problem: Problem, v: np.ndarray) -> tuple[float, np.ndarray]:
-    """Noise-free J(v) (eq. 33) and its costate gradient dJ/dv (eqs. 38, 45) for control parameters v (N,).
+    """Noise-free J(v) (eq. 33) and its costate gradient dJ/dv (eqs. 38, 45) for control parameters v
+    ((N,), or (N, nu) for a model with several inputs).
 
-    For variant="stabilized", u(k) = v(k) - K x(k); for "open_loop", v is u. The estimator sits at
+    For variant="stabilized", u(k) = v(k) - K (x(k) - x_eq); for "open_loop", v is u. The estimator sits at
     its fixed point (xhat = x), so J is the cost of the model rollout. Raises ValueError when the
     rollout under v overflows double precision (J is then not defined).
     """
@@ -121,11 +123,11 @@ class Estimate:
 
     Attributes
     ----------
-    x_hat : (N+1, 4) array
+    x_hat : (N+1, nx) array
         State estimate.
-    x_bar : (N+1, 4) array
+    x_bar : (N+1, nx) array
         Prior of each step: xbar(k) = f(xhat(k-1), u(k-1)), xbar(0) = x0_bar.
-    y_hat : (N+1, 2) array
+    y_hat : (N+1, ny) array
         h(x_hat).
     mse : float
         Mean squared error of y_hat against the given y.
@@ -151,7 +153,7 @@ class Estimate:
 
 
 def estimate(problem: Problem, y: np.ndarray, u: np.ndarray) -> Estimate:
-    """Estimate the states from measured outputs y (N+1, 2) under controls u (N,), with
+    """Estimate the states from measured outputs y (N+1, ny) under controls u ((N,), or (N, nu)), with
     `problem`'s model, M0, R_eta, x0_bar and estimator settings (estimator_step, a1, eps, max_iter,
     initial_estimate: by default x_hat(0) = x0_bar, eq. (40), as in `solve`).
 
@@ -160,12 +162,12 @@ def estimate(problem: Problem, y: np.ndarray, u: np.ndarray) -> Estimate:
     """
     problem = _check_problem(problem)
     s = problem.settings
-    out = _core.estimate(model=problem.model(), M0=problem.M0, R_eta=problem.R_eta, x0=problem.x0, y=y, u=u,
+    out = _core.estimate(model=problem.plant(), M0=problem.M0, R_eta=problem.R_eta, x0=problem.x0, y=y, u=u,
                          step_rule=s.estimator_step, gain=s.estimator_gain, a1=s.a1, spall_A=s.spall_A,
                          spall_alpha=s.spall_alpha, eps=s.eps, max_iter=s.max_iter, N=problem.N,
                          initial_estimate=s.initial_estimate)
-    y_hat = out["x_hat"][:, [0, 2]]
-    # out["y"] is y as the core read it (finite, (N+1, 2), |y| <= 1e10): y is not converted twice.
+    y_hat = out["y_hat"]  # h(x_hat), the model's output map
+    # out["y"] is y as the core read it (finite, (N+1, ny), |y| <= 1e10): y is not converted twice.
     return Estimate(x_hat=out["x_hat"], x_bar=out["x_bar"], y_hat=y_hat, mse=float(np.mean((out["y"] - y_hat) ** 2)),
                     dx=np.asarray(out["dx"]), iterations=out["iterations"], status=out["status"],
                     message=out["message"])
@@ -178,20 +180,20 @@ def _process_noise(problem: Problem) -> np.ndarray:
         Q_proc = 0.5 * Q_proc + 0.5 * Q_proc.T  # not 0.5 (Q + Q'), which overflows near DBL_MAX
     if not np.all(np.isfinite(Q_proc)):
         raise ValueError("G, Q_w: the process noise in state coordinates, G Q_w G', overflows double precision")
-    _core.require_covariance("G, Q_w: the process noise G Q_w G'", Q_proc, 4, False)  # its eigenvalues too
+    _core.require_covariance("G, Q_w: the process noise G Q_w G'", Q_proc, Q_proc.shape[0], False)  # its eigenvalues too
     return Q_proc
 
 
 def ekf(problem: Problem, y: np.ndarray, u: np.ndarray, *, model: Any = None) -> Estimate:
-    """Extended Kalman filter estimates of the states from outputs y (N+1, 2) under controls u (N,):
-    the baseline beside `estimate`, with the same prior N(x0_bar, M0) and noise G Q_w G', R_eta.
-    `model` (a CartPole or LinearModel) defaults to `problem.model()`.
+    """Extended Kalman filter estimates of the states from outputs y (N+1, ny) under controls u ((N,), or
+    (N, nu)): the baseline beside `estimate`, with the same prior N(x0_bar, M0) and noise G Q_w G', R_eta.
+    `model` (a model with the problem's sizes, e.g. a linearisation) defaults to `problem.plant()`.
 
     y must be finite with entries of magnitude <= 1e10; an estimate or prior beyond 1e10 (or not
     finite) gives status "diverged" with arrays of zeros.
     """
     problem = _check_problem(problem)
-    plant = problem.model() if model is None else model
+    plant = problem.plant() if model is None else model
     out = _core.run_ekf(model=plant, M0=problem.M0, Q_proc=_process_noise(problem), R_eta=problem.R_eta,
                         x0=problem.x0, y=y, u=u, N=problem.N)
     x_hat, x_bar, y_arr = out["x_hat"], out["x_bar"], out["y"]  # y as the core read it: |y| <= 1e10
@@ -199,11 +201,11 @@ def ekf(problem: Problem, y: np.ndarray, u: np.ndarray, *, model: Any = None) ->
         bounded = all(np.all(np.isfinite(a)) and np.max(np.abs(a)) <= 1e10 for a in (x_hat, x_bar))
     if not bounded:
         zeros = np.zeros_like(x_hat)
-        return Estimate(x_hat=zeros, x_bar=zeros.copy(), y_hat=zeros[:, [0, 2]], mse=float(np.mean(y_arr**2)),
+        return Estimate(x_hat=zeros, x_bar=zeros.copy(), y_hat=np.zeros_like(y_arr), mse=float(np.mean(y_arr**2)),
                         dx=np.zeros(0), iterations=1, status="diverged",
                         message="the EKF estimate or prior became non-finite or exceeded 1e10; the arrays returned "
                                 "are zeros")
-    y_hat = x_hat[:, [0, 2]]
+    y_hat = out["y_hat"]  # h(x_hat), the model's output map
     return Estimate(x_hat=x_hat, x_bar=x_bar, y_hat=y_hat, mse=float(np.mean((y_arr - y_hat) ** 2)),
                     dx=np.zeros(0), iterations=1, status="converged", message="one filter pass")
 
@@ -214,9 +216,9 @@ class IlqrResult:
 
     Attributes
     ----------
-    x : (N+1, 4) array
-    u : (N,) array
-    K : (N, 4) array
+    x : (N+1, nx) array
+    u : (N,) array, or (N, nu) for a model with several inputs
+    K : (N, nx) array, or (N, nu, nx)
         Feedback gains: u = u(k) + K(k) (x - x(k)).
     cost : float
         J of the returned iterate (x, u): the last accepted one, also for a diverged run (never
@@ -257,11 +259,13 @@ class IlqrResult:
 
 def ilqr(problem: Problem, u_init: np.ndarray | None = None, *, max_iter: int = 200, tol: float = 1e-10,
          second_order: bool = False) -> IlqrResult:
-    """Solve the noise-free problem by iLQR, from `u_init` or from the upright LQR policy's rollout.
+    """Solve the noise-free problem by iLQR, from `u_init` or from the rollout of the LQR policy at the
+    model's equilibrium.
 
     second_order=True runs DDP instead: the backward pass adds the analytic second derivatives of
-    the Euler map weighted by the value gradient, so it converges quadratically near the optimum
-    (the same optimum; Euler integrator only, ValueError otherwise).
+    the model's map weighted by the value gradient, so it converges quadratically near the optimum
+    (the same optimum). Only models with second derivatives have it (the cart-pole with the Euler
+    integrator); ValueError otherwise.
     iLQR accepts only steps that lower the cost (to within 1e-12 of it once the predicted decrease
     is below that resolution), so every array of the result is finite.
     "diverged" means no descent was found even at the largest regularisation (the result is the
@@ -273,7 +277,7 @@ def ilqr(problem: Problem, u_init: np.ndarray | None = None, *, max_iter: int = 
     max_iter = _check_int("max_iter", max_iter, minimum=1, maximum=MAX_ITERATIONS)
     tol = _check_real("tol", tol, positive=True)
     second_order = _check_bool("second_order", second_order)
-    solver = _core.IlqrSolver(model=problem.model(), x0=problem.x0, N=problem.N, Q=problem.Q, R=problem.R,
+    solver = _core.IlqrSolver(model=problem.plant(), x0=problem.x0, N=problem.N, Q=problem.Q, R=problem.R,
                               S=problem.S, max_iter=max_iter, tol=tol, second_order=second_order)
     solver.solve(u_init)
     return IlqrResult(x=solver.x, u=solver.u, K=solver.K, cost=solver.cost,

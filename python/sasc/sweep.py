@@ -41,7 +41,7 @@ import numpy as np
 from ._rng import seed_from
 from .monte_carlo import ESTIMATORS, MAX_EPISODES, MAX_THREADS, monte_carlo
 from .policy import Policy, lqr
-from .problem import _ARRAY_SHAPES, Problem, Settings, _check_bool, _check_choice, _check_int, _check_real
+from .problem import ARRAY_FIELDS, Problem, Settings, _check_bool, _check_choice, _check_int, _check_real
 from .solvers import ilqr, solve
 
 #: The policies named by a string: how each is solved from a cell's problem.
@@ -68,9 +68,9 @@ def _xarray() -> Any:
 def _check_key(key: Any) -> str:
     if not isinstance(key, str):
         raise TypeError(f"grid: field names must be strings, got {type(key).__name__}")
-    own = {f.name for f in dataclasses.fields(Problem)} - {"settings"}
+    own = {f.name for f in dataclasses.fields(Problem)} - {"settings", "model"}
     settings = {f.name for f in dataclasses.fields(Settings)}
-    if key in _ARRAY_SHAPES:
+    if key in ARRAY_FIELDS:
         raise ValueError(f"grid: {key!r} is a matrix or vector; sweep a scalar field or one of "
                          f"{', '.join(sorted(SCALES))} (which scale the base problem's matrix)")
     if key not in own | settings | set(SCALES):

@@ -9,7 +9,7 @@ import sasc
 def test_lqr_matches_python_control_dlqr(paper):
     import control
 
-    A, B = paper.model().jacobians(np.zeros(4), 0.0)
+    A, B = paper.plant().jacobians(np.zeros(4), 0.0)
     K, P, _ = control.dlqr(A, B, paper.Q, np.array([[2 * paper.R]]))  # 0.5 x'Qx + u'Ru = 0.5 (x'Qx + u'(2R)u)
     result = sasc.lqr(paper)
     np.testing.assert_allclose(result.K, np.asarray(K).ravel(), rtol=1e-8)
@@ -43,7 +43,7 @@ def kalman_filter(A, B, C, M0, Qp, R, x0, y, u):
 
 
 def test_ekf_on_a_linear_model_is_the_kalman_filter(paper):
-    lin = sasc.LinearModel.linearize(paper.model(), np.zeros(4), 0.0)
+    lin = sasc.LinearModel.linearize(paper.plant(), np.zeros(4), 0.0)
     p = paper.replace(G=np.diag([0.5, 1.0, 0.5, 1.0]))
     u = np.sin(0.2 * np.arange(p.N))
     rng = np.random.default_rng(0)
@@ -77,7 +77,7 @@ def test_noise_free_episode_reproduces_each_solvers_cost(paper, policies):
         assert np.all(mc.cost == mc.cost[0]), mc.cost
         assert mc.std <= 1e-14 * mc.mean
     # LQR: against a numpy rollout of u = -K x on the model.
-    K, model, x, J = policies["lqr"].K, paper.model(), paper.x0.copy(), 0.0
+    K, model, x, J = policies["lqr"].K, paper.plant(), paper.x0.copy(), 0.0
     for _ in range(paper.N):
         u = -K @ x
         J += 0.5 * x @ paper.Q @ x + paper.R * u * u
@@ -133,7 +133,7 @@ def closed_form_expected_cost(lin, p, K, L):
 
 
 def test_linear_gaussian_expected_cost_matches_closed_form(paper):
-    lin = sasc.LinearModel.linearize(paper.model(), np.zeros(4), 0.0)
+    lin = sasc.LinearModel.linearize(paper.plant(), np.zeros(4), 0.0)
     p = paper.replace(x0=np.array([0.05, 0.0, -0.2, 0.0]), M0=0.01 * np.eye(4), Q_w=1e-4 * np.eye(4))
     K = sasc.lqr(p).K
     C = sasc.CartPole.C

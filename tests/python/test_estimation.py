@@ -28,7 +28,7 @@ def map_estimate(problem, prior, y):
 
 def numpy_ekf(problem, y, u, *, start_at_prior):
     """A textbook EKF in numpy on the problem's model; start_at_prior: xhat(0) = x0_bar, P(0) = M0."""
-    model = problem.model()
+    model = problem.plant()
     Qp, R = problem.G @ problem.Q_w @ problem.G.T, problem.R_eta
     x, P = problem.x0.copy(), problem.M0.copy()
 
@@ -87,7 +87,7 @@ def test_converged_sa_estimates_minimise_j_sse_from_k1_and_k0_follows_the_option
     expect = np.array([map_estimate(paper, result.x_bar[k], result.y[k]) for k in range(first, paper.N + 1)])
     np.testing.assert_allclose(result.x_hat[first:], expect, rtol=1e-9, atol=1e-12)
     # The state sweep of eq. (37) from that estimate.
-    model = paper.model()
+    model = paper.plant()
     np.testing.assert_allclose(result.x_bar[1:], [model.step(result.x_hat[k], result.u[k]) for k in range(paper.N)],
                                rtol=1e-12, atol=1e-14)
 

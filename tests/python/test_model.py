@@ -80,7 +80,7 @@ def test_rk4_converges_to_exact_flow_at_fourth_order():
 
 def test_upright_unstable_pole_closed_form():
     p = sasc.Problem.paper()
-    model = p.model()
+    model = p.plant()
     h = 1e-6
     J = np.column_stack([(model.continuous(h * e, 0.0) - model.continuous(-h * e, 0.0)) / (2 * h) for e in np.eye(4)])
     pole = np.max(np.linalg.eigvals(J).real)

@@ -131,8 +131,10 @@ def test_a_run_that_would_not_fit_in_memory_is_refused_before_it_starts():
 
 
 def test_the_core_memory_needed_grows_with_episodes_by_18_bytes_not_with_chunks():
-    per_episode = sasc._core.monte_carlo_memory_bytes(1000, 2_000_000, 2) - sasc._core.monte_carlo_memory_bytes(
-        1000, 1_000_000, 2)
+    def need(episodes):
+        return sasc._core.monte_carlo_memory_bytes(N=1000, episodes=episodes, threads=2, nx=4, nu=1)
+
+    per_episode = need(2_000_000) - need(1_000_000)
     assert per_episode == 18 * 1_000_000
 
 

@@ -21,7 +21,7 @@ def test_noise_sample_covariances_match(paper):
 def test_state_noise_enters_through_G(paper):
     p = paper.replace(G=np.diag([0.0, 1.0, 0.0, 2.0]))
     sim = sasc.simulate(p, rng=3)
-    model = p.model()
+    model = p.plant()
     pred = model.step(sim.x[:-1], sim.u)
     np.testing.assert_allclose(sim.x[1:] - pred, sim.w @ p.G.T, atol=1e-15)
     np.testing.assert_allclose(sim.y - sim.x[:, [0, 2]], sim.eta, atol=1e-15)
@@ -50,7 +50,7 @@ def test_noise_free_is_the_deterministic_model(paper):
     u = np.linspace(-1, 1, paper.N)
     sim = sasc.simulate(paper, u, noise=False)
     x = paper.x0.copy()
-    model = paper.model()
+    model = paper.plant()
     for k in range(paper.N):
         x = model.step(x, u[k])
     np.testing.assert_array_equal(sim.x[-1], x)

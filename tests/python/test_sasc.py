@@ -30,7 +30,7 @@ def test_cost_is_equation_33_on_the_rollout(paper):
     J, _ = sasc.cost_and_gradient(paper, v)
     K = paper.lqr()["K"]
     S = paper.terminal_weight()
-    model = paper.model()
+    model = paper.plant()
     x, total = paper.x0.copy(), 0.0
     for k in range(paper.N):
         u = v[k] - K @ x
@@ -147,7 +147,7 @@ def test_estimate_alone_is_the_fixed_gain_filter(paper, initial):
     sim = sasc.simulate(paper, u, rng=4)
     est = sasc.estimate(problem, sim.y, u)
     assert est.status == "converged" and est.iterations <= 3
-    model = paper.model()
+    model = paper.plant()
     C = sasc.CartPole.C
     M0inv, Rinv = np.linalg.inv(paper.M0), np.linalg.inv(paper.R_eta)
     H = M0inv + C.T @ Rinv @ C
@@ -181,7 +181,7 @@ def test_estimate_rejects_bad_data(paper):
 def test_dare_matches_scipy(paper):
     from scipy.linalg import solve_discrete_are
 
-    A, B = paper.model().jacobians(np.zeros(4), 0.0)
+    A, B = paper.plant().jacobians(np.zeros(4), 0.0)
     r = 2 * paper.R
     P = solve_discrete_are(A, B, paper.Q, np.array([[r]]))
     K = np.linalg.solve(r + B.T @ P @ B, B.T @ P @ A).ravel()
@@ -268,7 +268,7 @@ def test_estimate_divergence_returns_the_last_whole_iterate(paper):
     est = sasc.estimate(paper.replace(estimator_step="gradient", a1=3e-5, eps=1e-14, max_iter=5000), y, u)
     assert est.status == "diverged" and "the state estimate x_hat exploded" in est.message, est.message
     assert np.all(np.isfinite(est.x_hat)) and np.all(np.isfinite(est.x_bar)) and np.isfinite(est.mse)
-    model = paper.model()
+    model = paper.plant()
     np.testing.assert_array_equal(est.x_bar[1:], model.step(est.x_hat[:-1], u))  # one iterate, eq. (37)
 
 
