@@ -3,6 +3,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "sasc/cartpole.hpp"
 #include "sasc/noise.hpp"
 
 namespace sasc {
@@ -35,10 +36,10 @@ TEST(Rng, NormalHasUnitVarianceAndZeroMean) {
 }
 
 TEST(NoiseModel, SampleCovariancesMatch) {
-  NoiseParams p;
+  NoiseParams<CartPole> p;
   p.Q_w << 4, 1, 0, 0, 1, 2, 0.5, 0, 0, 0.5, 1, 0, 0, 0, 0, 0;  // singular: PSD only
   p.R_eta << 2, -0.5, -0.5, 1;
-  const NoiseModel noise(p);
+  const NoiseModel<CartPole> noise(p, kNx, kNy);
   Rng rng(9);
   const int n = 200000;
   MatXX Sw = MatXX::Zero();
@@ -61,29 +62,29 @@ TEST(NoiseModel, SampleCovariancesMatch) {
 }
 
 TEST(NoiseModel, RejectsBadCovariances) {
-  NoiseParams p;
+  NoiseParams<CartPole> p;
   p.M0(0, 0) = 0.0;  // M0 is inverted: must be definite
-  EXPECT_THROW(NoiseModel{p}, std::invalid_argument);
+  EXPECT_THROW((NoiseModel<CartPole>{p, kNx, kNy}), std::invalid_argument);
   p = {};
   p.R_eta(0, 1) = 1.0;  // asymmetric
-  EXPECT_THROW(NoiseModel{p}, std::invalid_argument);
+  EXPECT_THROW((NoiseModel<CartPole>{p, kNx, kNy}), std::invalid_argument);
   p = {};
   p.Q_w(2, 2) = -1.0;
-  EXPECT_THROW(NoiseModel{p}, std::invalid_argument);
+  EXPECT_THROW((NoiseModel<CartPole>{p, kNx, kNy}), std::invalid_argument);
   p = {};
   p.G(1, 1) = NAN;
-  EXPECT_THROW(NoiseModel{p}, std::invalid_argument);
+  EXPECT_THROW((NoiseModel<CartPole>{p, kNx, kNy}), std::invalid_argument);
 }
 
 TEST(Simulate, SameSeedBitIdenticalAndNoiseFreeIsDeterministicModel) {
   const CartPole model{CartPoleParams{}};
-  const NoiseModel noise{NoiseParams{}};
+  const NoiseModel<CartPole> noise{NoiseParams<CartPole>{}, kNx, kNy};
   const int N = 100;
   const State x0bar(0.01, 0, -1, 0);
   Eigen::VectorXd u = Eigen::VectorXd::Constant(N, 0.3);
   auto run = [&](std::uint64_t seed, Trajectory<State>& x, Trajectory<Output>& y) {
-    NoiseDraw d;
-    d.resize(N);
+    NoiseDraw<CartPole> d;
+    d.resize(N, kNx, kNy);
     Rng rng(seed);
     d.draw(noise, x0bar, true, rng);
     simulate(model, noise.params().G, d, u, x, y);
@@ -99,8 +100,8 @@ TEST(Simulate, SameSeedBitIdenticalAndNoiseFreeIsDeterministicModel) {
   }
   EXPECT_NE(x1[N], x3[N]);
 
-  NoiseDraw clean;
-  clean.resize(N);
+  NoiseDraw<CartPole> clean;
+  clean.resize(N, kNx, kNy);
   clean.clear(x0bar);
   simulate(model, noise.params().G, clean, u, x1, y1);
   State x = x0bar;
