@@ -11,20 +11,25 @@
 #include "sasc/ekf.hpp"
 #include "sasc/ilqr.hpp"
 #include "sasc/lqr.hpp"
+#include "sasc/paper.hpp"
 #include "sasc/sasc.hpp"
 #include "test_util.hpp"
 
 namespace sasc {
 namespace {
 
-/// The paper's problem with S(N) = the DARE solution, as the Python layer's default.
-SascProblem paper_problem() {
-  SascProblem p;
-  const CartPole model(p.model);
+using Problem = SascProblem<CartPole>;
+using Solver = SascSolver<CartPole>;
+using Pass = SascPass<CartPole>;
+using EstimatorRun = EstimateRun<CartPole>;
+
+/// The paper's problem (paper.hpp) with S(N) = the DARE solution, as the Python layer's default.
+Problem paper_problem_dare_S() {
+  Problem p = paper_problem();
   State next, B;
   MatXX A;
-  model.step_jacobians(State::Zero(), 0.0, next, A, B);
-  p.S = solve_dare(A, B, p.Q, 2.0 * p.R).P;
+  p.model.step_jacobians(State::Zero(), 0.0, next, A, B);
+  p.S = solve_dare<CartPole>(A, B, p.Q, 2.0 * p.R).P;
   return p;
 }
 
@@ -41,11 +46,11 @@ TEST(Dare, SatisfiesTheRiccatiEquation) {
   MatXX A;
   model.step_jacobians(State::Zero(), 0.0, next, A, B);
   const MatXX Q = Eigen::Vector4d(10, 1, 100, 1).asDiagonal();
-  const double r = 0.2;
-  const LqrSolution sol = solve_dare(A, B, Q, r);
+  const CartPole::MatUU r = CartPole::MatUU::Constant(0.2);
+  const LqrSolution<CartPole> sol = solve_dare<CartPole>(A, B, Q, r);
   ASSERT_TRUE(sol.converged);
   const MatXX& P = sol.P;
-  const double s = r + B.dot(P * B);
+  const double s = r(0, 0) + B.dot(P * B);
   const MatXX residual = Q + A.transpose() * P * A - (A.transpose() * P * B) * (B.transpose() * P * A) / s - P;
   EXPECT_LT(residual.cwiseAbs().maxCoeff(), 1e-9 * P.cwiseAbs().maxCoeff());
   // The closed loop is stable.
@@ -56,11 +61,11 @@ TEST(Dare, SatisfiesTheRiccatiEquation) {
 class GradientTest : public ::testing::TestWithParam<Variant> {};
 
 TEST_P(GradientTest, CostateSweepMatchesCentralDifferences) {
-  SascProblem p = paper_problem();
+  Problem p = paper_problem_dare_S();
   SascSettings s = defaults();
   s.variant = GetParam();
   if (s.variant == Variant::kOpenLoop) p.N = 30;  // open loop: keep the 1.3^N growth within double precision
-  SascSolver solver(p, s);
+  Solver solver(p, s);
   std::mt19937_64 gen(3);
   std::normal_distribution<double> normal(0.0, 1.0);
   Eigen::VectorXd v(p.N), g, unused;
@@ -81,12 +86,12 @@ INSTANTIATE_TEST_SUITE_P(Variants, GradientTest, ::testing::Values(Variant::kSta
                          [](const auto& info) { return info.param == Variant::kStabilized ? "stabilized" : "open_loop"; });
 
 TEST(Sasc, NoiseFreeOptimumMatchesIlqr) {
-  const SascProblem p = paper_problem();
+  const Problem p = paper_problem_dare_S();
   SascSettings s = defaults();
   s.noise = NoiseMode::kNone;
-  SascSolver sasc_solver(p, s);
+  Solver sasc_solver(p, s);
   ASSERT_EQ(sasc_solver.solve(), SascStatus::kConverged) << sasc_solver.message();
-  IlqrSolver ilqr(p);
+  IlqrSolver<CartPole> ilqr(p);
   ASSERT_EQ(ilqr.solve(), SascStatus::kConverged) << ilqr.message();
   EXPECT_NEAR(sasc_solver.pass().cost, ilqr.cost(), 1e-6 * ilqr.cost());
   EXPECT_LT((sasc_solver.pass().u - ilqr.u()).cwiseAbs().maxCoeff(), 1e-5);
@@ -97,17 +102,17 @@ TEST(Sasc, NoiseFreeOptimumMatchesIlqr) {
 TEST(Sasc, AndersonReachesThePlainIterationsFixedPointInFewerPasses) {
   // Acceleration changes the path, not the fixed point: with and without noise, every depth lands
   // on the plain iteration's v and cost, and the default depth needs fewer passes.
-  const SascProblem p = paper_problem();
+  const Problem p = paper_problem_dare_S();
   for (NoiseMode mode : {NoiseMode::kNone, NoiseMode::kCommon}) {
     SascSettings s = defaults();
     s.noise = mode;
     s.eps = 1e-10;
     s.anderson_depth = 0;
-    SascSolver plain(p, s);
+    Solver plain(p, s);
     ASSERT_EQ(plain.solve(), SascStatus::kConverged) << plain.message();
     for (int depth : {1, 3, 5, 8}) {
       s.anderson_depth = depth;
-      SascSolver accelerated(p, s);
+      Solver accelerated(p, s);
       ASSERT_EQ(accelerated.solve(), SascStatus::kConverged) << depth << ": " << accelerated.message();
       EXPECT_LT((accelerated.v() - plain.v()).cwiseAbs().maxCoeff(), 1e-8) << depth;
       EXPECT_NEAR(accelerated.pass().cost, plain.pass().cost, 1e-9 * plain.pass().cost) << depth;
@@ -130,16 +135,16 @@ TEST(Sasc, AndersonReachesThePlainIterationsFixedPointInFewerPasses) {
 TEST(Sasc, TerminalWeightFromTheDareEqualsPassingP) {
   // S_from_dare (Python's S = None) solves the DARE in the solver; the result is the one with
   // S = P passed in, bit for bit, for SASC and iLQR.
-  const SascProblem with_p = paper_problem();
-  SascProblem from_dare = with_p;
+  const Problem with_p = paper_problem_dare_S();
+  Problem from_dare = with_p;
   from_dare.S = MatXX::Zero();  // ignored
   from_dare.S_from_dare = true;
-  SascSolver a(with_p, defaults()), b(from_dare, defaults());
+  Solver a(with_p, defaults()), b(from_dare, defaults());
   a.solve();
   b.solve();
   EXPECT_EQ(a.pass().cost, b.pass().cost);
   EXPECT_EQ(a.v(), b.v());
-  IlqrSolver c(with_p), d(from_dare);
+  IlqrSolver<CartPole> c(with_p), d(from_dare);
   c.solve();
   d.solve();
   EXPECT_EQ(c.cost(), d.cost());
@@ -147,12 +152,12 @@ TEST(Sasc, TerminalWeightFromTheDareEqualsPassingP) {
 }
 
 TEST(Sasc, AndersonDepthOutOfRangeIsRejectedByName) {
-  const SascProblem p = paper_problem();
+  const Problem p = paper_problem_dare_S();
   for (int depth : {-1, 9}) {
     SascSettings s = defaults();
     s.anderson_depth = depth;
     try {
-      SascSolver solver(p, s);
+      Solver solver(p, s);
       ADD_FAILURE() << "anderson_depth = " << depth << " was accepted";
     } catch (const std::invalid_argument& e) {
       EXPECT_NE(std::string(e.what()).find("anderson_depth"), std::string::npos) << e.what();
@@ -161,12 +166,12 @@ TEST(Sasc, AndersonDepthOutOfRangeIsRejectedByName) {
 }
 
 TEST(Sasc, SameSeedBitIdenticalDifferentSeedDifferent) {
-  const SascProblem p = paper_problem();
+  const Problem p = paper_problem_dare_S();
   SascSettings s = defaults();
   s.seed = 17;
-  SascSolver a(p, s), b(p, s);
+  Solver a(p, s), b(p, s);
   s.seed = 18;
-  SascSolver c(p, s);
+  Solver c(p, s);
   ASSERT_EQ(a.solve(), SascStatus::kConverged);
   b.solve();
   c.solve();
@@ -181,11 +186,11 @@ TEST(Sasc, SameSeedBitIdenticalDifferentSeedDifferent) {
 }
 
 TEST(Sasc, OpenLoopDivergenceIsReportedNotReturnedAsNaN) {
-  const SascProblem p = paper_problem();
+  const Problem p = paper_problem_dare_S();
   SascSettings s = defaults();
   s.variant = Variant::kOpenLoop;
   s.a2.a = 1.0;
-  SascSolver solver(p, s);
+  Solver solver(p, s);
   EXPECT_EQ(solver.solve(), SascStatus::kDiverged);
   EXPECT_NE(solver.message().find("diverged at iteration"), std::string::npos) << solver.message();
   EXPECT_TRUE(std::isfinite(solver.pass().cost));
@@ -194,29 +199,29 @@ TEST(Sasc, OpenLoopDivergenceIsReportedNotReturnedAsNaN) {
 }
 
 TEST(Sasc, RejectsBadSettings) {
-  const SascProblem p = paper_problem();
+  const Problem p = paper_problem_dare_S();
   SascSettings s = defaults();
   s.eps = 0.0;
-  EXPECT_THROW(SascSolver(p, s), std::invalid_argument);
+  EXPECT_THROW(Solver(p, s), std::invalid_argument);
   s = defaults();
   s.max_iter = 0;
-  EXPECT_THROW(SascSolver(p, s), std::invalid_argument);
+  EXPECT_THROW(Solver(p, s), std::invalid_argument);
   s = defaults();
   s.a1.a = -1.0;
-  EXPECT_THROW(SascSolver(p, s), std::invalid_argument);
-  SascProblem q = p;
+  EXPECT_THROW(Solver(p, s), std::invalid_argument);
+  Problem q = p;
   q.N = 0;
-  EXPECT_THROW(SascSolver(q, defaults()), std::invalid_argument);
+  EXPECT_THROW(Solver(q, defaults()), std::invalid_argument);
   q = p;
-  q.R = 0.0;
-  EXPECT_THROW(SascSolver(q, defaults()), std::invalid_argument);
+  q.R(0, 0) = 0.0;
+  EXPECT_THROW(Solver(q, defaults()), std::invalid_argument);
   q = p;
   q.noise.R_eta(0, 0) = 0.0;
-  EXPECT_THROW(SascSolver(q, defaults()), std::invalid_argument);
+  EXPECT_THROW(Solver(q, defaults()), std::invalid_argument);
 }
 
 /// Every array of the pass finite; the cost finite too, or +inf for the initial iterate (no pass run).
-bool pass_finite(const SascPass& pass) {
+bool pass_finite(const Pass& pass) {
   for (const auto* traj : {&pass.x_true, &pass.x_hat, &pass.x_bar, &pass.p})
     for (const auto& x : *traj)
       if (!x.allFinite()) return false;
@@ -239,7 +244,7 @@ int stopped_in(const std::string& message) {
 /// The counting rule: iterations() started, the message names iteration iterations() (interrupted:
 /// the one it did not start), one history record per completed iteration (none for a diverged
 /// one); the cost is the last record's, or +inf with all the statistics when there is none.
-void expect_counted(const SascSolver& s) {
+void expect_counted(const Solver& s) {
   const bool diverged = s.status() == SascStatus::kDiverged;
   const int named = stopped_in(s.message());
   EXPECT_EQ(named, s.iterations() + (s.status() == SascStatus::kInterrupted)) << s.message();
@@ -265,9 +270,9 @@ TEST(Sasc, ReturnedControlParametersBelongToTheReturnedPass) {
     SascSettings s = defaults();
     s.variant = variant;
     s.max_iter = 7;
-    SascSolver solver(paper_problem(), s);
+    Solver solver(paper_problem_dare_S(), s);
     ASSERT_EQ(solver.solve(), variant == Variant::kOpenLoop ? SascStatus::kDiverged : SascStatus::kMaxIterations);
-    const SascPass& pass = solver.pass();
+    const Pass& pass = solver.pass();
     const RowX K = solver.K();
     for (int k = 0; k < solver.v().size(); ++k) EXPECT_EQ(pass.u(k), solver.v()(k) - K.dot(pass.x_hat[k])) << k;
   }
@@ -277,7 +282,7 @@ TEST(Sasc, ExplodingControlStepIsDivergenceNotAResult) {
   SascSettings s = defaults();
   s.step_rule = StepRule::kGradient;
   s.a2.a = 1e300;
-  SascSolver solver(paper_problem(), s);
+  Solver solver(paper_problem_dare_S(), s);
   EXPECT_EQ(solver.solve(), SascStatus::kDiverged);
   EXPECT_NE(solver.message().find("diverged at iteration 1: after the control step (46) the control parameter v exploded"),
             std::string::npos)
@@ -288,9 +293,9 @@ TEST(Sasc, ExplodingControlStepIsDivergenceNotAResult) {
 }
 
 TEST(Sasc, ExplodingMeasurementsAreDivergence) {
-  SascProblem p = paper_problem();
+  Problem p = paper_problem_dare_S();
   p.noise.R_eta = 1e300 * MatYY::Identity();  // eta of order 1e150: y used to pass unchecked
-  SascSolver solver(p, defaults());
+  Solver solver(p, defaults());
   EXPECT_EQ(solver.solve(), SascStatus::kDiverged);
   EXPECT_NE(solver.message().find("the measured output y exploded at k = "), std::string::npos) << solver.message();
   EXPECT_TRUE(pass_finite(solver.pass()));
@@ -298,9 +303,9 @@ TEST(Sasc, ExplodingMeasurementsAreDivergence) {
 }
 
 TEST(Sasc, FirstIterationDivergenceReportsTheInitialIterate) {
-  SascProblem p = paper_problem();
+  Problem p = paper_problem_dare_S();
   p.x0bar = State(1e11, 0, 0, 0);
-  SascSolver solver(p, defaults());
+  Solver solver(p, defaults());
   EXPECT_EQ(solver.solve(), SascStatus::kDiverged);
   EXPECT_NE(solver.message().find("diverged at iteration 1: "), std::string::npos) << solver.message();
   EXPECT_NE(solver.message().find("no finite iterate to report"), std::string::npos) << solver.message();
@@ -321,15 +326,15 @@ TEST(Sasc, FirstIterationDivergenceReportsTheInitialIterate) {
 TEST(Sasc, DivergedCostIsTheReturnedIteratesOwn) {
   // The paper's open-loop form diverges in iteration 2: the result is iteration 1's iterate, with
   // its cost (J of eq. 33 on the returned x_bar and u), not the exploded pass's or a zero.
-  const SascProblem p = paper_problem();
+  const Problem p = paper_problem_dare_S();
   SascSettings s = defaults();
   s.variant = Variant::kOpenLoop;
-  SascSolver solver(p, s);
+  Solver solver(p, s);
   ASSERT_EQ(solver.solve(), SascStatus::kDiverged);
   EXPECT_NE(solver.message().find("diverged at iteration 2: "), std::string::npos) << solver.message();
-  const SascPass& pass = solver.pass();
+  const Pass& pass = solver.pass();
   double J = 0.0;
-  for (int k = 0; k < p.N; ++k) J += 0.5 * pass.x_bar[k].dot(p.Q * pass.x_bar[k]) + p.R * pass.u(k) * pass.u(k);
+  for (int k = 0; k < p.N; ++k) J += 0.5 * pass.x_bar[k].dot(p.Q * pass.x_bar[k]) + p.R(0, 0) * pass.u(k) * pass.u(k);
   J += 0.5 * pass.x_bar[p.N].dot(p.S * pass.x_bar[p.N]);
   EXPECT_NEAR(pass.cost, J, 1e-12 * J);
   EXPECT_GT(pass.cost, 1e3);
@@ -338,7 +343,7 @@ TEST(Sasc, DivergedCostIsTheReturnedIteratesOwn) {
 }
 
 TEST(Sasc, IterationsCountTheIterationsStartedWhateverTheStatus) {
-  const SascProblem p = paper_problem();
+  const Problem p = paper_problem_dare_S();
   struct Case {
     SascSettings s;
     SascStatus status;
@@ -367,9 +372,9 @@ TEST(Sasc, IterationsCountTheIterationsStartedWhateverTheStatus) {
   interrupted.interrupt = [&calls] { return ++calls == 3; };
   cases.push_back({interrupted, SascStatus::kInterrupted});
   for (std::size_t c = 0; c < cases.size(); ++c) {
-    SascProblem q = p;
-    if (c == 5) q.R = 0.01;
-    SascSolver solver(q, cases[c].s);
+    Problem q = p;
+    if (c == 5) q.R(0, 0) = 0.01;
+    Solver solver(q, cases[c].s);
     EXPECT_EQ(solver.solve(), cases[c].status) << "case " << c << ": " << solver.message();
     SCOPED_TRACE("case " + std::to_string(c));
     expect_counted(solver);
@@ -377,7 +382,7 @@ TEST(Sasc, IterationsCountTheIterationsStartedWhateverTheStatus) {
 }
 
 TEST(Sasc, CostAndGradientRefusesAnOverflowingRollout) {
-  SascSolver solver(paper_problem(), defaults());
+  Solver solver(paper_problem_dare_S(), defaults());
   Eigen::VectorXd grad;
   const Eigen::VectorXd v = Eigen::VectorXd::Constant(100, 1e300);
   try {
@@ -391,7 +396,7 @@ TEST(Sasc, CostAndGradientRefusesAnOverflowingRollout) {
 TEST(Sasc, CostStatisticsDoNotOverflow) {
   // The paper's problem with the cost scaled by 1e303 (the same optimum): costs near 7e305, whose
   // spread's plain sum of squares overflowed to inf.
-  SascProblem p = paper_problem();
+  Problem p = paper_problem_dare_S();
   p.Q *= 1e303;
   p.S *= 1e303;
   p.R *= 1e303;
@@ -399,7 +404,7 @@ TEST(Sasc, CostStatisticsDoNotOverflow) {
   s.noise = NoiseMode::kFresh;
   s.explode = 1e300;
   s.max_iter = 8;
-  SascSolver solver(p, s);
+  Solver solver(p, s);
   ASSERT_EQ(solver.solve(), SascStatus::kMaxIterations) << solver.message();
   EXPECT_GT(solver.cost_mean(), 1e304);
   EXPECT_TRUE(std::isfinite(solver.cost_std()));
@@ -410,7 +415,7 @@ TEST(Sasc, InterruptStopsWithTheLastIterate) {
   SascSettings s = defaults();
   int calls = 0;
   s.interrupt = [&calls] { return ++calls == 4; };
-  SascSolver solver(paper_problem(), s);
+  Solver solver(paper_problem_dare_S(), s);
   EXPECT_EQ(solver.solve(), SascStatus::kInterrupted);
   EXPECT_EQ(solver.iterations(), 3);
   EXPECT_EQ(solver.history().size(), 3u);
@@ -428,7 +433,7 @@ TEST(Sasc, FreshNoiseAndAdamAreBitIdenticalToo) {
   s.random_x0 = true;
   s.seed = 99;
   s.max_iter = 30;
-  SascSolver a(paper_problem(), s), b(paper_problem(), s);
+  Solver a(paper_problem_dare_S(), s), b(paper_problem_dare_S(), s);
   a.solve();
   b.solve();
   EXPECT_EQ(a.pass().cost, b.pass().cost);
@@ -440,7 +445,7 @@ TEST(Sasc, FreshNoiseAndAdamAreBitIdenticalToo) {
 
 /// The estimate of an estimator run is one whole iterate: each prior is the model step from the
 /// previous estimate (eq. 37).
-void expect_one_iterate(const CartPole& model, const EstimateRun& run, const Eigen::VectorXd& u, const State& x0) {
+void expect_one_iterate(const CartPole& model, const EstimatorRun& run, const Eigen::VectorXd& u, const State& x0) {
   EXPECT_EQ(run.x_bar[0], x0);
   for (int k = 0; k < u.size(); ++k) {
     ASSERT_TRUE(run.x_hat[k].allFinite() && run.x_bar[k].allFinite()) << k;
@@ -449,7 +454,7 @@ void expect_one_iterate(const CartPole& model, const EstimateRun& run, const Eig
 }
 
 TEST(Sasc, InitialEstimateIsThePriorMeanByDefaultEq40) {
-  const SascProblem p = paper_problem();
+  const Problem p = paper_problem_dare_S();
   for (StateEstimator est : {StateEstimator::kSa, StateEstimator::kEkf})
     for (Variant variant : {Variant::kStabilized, Variant::kOpenLoop})
       for (NoiseMode mode : {NoiseMode::kNone, NoiseMode::kCommon, NoiseMode::kFresh}) {
@@ -459,7 +464,7 @@ TEST(Sasc, InitialEstimateIsThePriorMeanByDefaultEq40) {
         s.noise = mode;
         s.max_iter = 4;
         ASSERT_EQ(s.initial_estimate, InitialEstimate::kPrior);
-        SascSolver solver(p, s);
+        Solver solver(p, s);
         solver.solve();
         ASSERT_FALSE(solver.history().empty());
         EXPECT_EQ(solver.pass().x_hat[0], p.x0bar) << kStateEstimatorNames[int(est)] << " " << int(mode);
@@ -467,15 +472,15 @@ TEST(Sasc, InitialEstimateIsThePriorMeanByDefaultEq40) {
 }
 
 TEST(Sasc, MeasuredInitialEstimateIsTheMinimiserOfJsseAtK0) {
-  const SascProblem p = paper_problem();
+  const Problem p = paper_problem_dare_S();
   SascSettings s = defaults();
   s.initial_estimate = InitialEstimate::kMeasured;
   s.max_iter = 3;
-  SascSolver solver(p, s);
+  Solver solver(p, s);
   solver.solve();
   // Closed form per measured component: the precision-weighted mean of prior and measurement.
   const double w = (1 / 0.2) / (1 / 0.2 + 1 / 1e-5);
-  const SascPass& pass = solver.pass();
+  const Pass& pass = solver.pass();
   EXPECT_NEAR(pass.x_hat[0](0), w * p.x0bar(0) + (1 - w) * pass.y[0](0), 1e-15);
   EXPECT_NEAR(pass.x_hat[0](2), w * p.x0bar(2) + (1 - w) * pass.y[0](1), 1e-14);
   EXPECT_EQ(pass.x_hat[0](1), p.x0bar(1));
@@ -483,40 +488,39 @@ TEST(Sasc, MeasuredInitialEstimateIsTheMinimiserOfJsseAtK0) {
 }
 
 TEST(Sasc, EkfInTheLoopEqualsTheFilterOnTheSameData) {
-  const SascProblem p = paper_problem();
+  const Problem p = paper_problem_dare_S();
   for (InitialEstimate initial : {InitialEstimate::kPrior, InitialEstimate::kMeasured}) {
     SascSettings s = defaults();
     s.estimator = StateEstimator::kEkf;
     s.initial_estimate = initial;
-    SascSolver solver(p, s);
+    Solver solver(p, s);
     ASSERT_EQ(solver.solve(), SascStatus::kConverged);
-    const SascPass& pass = solver.pass();
-    const CartPole model(p.model);
-    Ekf ekf(p.noise.M0, p.noise.G * p.noise.Q_w * p.noise.G.transpose(), p.noise.R_eta);
+    const Pass& pass = solver.pass();
+    Ekf<CartPole> ekf(p.model, p.noise.M0, p.noise.G * p.noise.Q_w * p.noise.G.transpose(), p.noise.R_eta);
     State xhat = initial == InitialEstimate::kPrior ? ekf.start_at(p.x0bar) : ekf.start(p.x0bar, pass.y[0]);
     EXPECT_LT((xhat - pass.x_hat[0]).cwiseAbs().maxCoeff(), 1e-14);
     for (int k = 1; k <= p.N; ++k) {
-      xhat = ekf.step(model, pass.u(k - 1), pass.y[k]);
+      xhat = ekf.step(CartPole::Control::Constant(pass.u(k - 1)), pass.y[k]);
       EXPECT_LT((xhat - pass.x_hat[k]).cwiseAbs().maxCoeff(), 1e-12) << "k = " << k;
     }
   }
 }
 
 TEST(Sasc, NoiseFreeEkfEstimateIsTheTrueState) {
-  const SascProblem p = paper_problem();
+  const Problem p = paper_problem_dare_S();
   SascSettings s = defaults();
   s.estimator = StateEstimator::kEkf;
   s.noise = NoiseMode::kNone;
-  SascSolver solver(p, s);
+  Solver solver(p, s);
   ASSERT_EQ(solver.solve(), SascStatus::kConverged);
   for (int k = 0; k <= p.N; ++k) EXPECT_LT((solver.pass().x_hat[k] - solver.pass().x_true[k]).cwiseAbs().maxCoeff(), 1e-8);
   EXPECT_LT(solver.est_rmse_total(), 1e-8);
 }
 
 TEST(Sasc, EstimationErrorIsTheRmsOverTheHorizon) {
-  const SascProblem p = paper_problem();
+  const Problem p = paper_problem_dare_S();
   SascSettings s = defaults();
-  SascSolver solver(p, s);
+  Solver solver(p, s);
   EXPECT_TRUE(std::isinf(solver.est_rmse_total()));  // before any iteration: no iterate
   solver.solve();
   State sum = State::Zero();
@@ -534,24 +538,24 @@ TEST(Sasc, EstimatorNamesParseAndBadValuesAreRefusedByName) {
   EXPECT_EQ(test::message_of([] { parse_state_estimator("kf"); }), "estimator must be 'sa' or 'ekf', got 'kf'");
   EXPECT_EQ(test::message_of([] { parse_initial_estimate("x"); }),
             "initial_estimate must be 'prior' or 'measured', got 'x'");
-  const SascProblem p = paper_problem();
+  const Problem p = paper_problem_dare_S();
   SascSettings s = defaults();
   s.estimator = static_cast<StateEstimator>(7);
-  EXPECT_NE(test::message_of([&] { SascSolver(p, s); }).find("estimator must be one of"), std::string::npos);
+  EXPECT_NE(test::message_of([&] { Solver(p, s); }).find("estimator must be one of"), std::string::npos);
   s = defaults();
   s.initial_estimate = static_cast<InitialEstimate>(-1);
-  EXPECT_NE(test::message_of([&] { SascSolver(p, s); }).find("initial_estimate must be one of"), std::string::npos);
+  EXPECT_NE(test::message_of([&] { Solver(p, s); }).find("initial_estimate must be one of"), std::string::npos);
 }
 
 TEST(Estimator, DivergenceReturnsTheLastWholeFiniteIterate) {
   const CartPole model{CartPoleParams{}};
   const int N = 50;
-  Estimator est(0.2 * MatXX::Identity(), 1e-5 * MatYY::Identity(), N, StepRule::kGradient);
+  Estimator<CartPole> est(model, 0.2 * MatXX::Identity(), 1e-5 * MatYY::Identity(), N, StepRule::kGradient);
   Trajectory<Output> y(N + 1, Output(0.01, -1.0));
   const Eigen::VectorXd u = Eigen::VectorXd::Zero(N);
   const State x0(0.01, 0.0, -1.0, 0.0);
   // The plain gradient step is stable only for a1 < 2e-5: a1 = 3e-5 grows by a factor 2 per iteration.
-  const EstimateRun run = run_estimator(model, est, x0, y, u, GainSequence{GainSchedule::kConstant, 3e-5}, 1e-12, 5000);
+  const EstimatorRun run = run_estimator(model, est, x0, y, u, GainSequence{GainSchedule::kConstant, 3e-5}, 1e-12, 5000);
   ASSERT_TRUE(run.diverged) << run.message;
   EXPECT_NE(run.message.find("the state estimate x_hat exploded at k = "), std::string::npos) << run.message;
   EXPECT_NE(run.message.find("the estimates are the last finite iterate"), std::string::npos) << run.message;
@@ -562,7 +566,7 @@ TEST(Estimator, DivergenceReturnsTheLastWholeFiniteIterate) {
   EXPECT_EQ(run.dx.size(), static_cast<std::size_t>(run.iterations - 1));
   expect_one_iterate(model, run, u, x0);
   // The same inputs give the same run bit for bit.
-  const EstimateRun again = run_estimator(model, est, x0, y, u, GainSequence{GainSchedule::kConstant, 3e-5}, 1e-12, 5000);
+  const EstimatorRun again = run_estimator(model, est, x0, y, u, GainSequence{GainSchedule::kConstant, 3e-5}, 1e-12, 5000);
   EXPECT_EQ(again.iterations, run.iterations);
   EXPECT_EQ(again.dx, run.dx);
   for (int k = 0; k <= N; ++k) EXPECT_EQ(again.x_hat[k], run.x_hat[k]);
@@ -575,13 +579,13 @@ TEST(Estimator, CountsItsIterationsLikeSasc) {
   const Trajectory<Output> y(N + 1, Output(0.01, -1.0));
   const Eigen::VectorXd u = Eigen::VectorXd::Zero(N);
   const State x0(0.01, 0.0, -1.0, 0.0);
-  Estimator newton(0.2 * MatXX::Identity(), 1e-5 * MatYY::Identity(), N, StepRule::kNewton);
-  const EstimateRun converged = run_estimator(model, newton, x0, y, u, GainSequence{}, 1e-8, 100);
+  Estimator<CartPole> newton(model, 0.2 * MatXX::Identity(), 1e-5 * MatYY::Identity(), N, StepRule::kNewton);
+  const EstimatorRun converged = run_estimator(model, newton, x0, y, u, GainSequence{}, 1e-8, 100);
   ASSERT_TRUE(converged.converged) << converged.message;
   EXPECT_EQ(stopped_in(converged.message), converged.iterations) << converged.message;
   EXPECT_EQ(converged.dx.size(), static_cast<std::size_t>(converged.iterations));
-  Estimator plain(0.2 * MatXX::Identity(), 1e-5 * MatYY::Identity(), N, StepRule::kGradient);
-  const EstimateRun capped = run_estimator(model, plain, x0, y, u, GainSequence{GainSchedule::kConstant, 1e-6}, 1e-12, 4);
+  Estimator<CartPole> plain(model, 0.2 * MatXX::Identity(), 1e-5 * MatYY::Identity(), N, StepRule::kGradient);
+  const EstimatorRun capped = run_estimator(model, plain, x0, y, u, GainSequence{GainSchedule::kConstant, 1e-6}, 1e-12, 4);
   ASSERT_FALSE(capped.converged || capped.diverged) << capped.message;
   EXPECT_EQ(stopped_in(capped.message), 4) << capped.message;
   EXPECT_EQ(capped.iterations, 4);
@@ -598,10 +602,10 @@ TEST(Estimator, InitialEstimateFollowsEq40UnlessMeasuredIsAsked) {
   const State x0(0.01, 0.0, -1.0, 0.0);
   const MatXX M0 = 0.2 * MatXX::Identity();
   const MatYY R = 1e-5 * MatYY::Identity();
-  Estimator est(M0, R, N, StepRule::kNewton);
-  const EstimateRun pinned = run_estimator(model, est, x0, y, u, GainSequence{}, 1e-10, 50);
+  Estimator<CartPole> est(model, M0, R, N, StepRule::kNewton);
+  const EstimatorRun pinned = run_estimator(model, est, x0, y, u, GainSequence{}, 1e-10, 50);
   EXPECT_EQ(pinned.x_hat[0], x0);
-  const EstimateRun measured =
+  const EstimatorRun measured =
       run_estimator(model, est, x0, y, u, GainSequence{}, 1e-10, 50, 1e10, {}, InitialEstimate::kMeasured);
   MatYX C = MatYX::Zero();
   C(0, 0) = C(1, 2) = 1.0;
@@ -614,11 +618,11 @@ TEST(Estimator, InitialEstimateFollowsEq40UnlessMeasuredIsAsked) {
 TEST(Estimator, OverflowingPriorIsDivergence) {
   const CartPole model{CartPoleParams{}};
   const int N = 5;
-  Estimator est(0.2 * MatXX::Identity(), 1e-5 * MatYY::Identity(), N, StepRule::kNewton);
+  Estimator<CartPole> est(model, 0.2 * MatXX::Identity(), 1e-5 * MatYY::Identity(), N, StepRule::kNewton);
   const Trajectory<Output> y(N + 1, Output::Zero());
   Eigen::VectorXd u = Eigen::VectorXd::Zero(N);
   u(2) = 1e300;  // x_bar(3) overflows: it used to be returned as inf
-  const EstimateRun run = run_estimator(model, est, State::Zero(), y, u, GainSequence{}, 1e-8, 10);
+  const EstimatorRun run = run_estimator(model, est, State::Zero(), y, u, GainSequence{}, 1e-8, 10);
   ASSERT_TRUE(run.diverged);
   EXPECT_NE(run.message.find("diverged at iteration 1: the prior x_bar exploded at k = 3"), std::string::npos)
       << run.message;
@@ -630,10 +634,10 @@ TEST(Estimator, OverflowingPriorIsDivergence) {
 
 TEST(Estimator, InterruptIsReported) {
   const CartPole model{CartPoleParams{}};
-  Estimator est(0.2 * MatXX::Identity(), 1e-5 * MatYY::Identity(), 3, StepRule::kGradient);
+  Estimator<CartPole> est(model, 0.2 * MatXX::Identity(), 1e-5 * MatYY::Identity(), 3, StepRule::kGradient);
   const Trajectory<Output> y(4, Output(0.1, 0.2));
   int calls = 0;
-  const EstimateRun run = run_estimator(model, est, State::Zero(), y, Eigen::VectorXd::Zero(3), GainSequence{GainSchedule::kConstant, 1e-6},
+  const EstimatorRun run = run_estimator(model, est, State::Zero(), y, Eigen::VectorXd::Zero(3), GainSequence{GainSchedule::kConstant, 1e-6},
                                         1e-12, 100, 1e10, [&calls] { return ++calls > 2; });
   EXPECT_TRUE(run.interrupted);
   EXPECT_EQ(run.iterations, 2);
@@ -644,7 +648,7 @@ TEST(Estimator, InterruptIsReported) {
 TEST(Estimator, NewtonStepLandsOnTheMinimiserAndGradientVanishesThere) {
   MatXX M0 = 0.2 * MatXX::Identity();
   MatYY R = 1e-5 * MatYY::Identity();
-  Estimator est(M0, R, 1, StepRule::kNewton);
+  Estimator<CartPole> est(CartPole{}, M0, R, 1, StepRule::kNewton);
   const State xbar(0.1, -0.2, 0.3, 0.4), start(5, 5, 5, 5);
   const Output y(0.12, 0.27);
   const State xhat = est.step(0, 0, start, xbar, y, 1.0);
