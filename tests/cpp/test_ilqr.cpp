@@ -5,12 +5,16 @@
 #include <string>
 
 #include "sasc/ilqr.hpp"
+#include "sasc/paper.hpp"
 
 namespace sasc {
 namespace {
 
+using Problem = SascProblem<CartPole>;
+using Solver = IlqrSolver<CartPole>;
+
 /// Every array finite; the cost finite too, or +inf when there is no iterate (empty history).
-bool all_finite(const IlqrSolver& s) {
+bool all_finite(const Solver& s) {
   for (const auto& x : s.x())
     if (!x.allFinite()) return false;
   for (const auto& K : s.K())
@@ -34,7 +38,7 @@ int stopped_in(const std::string& message) {
 
 /// The counting rule: the message names iteration iterations() (interrupted: the next one), and
 /// cost_history holds the initial J and one per completed iteration (a diverged one completes none).
-void expect_counted(const IlqrSolver& s) {
+void expect_counted(const Solver& s) {
   const bool diverged = s.status() == SascStatus::kDiverged;
   EXPECT_EQ(stopped_in(s.message()), s.iterations() + (s.status() == SascStatus::kInterrupted)) << s.message();
   EXPECT_EQ(static_cast<int>(s.cost_history().size()), s.iterations() + 1 - diverged) << s.message();
@@ -42,11 +46,11 @@ void expect_counted(const IlqrSolver& s) {
 }
 
 TEST(Ilqr, SecondOrderDdpLandsOnTheSameOptimumQuadratically) {
-  SascProblem p;
-  IlqrSolver gn(p);
+  Problem p = paper_problem();
+  Solver gn(p);
   IlqrSettings s;
   s.second_order = true;
-  IlqrSolver ddp(p, s);
+  Solver ddp(p, s);
   ASSERT_EQ(gn.solve(), SascStatus::kConverged) << gn.message();
   ASSERT_EQ(ddp.solve(), SascStatus::kConverged) << ddp.message();
   EXPECT_NEAR(ddp.cost(), gn.cost(), 1e-12 * gn.cost());
@@ -61,10 +65,12 @@ TEST(Ilqr, SecondOrderDdpLandsOnTheSameOptimumQuadratically) {
     if (e1 < 1e-13) break;
     EXPECT_LT(e1, 10.0 * e0 * e0 + 1e-13) << "iteration " << i;
   }
-  SascProblem rk4 = p;
-  rk4.model.integrator = Integrator::kRk4;
+  Problem rk4 = p;
+  CartPoleParams rk4_params;
+  rk4_params.integrator = Integrator::kRk4;
+  rk4.model = CartPole(rk4_params);
   try {
-    IlqrSolver bad(rk4, s);
+    Solver bad(rk4, s);
     ADD_FAILURE() << "second_order with RK4 was accepted";
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("second_order"), std::string::npos) << e.what();
@@ -72,8 +78,8 @@ TEST(Ilqr, SecondOrderDdpLandsOnTheSameOptimumQuadratically) {
 }
 
 TEST(Ilqr, SameInputsBitIdentical) {
-  const SascProblem p;
-  IlqrSolver a(p), b(p);
+  const Problem p = paper_problem();
+  Solver a(p), b(p);
   ASSERT_EQ(a.solve(), SascStatus::kConverged) << a.message();
   ASSERT_EQ(b.solve(), SascStatus::kConverged);
   EXPECT_EQ(a.cost(), b.cost());
@@ -91,8 +97,8 @@ TEST(Ilqr, SameInputsBitIdentical) {
 }
 
 TEST(Ilqr, NonFiniteInitialRolloutIsDivergedWithoutNaN) {
-  const SascProblem p;
-  IlqrSolver solver(p);
+  const Problem p = paper_problem();
+  Solver solver(p);
   const Eigen::VectorXd u = Eigen::VectorXd::Constant(p.N, 1e300);
   EXPECT_EQ(solver.solve(&u), SascStatus::kDiverged);
   EXPECT_NE(solver.message().find("diverged before the first iteration: the initial rollout (from u_init) overflows"),
@@ -111,27 +117,27 @@ TEST(Ilqr, NonFiniteInitialRolloutIsDivergedWithoutNaN) {
 }
 
 TEST(Ilqr, EveryStatusReturnsFiniteArrays) {
-  SascProblem p;
+  Problem p = paper_problem();
   IlqrSettings s;
   s.max_iter = 2;
   s.tol = 1e-300;
-  IlqrSolver capped(p, s);
+  Solver capped(p, s);
   EXPECT_EQ(capped.solve(), SascStatus::kMaxIterations);
   EXPECT_NE(capped.message().find("max_iter = 2"), std::string::npos);
   EXPECT_TRUE(all_finite(capped));
   // A huge but finite start whose rollout still fits in double precision.
   const Eigen::VectorXd u = Eigen::VectorXd::Constant(p.N, 1e6);
-  IlqrSolver from_far(p);
+  Solver from_far(p);
   from_far.solve(&u);
   EXPECT_TRUE(all_finite(from_far)) << from_far.message();
 }
 
 TEST(Ilqr, InterruptStopsWithTheLastIterate) {
-  const SascProblem p;
+  const Problem p = paper_problem();
   IlqrSettings s;
   int calls = 0;
   s.interrupt = [&calls] { return ++calls == 3; };
-  IlqrSolver solver(p, s);
+  Solver solver(p, s);
   EXPECT_EQ(solver.solve(), SascStatus::kInterrupted);
   EXPECT_EQ(std::string(status_name(solver.status())), "interrupted");
   EXPECT_EQ(solver.iterations(), 2);
@@ -141,13 +147,13 @@ TEST(Ilqr, InterruptStopsWithTheLastIterate) {
 }
 
 TEST(Ilqr, IterationsCountTheIterationsStartedWhateverTheStatus) {
-  const SascProblem p;
+  const Problem p = paper_problem();
   const Eigen::VectorXd overflow = Eigen::VectorXd::Constant(p.N, 1e300);
   const Eigen::VectorXd far = Eigen::VectorXd::Constant(p.N, 30.0);
   for (bool second_order : {false, true}) {
     IlqrSettings s;
     s.second_order = second_order;
-    IlqrSolver solver(p, s);
+    Solver solver(p, s);
     SCOPED_TRACE(second_order ? "DDP" : "iLQR");
     ASSERT_EQ(solver.solve(), SascStatus::kConverged) << solver.message();
     expect_counted(solver);
@@ -155,7 +161,7 @@ TEST(Ilqr, IterationsCountTheIterationsStartedWhateverTheStatus) {
     expect_counted(solver);
     IlqrSettings capped = s;
     capped.max_iter = 3;
-    IlqrSolver short_run(p, capped);
+    Solver short_run(p, capped);
     ASSERT_EQ(short_run.solve(), SascStatus::kMaxIterations) << short_run.message();
     EXPECT_EQ(short_run.iterations(), 3);
     expect_counted(short_run);
@@ -165,16 +171,16 @@ TEST(Ilqr, IterationsCountTheIterationsStartedWhateverTheStatus) {
   // iteration, and its result is the last accepted iterate with that iterate's cost.
   IlqrSettings s;
   s.second_order = true;
-  IlqrSolver ddp(p, s);
+  Solver ddp(p, s);
   ASSERT_EQ(ddp.solve(&far), SascStatus::kDiverged) << ddp.message();
   EXPECT_NE(ddp.message().find("diverged at iteration "), std::string::npos) << ddp.message();
   expect_counted(ddp);
   Trajectory<State> x(p.N + 1);
   x[0] = p.x0bar;
-  const CartPole model(p.model);
+  const CartPole& model = p.model;
   double J = 0.0;
   for (int k = 0; k < p.N; ++k) {
-    J += 0.5 * x[k].dot(p.Q * x[k]) + p.R * ddp.u()(k) * ddp.u()(k);
+    J += 0.5 * x[k].dot(p.Q * x[k]) + p.R(0, 0) * ddp.u()(k) * ddp.u()(k);
     x[k + 1] = model.step(x[k], ddp.u()(k));
   }
   J += 0.5 * x[p.N].dot(p.S * x[p.N]);
