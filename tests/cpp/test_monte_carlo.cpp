@@ -9,30 +9,36 @@
 #endif
 
 #include "sasc/ekf.hpp"
-#include "sasc/linear_model.hpp"
 #include "sasc/lqr.hpp"
 #include "sasc/monte_carlo.hpp"
+#include "sasc/paper.hpp"
 
 namespace sasc {
 namespace {
 
-AffinePolicy lqr_policy(const SascProblem& p, const RowX& K) {
-  AffinePolicy pol;
+using Problem = SascProblem<CartPole>;
+using Policy = AffinePolicy<CartPole>;
+using Result = MonteCarloResult<CartPole>;
+
+Policy lqr_policy(const Problem& p, const RowX& K) {
+  Policy pol;
   pol.u_ff = Eigen::VectorXd::Zero(p.N);
   pol.K.assign(p.N, -K);
   pol.x_ref.assign(p.N, State::Zero());
   return pol;
 }
 
-RowX upright_gain(const SascProblem& p) {
-  const LinearModel lin = LinearModel::linearize(CartPole(p.model), State::Zero(), 0.0);
-  return solve_dare(lin.A(), lin.B(), p.Q, 2 * p.R).K;
+/// The DARE gain of the model linearised at the upright (its Jacobians there).
+RowX upright_gain(const Problem& p) {
+  State next, B;
+  MatXX A;
+  p.model.step_jacobians(State::Zero(), 0.0, next, A, B);
+  return solve_dare<CartPole>(A, B, p.Q, 2 * p.R).K;
 }
 
 TEST(MonteCarlo, ResultDoesNotDependOnThreadCount) {
-  SascProblem p;
-  const CartPole model(p.model);
-  const AffinePolicy pol = lqr_policy(p, upright_gain(p));
+  Problem p = paper_problem();
+  const Policy pol = lqr_policy(p, upright_gain(p));
   for (EstimatorKind est : {EstimatorKind::kSa, EstimatorKind::kEkf}) {
     MonteCarloSettings s;
     s.episodes = 1000;
@@ -40,9 +46,9 @@ TEST(MonteCarlo, ResultDoesNotDependOnThreadCount) {
     s.random_x0 = true;
     s.estimator = est;
     s.threads = 1;
-    const MonteCarloResult one = run_monte_carlo(model, p, pol, s);
+    const Result one = run_monte_carlo(p, pol, s);
     s.threads = 4;
-    const MonteCarloResult four = run_monte_carlo(model, p, pol, s);
+    const Result four = run_monte_carlo(p, pol, s);
     EXPECT_EQ(one.cost, four.cost);
     EXPECT_EQ(one.fell, four.fell);
     EXPECT_EQ(one.finite_count, four.finite_count);
@@ -51,19 +57,18 @@ TEST(MonteCarlo, ResultDoesNotDependOnThreadCount) {
 }
 
 TEST(MonteCarlo, NoiseFreeEpisodeIsTheRollout) {
-  SascProblem p;
-  const CartPole model(p.model);
+  Problem p = paper_problem();
   const RowX K = upright_gain(p);
   MonteCarloSettings s;
   s.episodes = 2;
   s.noise = false;
-  const MonteCarloResult r = run_monte_carlo(model, p, lqr_policy(p, K), s);
+  const Result r = run_monte_carlo(p, lqr_policy(p, K), s);
   State x = p.x0bar;
   double J = 0.0;
   for (int k = 0; k < p.N; ++k) {
     const double u = -K.dot(x);
-    J += 0.5 * x.dot(p.Q * x) + p.R * u * u;
-    x = model.step(x, u);
+    J += 0.5 * x.dot(p.Q * x) + p.R(0, 0) * u * u;
+    x = p.model.step(x, u);
   }
   J += 0.5 * x.dot(p.S * x);
   EXPECT_NEAR(r.cost(0), J, 1e-10 * J);
@@ -71,48 +76,45 @@ TEST(MonteCarlo, NoiseFreeEpisodeIsTheRollout) {
 }
 
 TEST(MonteCarlo, RejectsBadSettings) {
-  SascProblem p;
-  const CartPole model(p.model);
-  const AffinePolicy pol = lqr_policy(p, upright_gain(p));
+  Problem p = paper_problem();
+  const Policy pol = lqr_policy(p, upright_gain(p));
   MonteCarloSettings s;
   s.episodes = 0;
-  EXPECT_THROW(run_monte_carlo(model, p, pol, s), std::invalid_argument);
+  EXPECT_THROW(run_monte_carlo(p, pol, s), std::invalid_argument);
   s = {};
   s.threads = 0;
-  EXPECT_THROW(run_monte_carlo(model, p, pol, s), std::invalid_argument);
-  AffinePolicy short_pol = lqr_policy(p, upright_gain(p));
+  EXPECT_THROW(run_monte_carlo(p, pol, s), std::invalid_argument);
+  Policy short_pol = lqr_policy(p, upright_gain(p));
   short_pol.K.pop_back();
-  EXPECT_THROW(run_monte_carlo(model, p, short_pol, MonteCarloSettings{}), std::invalid_argument);
+  EXPECT_THROW(run_monte_carlo(p, short_pol, MonteCarloSettings{}), std::invalid_argument);
 }
 
 TEST(MonteCarlo, RefusesEpisodesAndThreadsBeyondTheCaps) {
-  SascProblem p;
-  const CartPole model(p.model);
-  const AffinePolicy pol = lqr_policy(p, upright_gain(p));
+  Problem p = paper_problem();
+  const Policy pol = lqr_policy(p, upright_gain(p));
   MonteCarloSettings s;
   s.episodes = kMaxEpisodes + 1;
-  EXPECT_THROW(run_monte_carlo(model, p, pol, s), std::invalid_argument);
+  EXPECT_THROW(run_monte_carlo(p, pol, s), std::invalid_argument);
   s = {};
   s.threads = kMaxThreads + 1;
-  EXPECT_THROW(run_monte_carlo(model, p, pol, s), std::invalid_argument);
+  EXPECT_THROW(run_monte_carlo(p, pol, s), std::invalid_argument);
 }
 
 TEST(MonteCarlo, WatchedRunsGiveTheSameNumbersAndReportProgress) {
   // With an interrupt check or a progress callback the episodes run on worker threads while the
   // calling thread watches; the numbers are those of the plain run.
-  SascProblem p;
-  const CartPole model(p.model);
-  const AffinePolicy pol = lqr_policy(p, upright_gain(p));
+  Problem p = paper_problem();
+  const Policy pol = lqr_policy(p, upright_gain(p));
   MonteCarloSettings s;
   s.episodes = 1000;  // 16 chunks: the ordered reduction has work to order
   s.seed = 5;
   s.random_x0 = true;
-  const MonteCarloResult plain = run_monte_carlo(model, p, pol, s);
+  const Result plain = run_monte_carlo(p, pol, s);
   std::vector<long> seen;
   s.threads = 2;
   s.interrupt = [] { return false; };
   s.progress = [&](long done) { seen.push_back(done); };
-  const MonteCarloResult watched = run_monte_carlo(model, p, pol, s);
+  const Result watched = run_monte_carlo(p, pol, s);
   EXPECT_FALSE(watched.interrupted);
   EXPECT_EQ(plain.cost, watched.cost);
   EXPECT_EQ(plain.finite_count, watched.finite_count);
@@ -126,17 +128,16 @@ TEST(MonteCarlo, WatchedRunsGiveTheSameNumbersAndReportProgress) {
 TEST(MonteCarlo, AnInterruptStopsTheWorkersInsideLongEpisodes) {
   // N = 1e6 steps: one episode alone takes seconds; the workers look at the stop flag every 1024
   // steps, so the run ends soon after the check says stop (the first poll, at about 50 ms).
-  SascProblem p;
+  Problem p = paper_problem();
   p.N = 1'000'000;
-  const CartPole model(p.model);
-  AffinePolicy pol{Eigen::VectorXd::Zero(p.N), Trajectory<RowX>(p.N, RowX::Zero()), Trajectory<State>(p.N, State::Zero())};
+  Policy pol{Eigen::VectorXd::Zero(p.N), Trajectory<RowX>(p.N, RowX::Zero()), Trajectory<State>(p.N, State::Zero())};
   MonteCarloSettings s;
   s.episodes = 4;
   s.threads = 2;
   int polls = 0;
   s.interrupt = [&] { return ++polls >= 1; };
   const auto start = std::chrono::steady_clock::now();
-  const MonteCarloResult r = run_monte_carlo(model, p, pol, s);
+  const Result r = run_monte_carlo(p, pol, s);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   EXPECT_TRUE(r.interrupted);
   EXPECT_EQ(polls, 1);
@@ -145,16 +146,15 @@ TEST(MonteCarlo, AnInterruptStopsTheWorkersInsideLongEpisodes) {
 }
 
 TEST(MonteCarlo, AnExceptionInTheWatcherStopsAndJoinsTheWorkers) {
-  SascProblem p;
-  const CartPole model(p.model);
-  const AffinePolicy pol = lqr_policy(p, upright_gain(p));
+  Problem p = paper_problem();
+  const Policy pol = lqr_policy(p, upright_gain(p));
   MonteCarloSettings s;
   s.episodes = 100000;
   s.threads = 2;
   s.progress = [](long done) {
     if (done > 0) throw std::runtime_error("from the progress callback");
   };
-  EXPECT_THROW(run_monte_carlo(model, p, pol, s), std::runtime_error);  // not std::terminate
+  EXPECT_THROW(run_monte_carlo(p, pol, s), std::runtime_error);  // not std::terminate
 }
 
 // glibc's heap statistics; a sanitizer build has an allocator of its own that they do not see.
@@ -168,10 +168,9 @@ TEST(MonteCarlo, MemoryDoesNotGrowWithTheNumberOfChunks) {
   // The partial sums (80 bytes per time step each) are reduced in order through 2 * threads slots,
   // not kept for every chunk of 64 episodes: 50 times the episodes cost only their 18 bytes each.
   // (Before: one set of sums per chunk, 3.8 MB more here and past 4 GB for N = 1e6.)
-  SascProblem p;
+  Problem p = paper_problem();
   p.N = 1000;
-  const CartPole model(p.model);
-  AffinePolicy pol{Eigen::VectorXd::Zero(p.N), Trajectory<RowX>(p.N, RowX::Zero()), Trajectory<State>(p.N, State::Zero())};
+  Policy pol{Eigen::VectorXd::Zero(p.N), Trajectory<RowX>(p.N, RowX::Zero()), Trajectory<State>(p.N, State::Zero())};
   const auto peak_extra = [&](long episodes) {
     MonteCarloSettings s;
     s.episodes = episodes;
@@ -180,7 +179,7 @@ TEST(MonteCarlo, MemoryDoesNotGrowWithTheNumberOfChunks) {
     const std::size_t before = heap_in_use();
     std::size_t peak = 0;
     s.progress = [&](long) { peak = std::max(peak, heap_in_use()); };
-    run_monte_carlo(model, p, pol, s);
+    run_monte_carlo(p, pol, s);
     return static_cast<double>(peak) - static_cast<double>(before);
   };
   const double small = peak_extra(64), large = peak_extra(64 * 50);
@@ -190,11 +189,10 @@ TEST(MonteCarlo, MemoryDoesNotGrowWithTheNumberOfChunks) {
 #endif
 
 TEST(Ekf, CovarianceStaysSymmetricPositiveAndShrinksWithMeasurements) {
-  const SascProblem p;
-  const CartPole model(p.model);
-  Ekf ekf(p.noise.M0, p.noise.Q_w, p.noise.R_eta);
+  const Problem p = paper_problem();
+  Ekf<CartPole> ekf(p.model, p.noise.M0, p.noise.Q_w, p.noise.R_eta);
   ekf.start(p.x0bar, Output(0.01, -1.0));
-  for (int k = 0; k < 50; ++k) ekf.step(model, 0.0, Output(0.01, -1.0));
+  for (int k = 0; k < 50; ++k) ekf.step(CartPole::Control::Zero(), Output(0.01, -1.0));
   const MatXX& P = ekf.covariance();
   EXPECT_LT((P - P.transpose()).cwiseAbs().maxCoeff(), 1e-15);
   EXPECT_GT(Eigen::SelfAdjointEigenSolver<MatXX>(P).eigenvalues().minCoeff(), 0.0);
@@ -202,10 +200,12 @@ TEST(Ekf, CovarianceStaysSymmetricPositiveAndShrinksWithMeasurements) {
 }
 
 TEST(FiniteHorizonLqr, ConvergesToTheDareBackwardInTime) {
-  const SascProblem p;
-  const LinearModel lin = LinearModel::linearize(CartPole(p.model), State::Zero(), 0.0);
-  const LqrSolution dare = solve_dare(lin.A(), lin.B(), p.Q, 2 * p.R);
-  const FiniteHorizonLqr fh = solve_finite_horizon(lin.A(), lin.B(), p.Q, 2 * p.R, p.Q, 300);
+  const Problem p = paper_problem();
+  State next, B;
+  MatXX A;
+  p.model.step_jacobians(State::Zero(), 0.0, next, A, B);  // the linearisation at the upright
+  const LqrSolution<CartPole> dare = solve_dare<CartPole>(A, B, p.Q, 2 * p.R);
+  const FiniteHorizonLqr<CartPole> fh = solve_finite_horizon<CartPole>(A, B, p.Q, 2 * p.R, p.Q, 300);
   EXPECT_LT((fh.K[0] - dare.K).cwiseAbs().maxCoeff(), 1e-8 * dare.K.cwiseAbs().maxCoeff());
   EXPECT_EQ(fh.P[300], p.Q);
 }
