@@ -13,6 +13,7 @@
 
 #include "sasc/ilqr.hpp"
 #include "sasc/monte_carlo.hpp"
+#include "sasc/paper.hpp"
 #include "sasc/sasc.hpp"
 
 namespace {
@@ -51,7 +52,7 @@ TEST(NoAllocation, EigenMallocCheckIsActive) {
 #endif
 
 TEST(NoAllocation, SascIterationsDoNotAllocate) {
-  SascProblem p;
+  const SascProblem<CartPole> p = paper_problem();
   for (StateEstimator est : {StateEstimator::kSa, StateEstimator::kEkf}) {
     for (InitialEstimate initial : {InitialEstimate::kPrior, InitialEstimate::kMeasured}) {
       for (NoiseMode mode : {NoiseMode::kNone, NoiseMode::kCommon, NoiseMode::kFresh}) {
@@ -64,7 +65,7 @@ TEST(NoAllocation, SascIterationsDoNotAllocate) {
           few.a2.a = many.a2.a = 0.01;
           few.max_iter = 5;
           many.max_iter = 50;
-          SascSolver a(p, few), b(p, many);
+          SascSolver<CartPole> a(p, few), b(p, many);
           const long n_few = allocations_during([&] { a.solve(); });
           const long n_many = allocations_during([&] { b.solve(); });
           ASSERT_EQ(a.iterations(), 5);
@@ -80,12 +81,12 @@ TEST(NoAllocation, SascIterationsDoNotAllocate) {
 }
 
 TEST(NoAllocation, IlqrIterationsDoNotAllocate) {
-  SascProblem p;
+  const SascProblem<CartPole> p = paper_problem();
   IlqrSettings few, many;
   few.max_iter = 2;
   many.max_iter = 15;
   few.tol = many.tol = 1e-300;  // run to the cap
-  IlqrSolver a(p, few), b(p, many);
+  IlqrSolver<CartPole> a(p, few), b(p, many);
   const long n_few = allocations_during([&] { a.solve(); });
   const long n_many = allocations_during([&] { b.solve(); });
   ASSERT_GT(b.iterations(), a.iterations());
@@ -95,19 +96,18 @@ TEST(NoAllocation, IlqrIterationsDoNotAllocate) {
 TEST(NoAllocation, MonteCarloEpisodesDoNotAllocate) {
   // 5 and 60 episodes both fit one reduction chunk: any per-episode allocation would show as a
   // difference. (Counts operator new only: the set-up's Eigen buffers are sized per call.)
-  SascProblem p;
-  const CartPole model(p.model);
-  AffinePolicy pol{Eigen::VectorXd::Zero(p.N), Trajectory<RowX>(p.N, RowX::Zero()), Trajectory<State>(p.N, State::Zero())};
+  const SascProblem<CartPole> p = paper_problem();
+  AffinePolicy<CartPole> pol{Eigen::VectorXd::Zero(p.N), Trajectory<RowX>(p.N, RowX::Zero()), Trajectory<State>(p.N, State::Zero())};
   for (EstimatorKind est : {EstimatorKind::kSa, EstimatorKind::kEkf}) {
     MonteCarloSettings few, many;
     few.estimator = many.estimator = est;
     few.episodes = 5;
     many.episodes = 60;
     const long before_few = g_allocations.load();
-    run_monte_carlo(model, p, pol, few);
+    run_monte_carlo(p, pol, few);
     const long n_few = g_allocations.load() - before_few;
     const long before_many = g_allocations.load();
-    run_monte_carlo(model, p, pol, many);
+    run_monte_carlo(p, pol, many);
     EXPECT_EQ(n_few, g_allocations.load() - before_many);
   }
 }
