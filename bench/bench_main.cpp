@@ -13,9 +13,9 @@
 #include <vector>
 
 #include "sasc/ilqr.hpp"
-#include "sasc/linear_model.hpp"
 #include "sasc/lqr.hpp"
 #include "sasc/monte_carlo.hpp"
+#include "sasc/paper.hpp"
 #include "sasc/sasc.hpp"
 #include "sasc/trig.hpp"
 
@@ -50,10 +50,19 @@ void report(const std::string& name, const char* unit, double scale, const Stats
   std::fflush(stdout);
 }
 
-SascProblem paper_problem() {
-  SascProblem p;
-  const LinearModel lin = LinearModel::linearize(CartPole(p.model), State::Zero(), 0.0);
-  p.S = solve_dare(lin.A(), lin.B(), p.Q, 2 * p.R).P;
+/// The model's Jacobians at the upright (the linearisation the LQR cases use).
+void upright_jacobians(const CartPole& model, MatXX& A, State& B) {
+  State next;
+  model.step_jacobians(State::Zero(), 0.0, next, A, B);
+}
+
+/// The paper's problem (paper.hpp) with S = the DARE solution.
+SascProblem<CartPole> paper_problem_dare_S() {
+  SascProblem<CartPole> p = paper_problem();
+  MatXX A;
+  State B;
+  upright_jacobians(p.model, A, B);
+  p.S = solve_dare<CartPole>(A, B, p.Q, 2 * p.R).P;
   return p;
 }
 
@@ -71,8 +80,8 @@ int main(int argc, char** argv) {
   const int repeats = argc > 1 ? std::max(1, std::atoi(argv[1])) : 21;
   const std::string filter = argc > 2 ? argv[2] : "";
   const auto wanted = [&](const std::string& name) { return filter.empty() || name.find(filter) != std::string::npos; };
-  const SascProblem p = paper_problem();
-  const CartPole model(p.model);
+  const SascProblem<CartPole> p = paper_problem_dare_S();
+  const CartPole& model = p.model;
 
   if (wanted("model_step_jacobians")) {
     const int inner = 100000;
@@ -100,7 +109,7 @@ int main(int argc, char** argv) {
         for (int k = 0; k < N; ++k) model.step_jacobians(x[k], u(k), x[k + 1], A[k], B[k]);
         pc[N].noalias() = p.S * x[N];
         for (int k = N - 1; k >= 0; --k) {
-          g(k) = 2.0 * p.R * u(k) + B[k].dot(pc[k + 1]);
+          g(k) = 2.0 * p.R(0, 0) * u(k) + B[k].dot(pc[k + 1]);
           pc[k].noalias() = p.Q * x[k];
           pc[k].noalias() += A[k].transpose() * pc[k + 1];
         }
@@ -118,8 +127,8 @@ int main(int argc, char** argv) {
     constexpr int N = 100;
     static double x[N + 1][4], A[N][4][4], B[N][4], pc[N + 1][4], u[N], g[N];
     for (double& uk : u) uk = 0.1;
-    const double Qd[4] = {10, 1, 100, 1}, R = p.R, M = p.model.M, m = p.model.m, l = p.model.l, grav = p.model.g,
-                 h = p.model.tau;
+    const CartPoleParams& mp = p.model.params();
+    const double Qd[4] = {10, 1, 100, 1}, R = p.R(0, 0), M = mp.M, m = mp.m, l = mp.l, grav = mp.g, h = mp.tau;
     const int inner = 2000;
     const Stats s = time_it(repeats, inner, [&] {
       for (int it = 0; it < inner; ++it) {
@@ -175,7 +184,7 @@ int main(int argc, char** argv) {
     report(name, "us", 1e6, s, repeats, inner, "N=100");
   }
   if (wanted("forward_backward_pass")) {
-    SascSolver solver(p, paper_settings(NoiseMode::kNone));
+    SascSolver<CartPole> solver(p, paper_settings(NoiseMode::kNone));
     Eigen::VectorXd v = Eigen::VectorXd::Zero(p.N), g;
     const int inner = 2000;
     const Stats s = time_it(repeats, inner, [&] {
@@ -190,7 +199,7 @@ int main(int argc, char** argv) {
     if (!wanted(name)) continue;
     SascSettings settings = paper_settings(mode);
     settings.anderson_depth = depth;  // 5: the default (Anderson acceleration); 0: the plain steps of eq. (46)
-    SascSolver solver(p, settings);
+    SascSolver<CartPole> solver(p, settings);
     const int inner = 20;
     const Stats s = time_it(repeats, inner, [&] {
       for (int i = 0; i < inner; ++i) solver.solve();
@@ -208,7 +217,7 @@ int main(int argc, char** argv) {
       IlqrSettings settings;
       settings.second_order = second_order;
       settings.max_iter = max_iter;
-      IlqrSolver solver(p, settings);
+      IlqrSolver<CartPole> solver(p, settings);
       const int inner = 20;
       const Stats s = time_it(repeats, inner, [&] {
         for (int i = 0; i < inner; ++i) solver.solve();
@@ -223,11 +232,13 @@ int main(int argc, char** argv) {
     }
   }
   if (wanted("lqr_dare")) {
-    const LinearModel lin = LinearModel::linearize(model, State::Zero(), 0.0);
+    MatXX A;
+    State B;
+    upright_jacobians(model, A, B);
     const int inner = 20;
-    LqrSolution sol;
+    LqrSolution<CartPole> sol;
     const Stats s = time_it(repeats, inner, [&] {
-      for (int i = 0; i < inner; ++i) sol = solve_dare(lin.A(), lin.B(), p.Q, 2 * p.R);
+      for (int i = 0; i < inner; ++i) sol = solve_dare<CartPole>(A, B, p.Q, 2 * p.R);
       g_sink = g_sink + sol.P(0, 0);
     });
     report("lqr_dare", "us", 1e6, s, repeats, inner, "iterations=" + std::to_string(sol.iterations));
@@ -237,14 +248,16 @@ int main(int argc, char** argv) {
       const std::string name = std::string("monte_carlo_") + (est == EstimatorKind::kSa ? "sa" : "ekf") + "_" +
                                std::to_string(threads) + "thread";
       if (!wanted(name)) continue;
-      const LinearModel lin = LinearModel::linearize(model, State::Zero(), 0.0);
-      const RowX K = solve_dare(lin.A(), lin.B(), p.Q, 2 * p.R).K;
-      AffinePolicy pol{Eigen::VectorXd::Zero(p.N), Trajectory<RowX>(p.N, -K), Trajectory<State>(p.N, State::Zero())};
+      MatXX A;
+      State B;
+      upright_jacobians(model, A, B);
+      const RowX K = solve_dare<CartPole>(A, B, p.Q, 2 * p.R).K;
+      AffinePolicy<CartPole> pol{Eigen::VectorXd::Zero(p.N), Trajectory<RowX>(p.N, -K), Trajectory<State>(p.N, State::Zero())};
       MonteCarloSettings s;
       s.episodes = 20000;
       s.threads = threads;
       s.estimator = est;
-      const Stats st = time_it(std::max(3, repeats / 4), 1, [&] { g_sink = g_sink + run_monte_carlo(model, p, pol, s).cost(0); });
+      const Stats st = time_it(std::max(3, repeats / 4), 1, [&] { g_sink = g_sink + run_monte_carlo(p, pol, s).cost(0); });
       char extra[96];
       std::snprintf(extra, sizeof extra, "episodes=%ld episodes_per_s=%.0f", s.episodes, s.episodes / st.median);
       report(name, "ms", 1e3, st, std::max(3, repeats / 4), 1, extra);
