@@ -28,6 +28,7 @@
 #include "sasc/ilqr.hpp"
 #include "sasc/lqr.hpp"
 #include "sasc/noise.hpp"
+#include "sasc/paper.hpp"
 #include "sasc/sasc.hpp"
 
 namespace {
@@ -107,7 +108,7 @@ bool finite(const Trajectory<T>& t) {
   return true;
 }
 
-void check_sasc(const SascSolver& s, int max_iter) {
+void check_sasc(const SascSolver<CartPole>& s, int max_iter) {
   const SascStatus st = s.status();
   if (st != SascStatus::kConverged && st != SascStatus::kMaxIterations && st != SascStatus::kDiverged)
     finding("SASC status", s.message());
@@ -116,7 +117,7 @@ void check_sasc(const SascSolver& s, int max_iter) {
   const int completed = s.iterations() - (st == SascStatus::kDiverged);
   if (s.iterations() > max_iter || completed < 0 || completed != static_cast<int>(s.history().size()))
     finding("SASC iteration count", s.message());
-  const SascPass& p = s.pass();
+  const SascPass<CartPole>& p = s.pass();
   if (!finite(p.x_true) || !finite(p.x_hat) || !finite(p.x_bar) || !finite(p.p) || !finite(p.y) || !finite(p.y_hat))
     finding("SASC trajectory not finite", s.message());
   // Numbers: finite, or +inf (never NaN) when no iteration completed and there is no iterate.
@@ -136,7 +137,7 @@ void check_sasc(const SascSolver& s, int max_iter) {
   }
 }
 
-void check_ilqr(const IlqrSolver& s, int max_iter) {
+void check_ilqr(const IlqrSolver<CartPole>& s, int max_iter) {
   const SascStatus st = s.status();
   if (st != SascStatus::kConverged && st != SascStatus::kMaxIterations && st != SascStatus::kDiverged)
     finding("iLQR status", s.message());
@@ -152,7 +153,7 @@ void check_ilqr(const IlqrSolver& s, int max_iter) {
     if (!std::isfinite(c)) finding("iLQR cost history not finite", s.message());
 }
 
-void check_estimate(const EstimateRun& run, int max_iter) {
+void check_estimate(const EstimateRun<CartPole>& run, int max_iter) {
   if (run.message.empty()) finding("estimator without a message");
   if (run.iterations > max_iter || run.converged + run.diverged > 1 ||
       static_cast<int>(run.dx.size()) != run.iterations - run.diverged)
@@ -176,7 +177,15 @@ void allowed(Fn&& fn) {
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   Reader r(data, size);
-  SascProblem p;
+  // The model's parameters are decoded apart and the model is built inside each block below (its
+  // constructor validates them), as when the problem held the parameters.
+  SascProblem<CartPole> p = paper_problem();
+  CartPoleParams mp;
+  const auto problem = [&] {
+    SascProblem<CartPole> q = p;
+    q.model = CartPole(mp);
+    return q;
+  };
   SascSettings s;
   IlqrSettings is;
   // Bytes 0-9: the discrete choices.
@@ -184,7 +193,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   s.step_rule = r.choice(StepRule::kNewton, 3);
   s.estimator_rule = r.choice(StepRule::kNewton, 3);
   s.noise = r.choice(NoiseMode::kCommon, 3);
-  p.model.integrator = r.choice(Integrator::kEuler, 2);
+  mp.integrator = r.choice(Integrator::kEuler, 2);
   s.a1.schedule = r.choice(GainSchedule::kConstant, 2);
   s.a2.schedule = r.choice(GainSchedule::kConstant, 2);
   p.N = r.integer(20, -1, 12);
@@ -193,13 +202,13 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   s.random_x0 = flags & 1;
   const bool ilqr_from_u = flags & 2;
   // Then the numbers.
-  p.model.M = r.value(p.model.M);
-  p.model.m = r.value(p.model.m);
-  p.model.l = r.value(p.model.l);
-  p.model.g = r.value(p.model.g);
-  p.model.tau = r.value(p.model.tau);
+  mp.M = r.value(mp.M);
+  mp.m = r.value(mp.m);
+  mp.l = r.value(mp.l);
+  mp.g = r.value(mp.g);
+  mp.tau = r.value(mp.tau);
   r.vector(p.x0bar);
-  p.R = r.value(p.R);
+  p.R(0, 0) = r.value(p.R(0, 0));
   r.matrix(p.Q);
   r.matrix(p.S);
   r.matrix(p.noise.G);
@@ -220,21 +229,21 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 
   // The model and the noise model alone.
   allowed([&] {
-    const CartPole model(p.model);
+    const CartPole model(mp);
     State next, B;
     MatXX A;
     model.step_jacobians(p.x0bar, u_scale, next, A, B);
     (void)model.energy(p.x0bar);
     // The DARE at the upright: P and K are finite, converged or not.
     model.step_jacobians(State::Zero(), 0.0, next, A, B);
-    const LqrSolution lqr = solve_dare(A, B, p.Q, 2.0 * p.R, r.value(1e-14), r.integer(200, -1, 400));
+    const LqrSolution<CartPole> lqr = solve_dare<CartPole>(A, B, p.Q, 2.0 * p.R, r.value(1e-14), r.integer(200, -1, 400));
     if (!lqr.P.allFinite() || !lqr.K.allFinite()) finding("DARE result not finite");
   });
   allowed([&] {
-    const NoiseModel noise(p.noise);
-    const CartPole model(p.model);
-    NoiseDraw draw;
-    draw.resize(p.N);
+    const NoiseModel<CartPole> noise(p.noise, kNx, kNy);
+    const CartPole model(mp);
+    NoiseDraw<CartPole> draw;
+    draw.resize(p.N, kNx, kNy);
     Rng rng(s.seed);
     draw.draw(noise, p.x0bar, s.random_x0, rng);
     Trajectory<State> x;
@@ -245,7 +254,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 
   // SASC, then its gradient at the returned control parameters.
   allowed([&] {
-    SascSolver solver(p, s);
+    SascSolver<CartPole> solver(problem(), s);
     solver.solve();
     check_sasc(solver, s.max_iter);
     Eigen::VectorXd grad;
@@ -263,7 +272,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   is.mu_max = r.value(is.mu_max);
   is.line_search_steps = r.integer(is.line_search_steps, -1, 62);
   allowed([&] {
-    IlqrSolver solver(p, is);
+    IlqrSolver<CartPole> solver(problem(), is);
     const Eigen::VectorXd u = Eigen::VectorXd::Constant(r.integer(p.N, 0, 13), u_scale);
     solver.solve(ilqr_from_u ? &u : nullptr);
     check_ilqr(solver, is.max_iter);
@@ -271,13 +280,13 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 
   // Estimation alone, with an estimator whose horizon may differ from the data's.
   allowed([&] {
-    const CartPole model(p.model);
-    Estimator est(p.noise.M0, p.noise.R_eta, r.integer(p.N, -1, 13), s.estimator_rule, s.adam);
+    const CartPole model(mp);
+    Estimator<CartPole> est(model, p.noise.M0, p.noise.R_eta, r.integer(p.N, -1, 13), s.estimator_rule, s.adam);
     const int N = r.integer(p.N, 0, 13);
     Trajectory<Output> y(r.integer(N + 1, 0, 14));
     for (auto& yk : y) yk = Output(r.value(0.01), r.value(-1.0));
     const Eigen::VectorXd u = Eigen::VectorXd::Constant(N, u_scale);
-    const EstimateRun run = run_estimator(model, est, p.x0bar, y, u, s.a1, s.eps, s.max_iter, s.explode);
+    const EstimateRun<CartPole> run = run_estimator(model, est, p.x0bar, y, u, s.a1, s.eps, s.max_iter, s.explode);
     check_estimate(run, s.max_iter);
   });
   return 0;
