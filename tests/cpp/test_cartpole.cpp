@@ -211,3 +211,50 @@ TEST(CartPole, PairedEvaluationEqualsTwoSingleOnesBitForBit) {
     }
   }
 }
+
+TEST(CartPole, AddCurvatureIsTheValueWeightedSecondDerivativeFromDifferencesOfTheJacobians) {
+  // The model concept's add_curvature (what the DDP pass calls): Qxx += sum_i Vx(i) d2f_i/dx2,
+  // Qux += sum_i Vx(i) d2f_i/du dx, Quu += sum_i Vx(i) d2f_i/du2, against central differences of
+  // the analytic Jacobians weighted by Vx (column j of the first is d/dx_j of A'Vx).
+  using namespace sasc;
+  const CartPole model{CartPoleParams{}};
+  EXPECT_TRUE(model.has_curvature());
+  std::mt19937_64 gen(13);
+  std::uniform_real_distribution<double> ang(-3.0, 3.0), vel(-5.0, 5.0), force(-20.0, 20.0), weight(-10.0, 10.0);
+  const double d = 1e-6;
+  auto jac = [&](const State& x, double u, MatXX& A, State& B) {
+    State next;
+    model.step_jacobians(x, u, next, A, B);
+  };
+  for (int trial = 0; trial < 500; ++trial) {
+    const State x(ang(gen), vel(gen), vel(gen), vel(gen));
+    const CartPole::Control u = CartPole::Control::Constant(force(gen));
+    const State Vx(weight(gen), weight(gen), weight(gen), weight(gen));
+    MatXX Qxx0 = MatXX::Random(), Qxx = Qxx0;  // arbitrary starting values: add_curvature adds to them
+    RowX Qux0 = RowX::Random(), Qux = Qux0;
+    CartPole::MatUU Quu0 = CartPole::MatUU::Constant(0.7), Quu = Quu0;
+    model.add_curvature(x, u, Vx, Qxx, Qux, Quu);
+    MatXX Hxx;
+    RowX Hux;
+    MatXX Ap, Am;
+    State Bp, Bm;
+    for (int j = 0; j < kNx; ++j) {
+      const State e = State::Unit(j) * d;
+      jac(x + e, u(0), Ap, Bp);
+      jac(x - e, u(0), Am, Bm);
+      Hxx.col(j) = (Ap - Am).transpose() * Vx / (2 * d);
+      Hux(j) = (Bp - Bm).dot(Vx) / (2 * d);
+    }
+    jac(x, u(0) + d, Ap, Bp);
+    jac(x, u(0) - d, Am, Bm);
+    const double Huu = (Bp - Bm).dot(Vx) / (2 * d);
+    const double scale = 1.0 + Vx.cwiseAbs().maxCoeff();
+    EXPECT_LT(test::rel_err(Qxx - Qxx0, Hxx), 1e-6 * scale) << trial;
+    EXPECT_LT(test::rel_err(Qux - Qux0, Hux), 1e-6 * scale) << trial;
+    EXPECT_NEAR(Quu(0, 0) - Quu0(0, 0), Huu, 1e-6 * scale) << trial;  // f is affine in u: both ~0
+    EXPECT_EQ(Quu, Quu0);
+  }
+  CartPoleParams rk4;
+  rk4.integrator = Integrator::kRk4;
+  EXPECT_FALSE(CartPole(rk4).has_curvature());
+}
