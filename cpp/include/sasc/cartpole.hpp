@@ -62,15 +62,19 @@ class CartPole : public CartPoleTypes {
   static constexpr bool linear_output() noexcept { return true; }
   static State x_eq() noexcept { return State::Zero(); }  ///< upright, at rest
   static Control u_eq() noexcept { return Control::Zero(); }
-  State step(const State& x, const Control& u) const noexcept { return step(x, u(0)); }
-  void step_jacobians(const State& x, const Control& u, State& next, MatXX& A, MatXU& B) const noexcept {
+  // Forced inline like the double overloads below (the solvers call these): without it GCC left
+  // step_pair_jacobians and step_pair out of line in the SASC pass and the Monte Carlo episode.
+  SASC_ALWAYS_INLINE State step(const State& x, const Control& u) const noexcept { return step(x, u(0)); }
+  SASC_ALWAYS_INLINE void step_jacobians(const State& x, const Control& u, State& next, MatXX& A,
+                                         MatXU& B) const noexcept {
     step_jacobians(x, u(0), next, A, B);
   }
-  void step_pair(const State& xa, const State& xb, const Control& u, State& fa, State& fb) const noexcept {
+  SASC_ALWAYS_INLINE void step_pair(const State& xa, const State& xb, const Control& u, State& fa,
+                                    State& fb) const noexcept {
     step_pair(xa, xb, u(0), fa, fb);
   }
-  void step_pair_jacobians(const State& xa, const State& xb, const Control& u, State& fa, State& fb, MatXX& Ab,
-                           MatXU& Bb) const noexcept {
+  SASC_ALWAYS_INLINE void step_pair_jacobians(const State& xa, const State& xb, const Control& u, State& fa,
+                                              State& fb, MatXX& Ab, MatXU& Bb) const noexcept {
     step_pair_jacobians(xa, xb, u(0), fa, fb, Ab, Bb);
   }
   static MatYX output_jacobian(const State&) noexcept { return output_jacobian(); }

@@ -12,11 +12,11 @@
 namespace sasc {
 
 namespace detail {
-/// (r + B'PB)^-1 B'PA for the gain. One input: a division, as the scalar formula was written.
+/// (r + B'PB)^-1 B'PA for the gain, from PB = P B (the Riccati update needs PB too: formed once).
+/// One input: a division, as the scalar formula was written.
 template <class Model>
-typename Model::MatUX lqr_gain(const typename Model::MatXX& P, const typename Model::MatXU& B,
-                               const typename Model::MatXX& A, const typename Model::MatUU& r) {
-  const typename Model::MatXU PB = P * B;
+SASC_ALWAYS_INLINE typename Model::MatUX lqr_gain(const typename Model::MatXU& PB, const typename Model::MatXU& B,
+                                                  const typename Model::MatXX& A, const typename Model::MatUU& r) {
   if constexpr (Model::kNu == 1) {
     return (PB.transpose() * A) / (r(0, 0) + B.col(0).dot(PB.col(0)));
   } else {
@@ -46,7 +46,7 @@ LqrSolution<Model> solve_dare(const typename Model::MatXX& A, const typename Mod
   MatXX P = Q;
   for (int it = 1; it <= max_iter; ++it) {
     const MatXU PB = P * B;
-    const MatUX K = detail::lqr_gain<Model>(P, B, A, r);
+    const MatUX K = detail::lqr_gain<Model>(PB, B, A, r);
     MatXX Pn = Q + A.transpose() * P * A - (A.transpose() * PB) * K;
     Pn = 0.5 * (Pn + Pn.transpose());
     if (!Pn.allFinite()) break;
@@ -59,7 +59,8 @@ LqrSolution<Model> solve_dare(const typename Model::MatXX& A, const typename Mod
     }
   }
   sol.P = P;
-  sol.K = detail::lqr_gain<Model>(P, B, A, r);
+  const MatXU PB = P * B;
+  sol.K = detail::lqr_gain<Model>(PB, B, A, r);
   if (!sol.K.allFinite()) {  // overflow in the gain: report it as not converged, never as NaN
     sol.K.setZero();
     sol.converged = false;
@@ -88,7 +89,8 @@ FiniteHorizonLqr<Model> solve_finite_horizon(const typename Model::MatXX& A, con
   out.P[N] = S;
   for (int k = N - 1; k >= 0; --k) {
     const MatXX& P = out.P[k + 1];
-    const MatUX K = detail::lqr_gain<Model>(P, B, A, r);
+    const MatXU PB = P * B;
+    const MatUX K = detail::lqr_gain<Model>(PB, B, A, r);
     const MatXX Acl = A - B * K;
     out.K[k] = K;
     out.P[k] = Q + K.transpose() * r * K + Acl.transpose() * P * Acl;  // Joseph form
