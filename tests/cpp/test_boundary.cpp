@@ -132,7 +132,7 @@ TEST(Boundary, SascSolver) {
   CartPoleParams params;
   params.M = 1e-20;  // M + m - m cos^2(0) rounds to 0: the Jacobian at the upright is not finite
   p.model = CartPole(params);
-  EXPECT_MESSAGE(SascSolver<CartPole>(p, s), "cartpole: the model's Jacobians at its equilibrium are not finite");
+  EXPECT_MESSAGE(SascSolver<CartPole>(p, s), "M, m, l, g, tau: the model's Jacobians at its equilibrium are not finite");
   p = paper_problem();
   params = CartPoleParams{};
   params.tau = 1e10;  // finite, but the Riccati iteration overflows

@@ -16,8 +16,9 @@
 ///                         MatXX& A, MatXU& B) const;
 ///     Output output(const State& x) const;                                // y = h(x), eq. (20)
 ///     MatYX output_jacobian(const State& x) const;                        // C(x) = dh/dx
-///     static constexpr bool kLinearOutput;  // h(x) = C x with a constant C (the SA estimator's
-///                                           // minimiser is then a fixed linear map, formed once)
+///     bool linear_output() const;  // h(x) = C x with a constant C (the SA estimator's minimiser is
+///                                  // then a fixed linear map, formed once); static constexpr for a
+///                                  // built-in model, a run-time answer for a run-time one
 ///     State x_eq() const; Control u_eq() const;  // an equilibrium, f(x_eq, u_eq) = x_eq: the point the
 ///                                                // stabilised variant's LQR gain linearises about and
 ///                                                // that the quadratic cost measures deviations from
