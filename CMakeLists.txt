@@ -113,6 +113,7 @@ if(SASC_BUILD_TESTS)
   enable_testing()
   add_executable(sasc_tests
     tests/cpp/test_validate.cpp
+    tests/cpp/test_settings.cpp
     tests/cpp/test_cartpole.cpp
     tests/cpp/test_trig.cpp
     tests/cpp/test_noise.cpp

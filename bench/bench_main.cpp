@@ -57,10 +57,9 @@ SascProblem paper_problem() {
   return p;
 }
 
+/// The package's defaults (those of sasc.Settings) with the given noise mode.
 SascSettings paper_settings(NoiseMode noise) {
   SascSettings s;
-  s.a2.a = 0.5;
-  s.max_iter = 1000;
   s.noise = noise;
   return s;
 }
@@ -202,7 +201,7 @@ int main(int argc, char** argv) {
   for (bool second_order : {false, true}) {
     // iLQR (Gauss-Newton) and DDP (second_order), each as a full solve and as a one-iteration solve
     // (the initial LQR rollout, one backward pass and one line-search rollout with Jacobians).
-    for (int max_iter : {200, 1}) {
+    for (int max_iter : {IlqrSettings{}.max_iter, 1}) {  // the default cap (a full solve) and one iteration
       const std::string name = std::string(second_order ? "ddp" : "ilqr") + (max_iter == 1 ? "_one_iteration" : "_solve");
       if (!wanted(name)) continue;
       IlqrSettings settings;
@@ -233,8 +232,8 @@ int main(int argc, char** argv) {
     report("lqr_dare", "us", 1e6, s, repeats, inner, "iterations=" + std::to_string(sol.iterations));
   }
   for (int threads : {1, 2}) {
-    for (EstimatorKind est : {EstimatorKind::kSa, EstimatorKind::kEkf}) {
-      const std::string name = std::string("monte_carlo_") + (est == EstimatorKind::kSa ? "sa" : "ekf") + "_" +
+    for (StateEstimator est : {StateEstimator::kSa, StateEstimator::kEkf}) {
+      const std::string name = std::string("monte_carlo_") + kStateEstimatorNames[static_cast<int>(est)] + "_" +
                                std::to_string(threads) + "thread";
       if (!wanted(name)) continue;
       const LinearModel lin = LinearModel::linearize(model, State::Zero(), 0.0);

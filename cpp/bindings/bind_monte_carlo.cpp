@@ -149,7 +149,7 @@ void bind_monte_carlo(py::module_& m) {
         s.noise = noise;
         s.random_x0 = random_x0;
         s.fall_limit = fall_limit;
-        s.estimator = parse_estimator_kind(estimator);
+        s.estimator = parse_state_estimator(estimator);
         s.interrupt = python_interrupt();
         // Progress only from the main thread: elsewhere the GIL is not taken during the run at all.
         if (!progress.is_none() && in_main_thread())

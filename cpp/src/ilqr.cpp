@@ -17,12 +17,7 @@ IlqrSolver::IlqrSolver(const SascProblem& problem, const IlqrSettings& settings)
   require_positive("R", problem_.R);
   require_covariance("Q", problem_.Q, kNx, false);
   if (!problem_.S_from_dare) require_covariance("S", problem_.S, kNx, false);
-  require_iterations("max_iter", settings_.max_iter);
-  require_positive("tol", settings_.tol);
-  require_positive("mu_init", settings_.mu_init);
-  require_positive("mu_max", settings_.mu_max);
-  if (settings_.mu_max < settings_.mu_init) throw std::invalid_argument("mu_max must be >= mu_init");
-  require_in_range("line_search_steps", settings_.line_search_steps, 1, 60);
+  validate(settings_);
   if (settings_.second_order && problem_.model.integrator != Integrator::kEuler)
     throw std::invalid_argument("second_order: the second-order (DDP) pass needs integrator 'euler'");
   State next, B;

@@ -263,11 +263,7 @@ MonteCarloResult run_monte_carlo(const Model& model, const SascProblem& problem,
                                  const MonteCarloSettings& settings) {
   const int N = problem.N;
   require_horizon("N", N);
-  require_in_range("episodes", settings.episodes, 1, kMaxEpisodes);
-  if (settings.first_episode < 0) throw std::invalid_argument("first_episode must be >= 0");
-  require_in_range("threads", settings.threads, 1, kMaxThreads);
-  require_positive("fall_limit", settings.fall_limit);
-  require_positive("explode", settings.explode);
+  validate(settings);
   require_finite("x0", problem.x0bar);
   require_positive("R", problem.R);
   require_covariance("Q", problem.Q, kNx, false);

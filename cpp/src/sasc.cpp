@@ -81,21 +81,7 @@ SascSolver::SascSolver(const SascProblem& problem, const SascSettings& settings)
   require_positive("R", problem_.R);
   if (problem_.S_from_dare) problem_.S = lqr_.P;
   require_covariance("S", problem_.S, kNx, false);
-  if (settings_.variant != Variant::kStabilized && settings_.variant != Variant::kOpenLoop)
-    throw std::invalid_argument("variant must be stabilized or open_loop, got the value " +
-                                std::to_string(static_cast<int>(settings_.variant)));
-  if (settings_.noise != NoiseMode::kNone && settings_.noise != NoiseMode::kCommon && settings_.noise != NoiseMode::kFresh)
-    throw std::invalid_argument("noise must be none, common or fresh, got the value " +
-                                std::to_string(static_cast<int>(settings_.noise)));
-  require_step_rule("step_rule", settings_.step_rule);
-  require_enum("estimator", kStateEstimatorNames, settings_.estimator);
-  require_enum("initial_estimate", kInitialEstimateNames, settings_.initial_estimate);
-  require_gain("a1", settings_.a1);
-  require_gain("a2", settings_.a2);
-  require_positive("eps", settings_.eps);
-  require_positive("explode", settings_.explode);
-  require_iterations("max_iter", settings_.max_iter);
-  require_in_range("anderson_depth", settings_.anderson_depth, 0, kMaxAndersonDepth);
+  validate(settings_);
   K_ = settings_.variant == Variant::kStabilized ? lqr_.K : RowX::Zero();
   const int N = problem_.N;
   draw_.resize(N);

@@ -3,39 +3,24 @@
 #include <stdexcept>
 #include <string>
 
+#include "sasc/validate.hpp"
+
 namespace sasc {
 
-Variant parse_variant(const std::string& name) {
-  if (name == "stabilized") return Variant::kStabilized;
-  if (name == "open_loop") return Variant::kOpenLoop;
-  throw std::invalid_argument("variant must be 'stabilized' or 'open_loop', got '" + name + "'");
+Variant parse_variant(const std::string& name, const std::string& what) {
+  return parse_choice<Variant>(what, kVariantNames, name);
 }
 
-NoiseMode parse_noise_mode(const std::string& name) {
-  if (name == "none") return NoiseMode::kNone;
-  if (name == "common") return NoiseMode::kCommon;
-  if (name == "fresh") return NoiseMode::kFresh;
-  throw std::invalid_argument("noise must be 'none', 'common' or 'fresh', got '" + name + "'");
+NoiseMode parse_noise_mode(const std::string& name, const std::string& what) {
+  return parse_choice<NoiseMode>(what, kNoiseModeNames, name);
 }
 
-namespace {
-template <class Enum, std::size_t n>
-Enum parse_name(const char* what, const char* const (&names)[n], const std::string& name) {
-  std::string choices;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (name == names[i]) return static_cast<Enum>(i);
-    choices += std::string(i == 0 ? "'" : (i + 1 == n ? " or '" : ", '")) + names[i] + "'";
-  }
-  throw std::invalid_argument(std::string(what) + " must be " + choices + ", got '" + name + "'");
-}
-}  // namespace
-
-StateEstimator parse_state_estimator(const std::string& name) {
-  return parse_name<StateEstimator>("estimator", kStateEstimatorNames, name);
+StateEstimator parse_state_estimator(const std::string& name, const std::string& what) {
+  return parse_choice<StateEstimator>(what, kStateEstimatorNames, name);
 }
 
-InitialEstimate parse_initial_estimate(const std::string& name) {
-  return parse_name<InitialEstimate>("initial_estimate", kInitialEstimateNames, name);
+InitialEstimate parse_initial_estimate(const std::string& name, const std::string& what) {
+  return parse_choice<InitialEstimate>(what, kInitialEstimateNames, name);
 }
 
 const char* status_name(SascStatus s) {
@@ -47,10 +32,39 @@ const char* status_name(SascStatus s) {
   }
 }
 
-EstimatorKind parse_estimator_kind(const std::string& name) {
-  if (name == "sa") return EstimatorKind::kSa;
-  if (name == "ekf") return EstimatorKind::kEkf;
-  throw std::invalid_argument("estimator must be 'sa' or 'ekf', got '" + name + "'");
+void validate(const SascSettings& s) {
+  require_enum("variant", kVariantNames, s.variant);
+  require_enum("noise", kNoiseModeNames, s.noise);
+  require_enum("step_rule", kStepRuleNames, s.step_rule);
+  require_enum("estimator_step (estimator_rule)", kStepRuleNames, s.estimator_rule);
+  require_enum("estimator", kStateEstimatorNames, s.estimator);
+  require_enum("initial_estimate", kInitialEstimateNames, s.initial_estimate);
+  // One spall_A and spall_alpha in Python set both sequences' A and alpha.
+  require_gain(GainNames{"estimator_gain (a1.schedule)", "a1", "spall_A (a1.A)", "spall_alpha (a1.alpha)"}, s.a1);
+  require_gain(GainNames{"gain (a2.schedule)", "a2", "spall_A (a2.A)", "spall_alpha (a2.alpha)"}, s.a2);
+  require_adam(s.adam);
+  require_positive("eps", s.eps);
+  require_positive("explode", s.explode);
+  kMaxIterRange.require(s.max_iter);
+  kAndersonDepthRange.require(s.anderson_depth);
+}
+
+void validate(const IlqrSettings& s) {
+  kMaxIterRange.require(s.max_iter);
+  require_positive("tol", s.tol);
+  require_positive("mu_init", s.mu_init);
+  require_positive("mu_max", s.mu_max);
+  if (s.mu_max < s.mu_init) throw std::invalid_argument("mu_max must be >= mu_init");
+  kLineSearchStepsRange.require(s.line_search_steps);
+}
+
+void validate(const MonteCarloSettings& s) {
+  kEpisodesRange.require(s.episodes);
+  kFirstEpisodeRange.require(s.first_episode);
+  kThreadsRange.require(s.threads);
+  require_positive("fall_limit", s.fall_limit);
+  require_positive("explode", s.explode);
+  require_enum("estimator", kStateEstimatorNames, s.estimator);
 }
 
 }  // namespace sasc

@@ -6,34 +6,30 @@
 
 namespace sasc {
 
-StepRule parse_step_rule(const std::string& name) {
-  if (name == "newton") return StepRule::kNewton;
-  if (name == "adam") return StepRule::kAdam;
-  if (name == "gradient") return StepRule::kGradient;
-  throw std::invalid_argument("step_rule must be 'newton', 'adam' or 'gradient', got '" + name + "'");
+StepRule parse_step_rule(const std::string& name, const std::string& what) {
+  return parse_choice<StepRule>(what, kStepRuleNames, name);
 }
 
 const char* step_rule_name(StepRule rule) {
-  switch (rule) {
-    case StepRule::kNewton: return "newton";
-    case StepRule::kAdam: return "adam";
-    default: return "gradient";
-  }
+  const char* name = choice_name(kStepRuleNames, rule);
+  return name ? name : "unknown";
 }
 
-void require_step_rule(const std::string& name, StepRule rule) {
-  if (rule != StepRule::kNewton && rule != StepRule::kAdam && rule != StepRule::kGradient)
-    throw std::invalid_argument(name + " must be newton, adam or gradient, got the value " +
-                                std::to_string(static_cast<int>(rule)));
+void require_step_rule(const std::string& name, StepRule rule) { require_enum(name, kStepRuleNames, rule); }
+
+GainSchedule parse_gain_schedule(const std::string& name, const std::string& what) {
+  return parse_choice<GainSchedule>(what, kGainScheduleNames, name);
+}
+
+void require_gain(const GainNames& names, const GainSequence& g) {
+  require_enum(names.schedule, kGainScheduleNames, g.schedule);
+  require_positive(names.a, g.a);
+  require_nonnegative(names.A, g.A);
+  require_positive(names.alpha, g.alpha);
 }
 
 void require_gain(const std::string& name, const GainSequence& g) {
-  if (g.schedule != GainSchedule::kConstant && g.schedule != GainSchedule::kSpall)
-    throw std::invalid_argument(name + " schedule must be constant or spall, got the value " +
-                                std::to_string(static_cast<int>(g.schedule)));
-  require_positive(name, g.a);
-  require_nonnegative(name + " stability constant A", g.A);
-  require_positive(name + " decay exponent alpha", g.alpha);
+  require_gain(GainNames{name + ".schedule", name, name + ".A", name + ".alpha"}, g);
 }
 
 void require_adam(const AdamParams& p) {
@@ -42,12 +38,6 @@ void require_adam(const AdamParams& p) {
   require_positive("adam 1 - beta1", 1.0 - p.beta1);
   require_positive("adam 1 - beta2", 1.0 - p.beta2);
   require_positive("adam epsilon", p.epsilon);
-}
-
-GainSchedule parse_gain_schedule(const std::string& name) {
-  if (name == "constant") return GainSchedule::kConstant;
-  if (name == "spall") return GainSchedule::kSpall;
-  throw std::invalid_argument("gain must be 'constant' or 'spall', got '" + name + "'");
 }
 
 }  // namespace sasc

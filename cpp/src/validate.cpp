@@ -20,8 +20,26 @@ std::string show(double v) {
 }  // namespace
 
 void require_in_range(const std::string& name, long long value, long long lo, long long hi) {
-  if (value < lo) fail(name, "must be >= " + std::to_string(lo) + ", got " + std::to_string(value));
-  if (value > hi) fail(name, "must be <= " + std::to_string(hi) + ", got " + std::to_string(value));
+  if (value < lo) fail_range(name, std::to_string(value), false, lo, hi);
+  if (value > hi) fail_range(name, std::to_string(value), true, lo, hi);
+}
+
+void fail_range(const std::string& name, const std::string& shown, bool above, long long lo, long long hi) {
+  fail(name, (above ? "must be <= " + std::to_string(hi) : "must be >= " + std::to_string(lo)) + ", got " + shown);
+}
+
+void IntRange::require(long long value) const { require_in_range(name, value, lo, hi); }
+
+std::string choice_error(const std::string& what, const char* const* names, std::size_t n, const std::string& shown) {
+  std::string choices;
+  for (std::size_t i = 0; i < n; ++i) choices += std::string(i ? ", '" : "'") + names[i] + "'";
+  return what + " must be one of " + choices + ", got " + shown;
+}
+
+std::size_t choice_index(const std::string& what, const char* const* names, std::size_t n, const std::string& name) {
+  for (std::size_t i = 0; i < n; ++i)
+    if (name == names[i]) return i;
+  throw std::invalid_argument(choice_error(what, names, n, "'" + name + "'"));
 }
 
 void require_horizon(const std::string& name, long long N) {

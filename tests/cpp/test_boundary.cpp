@@ -60,7 +60,7 @@ TEST(Boundary, EstimatorHorizonAndInverses) {
   // N = -5 used to reach std::vector's length_error; kMaxHorizon + 1 must not allocate first.
   EXPECT_MESSAGE(Estimator(M0, R, -5, StepRule::kNewton), "N must be >= 1, got -5");
   EXPECT_MESSAGE(Estimator(M0, R, int(kMaxHorizon) + 1, StepRule::kNewton), "N must be <= 1000000");
-  EXPECT_MESSAGE(Estimator(M0, R, 3, static_cast<StepRule>(9)), "estimator step rule must be newton, adam or gradient");
+  EXPECT_MESSAGE(Estimator(M0, R, 3, static_cast<StepRule>(9)), "estimator step rule must be one of 'newton', 'adam', 'gradient', got the value 9");
   AdamParams adam;
   adam.beta2 = 1.0;
   EXPECT_MESSAGE(Estimator(M0, R, 3, StepRule::kAdam, adam), "adam 1 - beta2");
@@ -111,16 +111,16 @@ TEST(Boundary, SascSolver) {
   EXPECT_MESSAGE(SascSolver(p, s), "max_iter must be <= 1000000");
   s = SascSettings{};
   s.variant = static_cast<Variant>(5);
-  EXPECT_MESSAGE(SascSolver(p, s), "variant must be stabilized or open_loop");
+  EXPECT_MESSAGE(SascSolver(p, s), "variant must be one of 'stabilized', 'open_loop', got the value 5");
   s = SascSettings{};
   s.noise = static_cast<NoiseMode>(-1);
-  EXPECT_MESSAGE(SascSolver(p, s), "noise must be none, common or fresh");
+  EXPECT_MESSAGE(SascSolver(p, s), "noise must be one of 'none', 'common', 'fresh', got the value -1");
   s = SascSettings{};
   s.a2.schedule = static_cast<GainSchedule>(3);
-  EXPECT_MESSAGE(SascSolver(p, s), "a2 schedule must be constant or spall");
+  EXPECT_MESSAGE(SascSolver(p, s), "gain (a2.schedule) must be one of 'constant', 'spall', got the value 3");
   s = SascSettings{};
   s.a1.alpha = NAN;
-  EXPECT_MESSAGE(SascSolver(p, s), "a1 decay exponent alpha must be finite and > 0");
+  EXPECT_MESSAGE(SascSolver(p, s), "spall_alpha (a1.alpha) must be finite and > 0");
   s = SascSettings{};
   s.explode = 0.0;
   EXPECT_MESSAGE(SascSolver(p, s), "explode must be finite and > 0");

@@ -28,12 +28,8 @@ SascProblem paper_problem() {
   return p;
 }
 
-SascSettings defaults() {
-  SascSettings s;
-  s.a2.a = 0.5;
-  s.max_iter = 1000;
-  return s;
-}
+/// The package's defaults (those of sasc.Settings).
+SascSettings defaults() { return SascSettings{}; }
 
 TEST(Dare, SatisfiesTheRiccatiEquation) {
   const CartPole model{CartPoleParams{}};
@@ -531,9 +527,9 @@ TEST(Sasc, EstimatorNamesParseAndBadValuesAreRefusedByName) {
   EXPECT_EQ(parse_state_estimator("ekf"), StateEstimator::kEkf);
   EXPECT_EQ(parse_initial_estimate("prior"), InitialEstimate::kPrior);
   EXPECT_EQ(parse_initial_estimate("measured"), InitialEstimate::kMeasured);
-  EXPECT_EQ(test::message_of([] { parse_state_estimator("kf"); }), "estimator must be 'sa' or 'ekf', got 'kf'");
+  EXPECT_EQ(test::message_of([] { parse_state_estimator("kf"); }), "estimator must be one of 'sa', 'ekf', got 'kf'");
   EXPECT_EQ(test::message_of([] { parse_initial_estimate("x"); }),
-            "initial_estimate must be 'prior' or 'measured', got 'x'");
+            "initial_estimate must be one of 'prior', 'measured', got 'x'");
   const SascProblem p = paper_problem();
   SascSettings s = defaults();
   s.estimator = static_cast<StateEstimator>(7);

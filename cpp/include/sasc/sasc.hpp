@@ -152,7 +152,7 @@ class SascSolver {
   Eigen::VectorXd v_, step_, adam_m_, adam_s_;
   /// Anderson history: columns of differences of iterates and of residuals (residual = -step of
   /// eq. 46), a ring of anderson_depth columns; the small normal equations have a fixed maximum size.
-  static constexpr int kMaxAndersonDepth = 8;
+  static constexpr int kMaxAndersonDepth = sasc::kMaxAndersonDepth;
   using SmallMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxAndersonDepth, kMaxAndersonDepth>;
   using SmallVec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxAndersonDepth, 1>;
   Eigen::MatrixXd aa_dv_, aa_df_;

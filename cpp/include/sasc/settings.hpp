@@ -1,28 +1,29 @@
 #pragma once
 /// \file settings.hpp
 /// The solvers' settings and choices, in one place: the defaults, option names and limits here are
-/// the ones the Python layer reads (through the bound structs), so that neither layer restates them.
+/// the ones the Python layer reads (through the bound structs, cpp/bindings/bind_settings.cpp), so
+/// that neither layer restates them. validate() is the one check of each struct; its messages name
+/// a field by the Python Settings' name where that differs ("estimator_step (estimator_rule)").
 
+#include <climits>
 #include <cstdint>
 #include <functional>
-#include <cstddef>
-#include <stdexcept>
 #include <string>
 
 #include "sasc/step_rule.hpp"
 #include "sasc/types.hpp"
+#include "sasc/validate.hpp"
 
 namespace sasc {
 
-/// Throws std::invalid_argument naming `what` unless `value` is one of the n enumerators named by `names`.
-template <class Enum, std::size_t n>
-inline void require_enum(const char* what, const char* const (&names)[n], Enum value) {
-  if (static_cast<std::size_t>(value) < n) return;
-  std::string choices;
-  for (std::size_t i = 0; i < n; ++i) choices += std::string(i ? ", " : "") + names[i];
-  throw std::invalid_argument(std::string(what) + " must be one of " + choices + ", got the value " +
-                              std::to_string(static_cast<int>(value)));
-}
+/// Largest Anderson depth accepted (the small least-squares system has this fixed maximum size).
+inline constexpr int kMaxAndersonDepth = 8;
+/// Largest number of line-search step lengths of iLQR (1, 1/2, ..., 2^-(steps-1)).
+inline constexpr int kMaxLineSearchSteps = 60;
+/// Caps on one Monte Carlo run, refused before anything is allocated: episodes (each keeps 18 bytes
+/// of results, 1.8 GB at the cap, and takes about 10 us per 100 steps) and worker threads.
+inline constexpr long kMaxEpisodes = 100'000'000;
+inline constexpr int kMaxThreads = 256;
 
 /// How xhat(0) is set. Names in enumerator order: kInitialEstimateNames.
 enum class InitialEstimate {
@@ -30,53 +31,71 @@ enum class InitialEstimate {
   kMeasured,  ///< xhat(0) is estimated from y(0) like every other k (SA step (31) or the EKF's update)
 };
 inline constexpr const char* kInitialEstimateNames[] = {"prior", "measured"};
+InitialEstimate parse_initial_estimate(const std::string& name, const std::string& what = "initial_estimate");
 
+/// The control variable of the SA steps. Names in enumerator order: kVariantNames.
 enum class Variant {
   kStabilized,  ///< u(k) = v(k) - K xhat(k), K the DARE gain at the upright equilibrium; SA steps on v
   kOpenLoop,    ///< the paper's variable: SA steps on the force sequence u(k) itself (with the step rule set)
 };
-Variant parse_variant(const std::string& name);
+inline constexpr const char* kVariantNames[] = {"stabilized", "open_loop"};
+Variant parse_variant(const std::string& name, const std::string& what = "variant");
 
-/// Where the "real" output data y comes from in each iteration.
+/// Where the "real" output data y comes from in each iteration. Names in enumerator order: kNoiseModeNames.
 enum class NoiseMode {
   kNone,    ///< noise-free plant: w = 0, eta = 0, x(0) = x0bar
   kCommon,  ///< one seeded realisation reused in every iteration (common random numbers)
   kFresh,   ///< a new realisation each iteration: SA on the expected cost of eq. (25)
 };
-NoiseMode parse_noise_mode(const std::string& name);
+inline constexpr const char* kNoiseModeNames[] = {"none", "common", "fresh"};
+NoiseMode parse_noise_mode(const std::string& name, const std::string& what = "noise");
 
-/// The state estimator inside the iteration (step 1-3 of section 3.4). The names, in enumerator
-/// order, are kStateEstimatorNames: the Python layer reads its choices from there.
+/// The state estimator: inside the SASC iteration (step 1-3 of section 3.4) and in the Monte Carlo
+/// loop. Names in enumerator order: kStateEstimatorNames.
 enum class StateEstimator {
-  kSa,   ///< the paper's SA estimator, eqs. (29)-(32): one step (31) on J_sse per k and iteration
+  /// the paper's SA estimator, eqs. (29)-(32): in SASC one step (31) on J_sse per k and iteration;
+  /// in the Monte Carlo loop at its fixed point, xhat(k) = argmin J_sse
+  kSa,
   kEkf,  ///< extended Kalman filter: xhat(k) filtered from y(0..k) and the applied u(0..k-1)
 };
 inline constexpr const char* kStateEstimatorNames[] = {"sa", "ekf"};
-StateEstimator parse_state_estimator(const std::string& name);
+StateEstimator parse_state_estimator(const std::string& name, const std::string& what = "estimator");
+/// The Monte Carlo runner's name for the same choice.
+using EstimatorKind = StateEstimator;
 
-InitialEstimate parse_initial_estimate(const std::string& name);
+/// The integer settings' ranges (validate() and the Python bindings check with these).
+inline constexpr IntRange kMaxIterRange{"max_iter", 1, kMaxIterations};
+inline constexpr IntRange kAndersonDepthRange{"anderson_depth", 0, kMaxAndersonDepth};
+inline constexpr IntRange kLineSearchStepsRange{"line_search_steps", 1, kMaxLineSearchSteps};
+inline constexpr IntRange kEpisodesRange{"episodes", 1, kMaxEpisodes};
+inline constexpr IntRange kFirstEpisodeRange{"first_episode", 0, LLONG_MAX};
+inline constexpr IntRange kThreadsRange{"threads", 1, kMaxThreads};
 
+/// The SASC iteration's settings; the defaults are the package's (sasc.Settings reads them).
 struct SascSettings {
-  Variant variant = Variant::kStabilized;
-  StepRule step_rule = StepRule::kNewton;       ///< control update (46)
-  StepRule estimator_rule = StepRule::kNewton;  ///< state-estimate update (31)
-  StateEstimator estimator = StateEstimator::kSa;
-  InitialEstimate initial_estimate = InitialEstimate::kPrior;  ///< eq. (40)
-  GainSequence a1;  ///< estimator gain, eq. (31)
-  GainSequence a2;  ///< control gain, eq. (46)
-  AdamParams adam;
+  Variant variant = Variant::kStabilized;       ///< SA steps on v, u = v - K xhat ("stabilized"), or on u ("open_loop")
+  StepRule step_rule = StepRule::kNewton;       ///< control update (46): "newton", "adam" or "gradient"
+  StepRule estimator_rule = StepRule::kNewton;  ///< state-estimate update (31) (Python: estimator_step)
+  StateEstimator estimator = StateEstimator::kSa;              ///< "sa" (eqs. 29-32) or "ekf"
+  InitialEstimate initial_estimate = InitialEstimate::kPrior;  ///< xhat(0): "prior" (eq. 40) or "measured"
+  /// Estimator gain, eq. (31) (Python: estimator_gain, a1, spall_A, spall_alpha).
+  GainSequence a1;
+  /// Control gain, eq. (46) (Python: gain, a2, spall_A, spall_alpha).
+  GainSequence a2{GainSchedule::kConstant, 0.5};
+  AdamParams adam;  ///< Adam's constants, for the step rule "adam"
   /// Anderson acceleration of the control iteration: the next v combines the last
-  /// `anderson_depth` + 1 iterates and their steps (eq. 46) by least squares, 0 <= depth <= 8;
-  /// 0 takes the plain steps. Used where the iteration is a fixed map (noise none or common,
-  /// step rule newton or gradient); with fresh noise or Adam the plain steps are taken.
+  /// `anderson_depth` + 1 iterates and their steps (eq. 46) by least squares, 0 <= depth <=
+  /// kMaxAndersonDepth; 0 takes the plain steps. Used where the iteration is a fixed map (noise none
+  /// or common, step rule newton or gradient); with fresh noise or Adam the plain steps are taken.
   int anderson_depth = 5;
+  /// Tolerance, > 0: stop when the changes of xhat, of the applied u and the step on v are all below it.
   double eps = 1e-8;
-  int max_iter = 500;
-  NoiseMode noise = NoiseMode::kCommon;
+  int max_iter = 1000;  ///< iteration cap, 1 <= max_iter <= kMaxIterations
+  NoiseMode noise = NoiseMode::kCommon;  ///< the real system's noise: "none", "common" or "fresh"
   bool random_x0 = false;  ///< draw x(0) from N(x0bar, M0) (eq. 24) instead of the mean
-  std::uint64_t seed = 0;
+  std::uint64_t seed = 0;  ///< seed of the real system's noise
   /// A state, output, control or control-parameter entry beyond this magnitude counts as
-  /// diverged; a costate or gradient entry beyond its square.
+  /// diverged; a costate or gradient entry beyond its square. > 0.
   double explode = 1e10;
   /// Polled once per iteration; when it returns true the solve stops with kInterrupted.
   InterruptCheck interrupt;
@@ -87,39 +106,30 @@ struct SascSettings {
 enum class SascStatus { kConverged, kMaxIterations, kDiverged, kInterrupted };
 const char* status_name(SascStatus s);
 
+/// iLQR's settings; the defaults are sasc.ilqr's.
 struct IlqrSettings {
-  int max_iter = 200;      ///< 1 <= max_iter <= kMaxIterations
-  double tol = 1e-10;      ///< stop when max_k |feedforward step| < tol
-  double mu_init = 1e-6;   ///< initial regularisation added to Q_uu
+  int max_iter = 200;      ///< iteration cap, 1 <= max_iter <= kMaxIterations
+  double tol = 1e-10;      ///< stop when max_k |feedforward step| < tol (> 0)
+  double mu_init = 1e-6;   ///< initial regularisation added to Q_uu (> 0)
   double mu_max = 1e10;    ///< give up when the regularisation exceeds this (>= mu_init)
-  int line_search_steps = 20;  ///< step lengths 1, 1/2, ..., 2^-(steps-1); 1 <= steps <= 60
+  int line_search_steps = 20;  ///< step lengths 1, 1/2, ..., 2^-(steps-1); 1 <= steps <= kMaxLineSearchSteps
   /// DDP: second derivatives of f in the backward pass (analytic, Euler integrator only).
   bool second_order = false;
   /// Polled once per iteration; when it returns true the solve stops with kInterrupted.
   InterruptCheck interrupt;
 };
 
-enum class EstimatorKind {
-  kSa,   ///< the SA estimator of eqs. (29)-(32) at its fixed point: xhat(k) = argmin J_sse
-  kEkf,  ///< extended Kalman filter
-};
-EstimatorKind parse_estimator_kind(const std::string& name);
-
-/// Caps on one run, refused before anything is allocated: episodes (each keeps 18 bytes of results,
-/// 1.8 GB at the cap, and takes about 10 us per 100 steps) and worker threads.
-inline constexpr long kMaxEpisodes = 100'000'000;
-inline constexpr int kMaxThreads = 256;
-
+/// The Monte Carlo runner's settings; the defaults are sasc.monte_carlo's.
 struct MonteCarloSettings {
-  long episodes = 10000;
-  long first_episode = 0;  ///< index of the first episode (for running a long study in batches)
-  std::uint64_t seed = 0;
-  int threads = 1;
-  bool noise = true;
-  bool random_x0 = false;               ///< x(0) ~ N(x0bar, M0), eq. (24)
-  double fall_limit = 1.5707963267948966;  ///< an episode "fell" if |theta| exceeds this [rad]
-  double explode = 1e10;                ///< |state| beyond this counts as non-finite
-  EstimatorKind estimator = EstimatorKind::kSa;
+  long episodes = 10000;   ///< 1 <= episodes <= kMaxEpisodes
+  long first_episode = 0;  ///< index of the first episode (for running a long study in batches), >= 0
+  std::uint64_t seed = 0;  ///< episode i draws from a stream seeded by (seed, first_episode + i)
+  int threads = 1;         ///< worker threads, 1 <= threads <= kMaxThreads
+  bool noise = true;       ///< the process and measurement noise of eqs. (21)-(22); false: noise-free
+  bool random_x0 = false;  ///< x(0) ~ N(x0bar, M0), eq. (24)
+  double fall_limit = 1.5707963267948966;  ///< an episode "fell" if |theta| exceeds this [rad] (pi/2), > 0
+  double explode = 1e10;                   ///< |state| beyond this counts as non-finite, > 0
+  EstimatorKind estimator = EstimatorKind::kSa;  ///< the estimator in the loop: "sa" or "ekf"
   /// Polled by the calling thread about every 50 ms while the workers run (and then `progress` is
   /// called with the episodes finished so far). When it returns true the workers stop within a few
   /// thousand time steps and the result comes back with `interrupted` set. With neither set and
@@ -127,5 +137,11 @@ struct MonteCarloSettings {
   InterruptCheck interrupt;
   std::function<void(long)> progress;
 };
+
+/// The one check of each settings struct (not of the callbacks): throws std::invalid_argument
+/// naming the field, by its Python Settings name first where that differs.
+void validate(const SascSettings& s);
+void validate(const IlqrSettings& s);
+void validate(const MonteCarloSettings& s);
 
 }  // namespace sasc

@@ -4,6 +4,8 @@
 /// pybind11 turns into ValueError.
 
 #include <Eigen/Core>
+#include <cstddef>
+#include <stdexcept>
 #include <string>
 
 namespace sasc {
@@ -16,6 +18,45 @@ inline constexpr long long kMaxIterations = 1000000;
 
 /// Throws unless lo <= value <= hi ("N must be >= 1, got 0").
 void require_in_range(const std::string& name, long long value, long long lo, long long hi);
+/// The refusal of require_in_range for a value that does not fit in a long long, shown as `shown`
+/// (a Python int): "N must be <= hi, got shown" when `above`, else "N must be >= lo, got shown".
+[[noreturn]] void fail_range(const std::string& name, const std::string& shown, bool above, long long lo,
+                             long long hi);
+
+/// The accepted range of an integer setting, as data: validate() checks a field with it, and the
+/// Python bindings check with it a value too wide for the field's type before narrowing it, so that
+/// both refuse it with the same message.
+struct IntRange {
+  const char* name;
+  long long lo, hi;
+  /// require_in_range(name, value, lo, hi).
+  void require(long long value) const;
+};
+
+/// The message of every refused choice, in both layers: "what must be one of 'a', 'b', got shown".
+std::string choice_error(const std::string& what, const char* const* names, std::size_t n, const std::string& shown);
+/// The index of `name` among the n `names`; throws std::invalid_argument (choice_error) otherwise.
+std::size_t choice_index(const std::string& what, const char* const* names, std::size_t n, const std::string& name);
+
+/// The enumerator named `name`, the names given in enumerator order.
+template <class Enum, std::size_t n>
+Enum parse_choice(const std::string& what, const char* const (&names)[n], const std::string& name) {
+  return static_cast<Enum>(choice_index(what, names, n, name));
+}
+/// The name of `value`, or nullptr when it is not one of the n enumerators.
+template <class Enum, std::size_t n>
+const char* choice_name(const char* const (&names)[n], Enum value) noexcept {
+  const auto i = static_cast<long long>(value);
+  return i >= 0 && i < static_cast<long long>(n) ? names[i] : nullptr;
+}
+/// Throws std::invalid_argument naming `what` unless `value` is one of the n enumerators
+/// ("variant must be one of 'stabilized', 'open_loop', got the value 5").
+template <class Enum, std::size_t n>
+void require_enum(const std::string& what, const char* const (&names)[n], Enum value) {
+  if (!choice_name(names, value))
+    throw std::invalid_argument(
+        choice_error(what, names, n, "the value " + std::to_string(static_cast<long long>(value))));
+}
 /// Throws unless 1 <= N <= kMaxHorizon.
 void require_horizon(const std::string& name, long long N);
 /// Throws unless 1 <= n <= kMaxIterations.
