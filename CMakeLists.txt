@@ -92,6 +92,7 @@ if(SASC_BUILD_PYTHON)
     cpp/bindings/module.cpp
     cpp/bindings/convert.cpp
     cpp/bindings/gil.cpp
+    cpp/bindings/bind_settings.cpp
     cpp/bindings/bind_model.cpp
     cpp/bindings/bind_solvers.cpp
     cpp/bindings/bind_monte_carlo.cpp

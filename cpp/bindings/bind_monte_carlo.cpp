@@ -121,8 +121,6 @@ void bind_monte_carlo(py::module_& m) {
 
   m.def("hardware_threads", [] { return std::max(1u, std::thread::hardware_concurrency()); });
 
-  m.attr("MAX_EPISODES") = kMaxEpisodes;
-  m.attr("MAX_THREADS") = kMaxThreads;
   m.def(
       "monte_carlo_memory_bytes",
       [](int N, long episodes, int threads) { return monte_carlo_memory_bytes(N, episodes, threads); },
@@ -133,23 +131,14 @@ void bind_monte_carlo(py::module_& m) {
       "monte_carlo",
       [](const py::object& model, const py::object& G, const py::object& Q_w, const py::object& R_eta,
          const py::object& M0, const py::object& x0, int N, const py::object& Q, double R, const py::object& S,
-         const py::object& u_ff, const py::object& K, const py::object& x_ref, long long episodes,
-         std::uint64_t seed, int threads, bool noise, bool random_x0, double fall_limit,
-         const std::string& estimator, const py::object& progress) {
+         const py::object& u_ff, const py::object& K, const py::object& x_ref, const MonteCarloSettings& settings,
+         const py::object& progress) {
         if (N < 1) throw std::invalid_argument("N must be >= 1, got " + std::to_string(N));
         SascProblem p = read_problem(CartPoleParams{}, x0, N, Q, R, S);  // the plant is `model`
         p.noise = read_noise(G, Q_w, R_eta, M0);
         AffinePolicy policy{as_vector(u_ff, "policy u_ff", N), read_rows(K, "policy K", N),
                             read_states(x_ref, "policy x_ref", N)};
-        require_in_range("episodes", episodes, 1, kMaxEpisodes);
-        MonteCarloSettings s;
-        s.episodes = static_cast<long>(episodes);
-        s.seed = seed;
-        s.threads = threads;
-        s.noise = noise;
-        s.random_x0 = random_x0;
-        s.fall_limit = fall_limit;
-        s.estimator = parse_state_estimator(estimator);
+        MonteCarloSettings s = settings;
         s.interrupt = python_interrupt();
         // Progress only from the main thread: elsewhere the GIL is not taken during the run at all.
         if (!progress.is_none() && in_main_thread())
@@ -179,8 +168,7 @@ void bind_monte_carlo(py::module_& m) {
       },
       py::kw_only(), py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"), py::arg("x0"),
       py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg("u_ff"), py::arg("K"), py::arg("x_ref"),
-      py::arg("episodes"), py::arg("seed"), py::arg("threads"), py::arg("noise"), py::arg("random_x0"),
-      py::arg("fall_limit"), py::arg("estimator"), py::arg("progress") = py::none(),
+      py::arg_v("settings", MonteCarloSettings{}, "MonteCarloSettings()"), py::arg("progress") = py::none(),
       "Run the episodes in the core with the GIL released; `progress(done)` is called about every 50 ms "
       "(main thread only) and Ctrl-C raises KeyboardInterrupt within about 0.1 s.");
 }

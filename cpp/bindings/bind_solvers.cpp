@@ -17,10 +17,6 @@ namespace sasc::bind {
 
 namespace {
 
-GainSequence gain(const std::string& schedule, double a, double A, double alpha) {
-  return GainSequence{parse_gain_schedule(schedule), a, A, alpha};
-}
-
 py::dict history_dict(const std::vector<IterationRecord>& h) {
   const auto n = static_cast<py::ssize_t>(h.size());
   py::array_t<double> cost(n), grad(n), dx(n), du(n), dv(n), a1(n), a2(n), mse(n);
@@ -59,45 +55,20 @@ py::array_t<double> rows_to_array(const Trajectory<RowX>& rows) {
 }  // namespace
 
 void bind_solvers(py::module_& m) {
-  // The choices of SascSettings' estimator and initial_estimate, in enumerator order (Settings reads them).
-  py::tuple estimators(std::size(kStateEstimatorNames)), initial(std::size(kInitialEstimateNames));
-  for (std::size_t i = 0; i < std::size(kStateEstimatorNames); ++i) estimators[i] = py::str(kStateEstimatorNames[i]);
-  for (std::size_t i = 0; i < std::size(kInitialEstimateNames); ++i) initial[i] = py::str(kInitialEstimateNames[i]);
-  m.attr("STATE_ESTIMATORS") = estimators;
-  m.attr("INITIAL_ESTIMATES") = initial;
-
   py::class_<SascSolver>(m, "SascSolver", "The SASC iteration of paper section 3.4 (use sasc.solve).")
       .def(py::init([](const CartPole& model, const py::object& G, const py::object& Q_w, const py::object& R_eta,
                        const py::object& M0, const py::object& x0, int N, const py::object& Q, double R,
-                       const py::object& S, const std::string& variant, const std::string& step_rule,
-                       const std::string& estimator_step, const std::string& gain_schedule,
-                       const std::string& estimator_gain, double a1, double a2, double spall_A, double spall_alpha,
-                       double eps, int max_iter, const std::string& noise, bool random_x0, std::uint64_t seed,
-                       int anderson_depth, const std::string& estimator, const std::string& initial_estimate) {
-             SascSettings s;
-             s.variant = parse_variant(variant);
-             s.step_rule = parse_step_rule(step_rule);
-             s.estimator_rule = parse_step_rule(estimator_step);
-             s.estimator = parse_state_estimator(estimator);
-             s.initial_estimate = parse_initial_estimate(initial_estimate);
-             s.a1 = gain(estimator_gain, a1, spall_A, spall_alpha);
-             s.a2 = gain(gain_schedule, a2, spall_A, spall_alpha);
-             s.eps = eps;
-             s.max_iter = max_iter;
-             s.anderson_depth = anderson_depth;
-             s.noise = parse_noise_mode(noise);
-             s.random_x0 = random_x0;
-             s.seed = seed;
+                       const py::object& S, const SascSettings& settings) {
+             SascSettings s = settings;
              s.interrupt = python_interrupt();
              SascProblem p = read_problem(model.params(), x0, N, Q, R, S);
              p.noise = read_noise(G, Q_w, R_eta, M0);
              return SascSolver(p, s);
            }),
            py::kw_only(), py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"),
-           py::arg("x0"), py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg("variant"),
-           py::arg("step_rule"), py::arg("estimator_step"), py::arg("gain"), py::arg("estimator_gain"), py::arg("a1"), py::arg("a2"), py::arg("spall_A"),
-           py::arg("spall_alpha"), py::arg("eps"), py::arg("max_iter"), py::arg("noise"), py::arg("random_x0"),
-           py::arg("seed"), py::arg("anderson_depth"), py::arg("estimator"), py::arg("initial_estimate"))
+           py::arg("x0"), py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"),
+           py::arg_v("settings", SascSettings{}, "SascSettings()"),
+           "The problem's arrays (checked here) and a SascSettings (checked by validate).")
       .def(
           "solve",
           [](SascSolver& s) {
@@ -155,17 +126,14 @@ void bind_solvers(py::module_& m) {
 
   py::class_<IlqrSolver>(m, "IlqrSolver", "iLQR (Gauss-Newton DDP) on the noise-free problem.")
       .def(py::init([](const CartPole& model, const py::object& x0, int N, const py::object& Q, double R,
-                       const py::object& S, int max_iter, double tol, bool second_order) {
+                       const py::object& S, const IlqrSettings& settings) {
              const SascProblem p = read_problem(model.params(), x0, N, Q, R, S);
-             IlqrSettings s;
-             s.max_iter = max_iter;
-             s.tol = tol;
-             s.second_order = second_order;
+             IlqrSettings s = settings;
              s.interrupt = python_interrupt();
              return IlqrSolver(p, s);
            }),
            py::kw_only(), py::arg("model"), py::arg("x0"), py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"),
-           py::arg("max_iter") = 200, py::arg("tol") = 1e-10, py::arg("second_order") = false)
+           py::arg_v("settings", IlqrSettings{}, "IlqrSettings()"))
       .def(
           "solve",
           [](IlqrSolver& s, const py::object& u_init) {
@@ -208,20 +176,16 @@ void bind_solvers(py::module_& m) {
   m.def(
       "estimate",
       [](const CartPole& model, const py::object& M0, const py::object& R_eta, const py::object& x0,
-         const py::object& y, const py::object& u, const std::string& step_rule, const std::string& gain_schedule,
-         double a1, double spall_A, double spall_alpha, double eps, int max_iter, long long N,
-         const std::string& initial_estimate) {
+         const py::object& y, const py::object& u, long long N, const SascSettings& s) {
         const MeasuredRun data = read_measured_run(y, u, N);
-        const InitialEstimate initial = parse_initial_estimate(initial_estimate);
         Estimator est(as_matrix(M0, "M0", 4, 4), as_matrix(R_eta, "R_eta", 2, 2), static_cast<int>(data.u.size()),
-                      parse_step_rule(step_rule));
-        const GainSequence g = gain(gain_schedule, a1, spall_A, spall_alpha);
+                      s.estimator_rule, s.adam);
         const State x0bar = as_state(x0, "x0");
         EstimateRun run;
         {
           ReleasedGil released;
-          run = run_estimator(model, est, x0bar, data.y, data.u, g, eps, max_iter, SascSettings{}.explode,
-                              python_interrupt(), initial);
+          run = run_estimator(model, est, x0bar, data.y, data.u, s.a1, s.eps, s.max_iter, s.explode,
+                              python_interrupt(), s.initial_estimate);
         }
         if (run.interrupted) raise_interrupt();
         py::dict d;
@@ -235,12 +199,11 @@ void bind_solvers(py::module_& m) {
         return d;
       },
       py::kw_only(), py::arg("model"), py::arg("M0"), py::arg("R_eta"), py::arg("x0"), py::arg("y"), py::arg("u"),
-      py::arg("step_rule"), py::arg("gain"), py::arg("a1"), py::arg("spall_A"), py::arg("spall_alpha"),
-      py::arg("eps"), py::arg("max_iter"), py::arg("N") = -1, py::arg("initial_estimate"),
-      "SA estimation alone (eqs. 29-32) of y (N+1, 2) under u (N,), xhat(0) by `initial_estimate` (eq. 40: "
-      "'prior'); N, when given (the problem's horizon), only "
-      "decides which of y and u a length mismatch blames. Returns x_hat, x_bar, y (as read), dx, iterations, "
-      "status, message.");
+      py::arg("N") = -1, py::arg_v("settings", SascSettings{}, "SascSettings()"),
+      "SA estimation alone (eqs. 29-32) of y (N+1, 2) under u (N,) with the estimator fields of `settings` "
+      "(estimator_rule, adam, a1, eps, max_iter, explode, initial_estimate: xhat(0), eq. 40 for 'prior'); N, "
+      "when given (the problem's horizon), only decides which of y and u a length mismatch blames. Returns x_hat, "
+      "x_bar, y (as read), dx, iterations, status, message.");
 }
 
 }  // namespace sasc::bind

@@ -5,6 +5,7 @@
 namespace py = pybind11;
 
 namespace sasc::bind {
+void bind_settings(py::module_& m);
 void bind_model(py::module_& m);
 void bind_solvers(py::module_& m);
 void bind_monte_carlo(py::module_& m);
@@ -12,6 +13,7 @@ void bind_monte_carlo(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "C++/Eigen core of sasc: cart-pole model, noise, estimator and solvers.";
+  sasc::bind::bind_settings(m);  // first: the solvers' signatures default to its structs
   sasc::bind::bind_model(m);
   sasc::bind::bind_solvers(m);
   sasc::bind::bind_monte_carlo(m);

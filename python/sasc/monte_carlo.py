@@ -14,14 +14,35 @@ import numpy as np
 from . import _core
 from ._rng import seed_from
 from .policy import Policy
-from .problem import Problem, _check_bool, _check_choice, _check_int, _check_real
+from .problem import Problem, _as_int, _as_real, _check_bool
 from .solvers import _noise_mode
 
-ESTIMATORS = ("sa", "ekf")
+#: The estimators in the loop, as the core names them (those of `Settings.estimator`).
+ESTIMATORS = tuple(_core.STATE_ESTIMATORS)
 #: Caps on one call, from the core: episodes (each keeps 36 bytes of results: 3.6 GB at the cap) and
 #: worker threads. `monte_carlo` also refuses a run that would not fit in the memory available.
 MAX_EPISODES = int(_core.MAX_EPISODES)
 MAX_THREADS = int(_core.MAX_THREADS)
+#: The core's defaults of the runner's settings, which `monte_carlo` takes for its own.
+_DEFAULTS = _core.MonteCarloSettings()
+
+
+def _core_settings(episodes: Any, *, threads: Any, estimator: Any, random_x0: Any, noise: Any,
+                   fall_limit: Any) -> _core.MonteCarloSettings:
+    """The core's struct for `monte_carlo`'s arguments (seed 0), checked: the types here, the values
+    by the core's check (which `_core.monte_carlo` runs again). threads=None: every core, up to
+    MAX_THREADS."""
+    s = _core.MonteCarloSettings()
+    s.episodes = _as_int("episodes", episodes)
+    s.threads = min(_core.hardware_threads(), MAX_THREADS) if threads is None else _as_int("threads", threads)
+    if not isinstance(estimator, str):
+        raise TypeError(f"estimator must be one of {', '.join(map(repr, ESTIMATORS))}, got {type(estimator).__name__}")
+    s.estimator = estimator
+    s.random_x0 = _check_bool("random_x0", random_x0)
+    s.noise = _noise_mode(noise) != "none"
+    s.fall_limit = _as_real("fall_limit", fall_limit)
+    _core.validate(s)
+    return s
 
 
 @dataclass(frozen=True)
@@ -133,9 +154,10 @@ def _as_policy(policy: Any) -> Policy:
                     f"Lqr), got {type(policy).__name__}")
 
 
-def monte_carlo(problem: Problem, policy: Any, episodes: int = 10_000, rng: int | np.random.Generator = 0, *,
-                threads: int | None = None, estimator: str = "sa", random_x0: bool = False,
-                noise: bool | str = True, fall_limit: float = math.pi / 2, model: Any = None,
+def monte_carlo(problem: Problem, policy: Any, episodes: int = _DEFAULTS.episodes,
+                rng: int | np.random.Generator = 0, *, threads: int | None = None,
+                estimator: str = _DEFAULTS.estimator, random_x0: bool = _DEFAULTS.random_x0,
+                noise: bool | str = _DEFAULTS.noise, fall_limit: float = _DEFAULTS.fall_limit, model: Any = None,
                 progress: bool | None = None) -> MonteCarloResult:
     """Run `episodes` closed-loop episodes of `policy` on `problem`'s stochastic plant.
 
@@ -185,18 +207,12 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = 10_000, rng: int 
     policy = _as_policy(policy)
     if policy.N != problem.N:
         raise ValueError(f"policy has N = {policy.N} steps but the problem has N = {problem.N}")
-    episodes = _check_int("episodes", episodes, minimum=1, maximum=MAX_EPISODES)
-    if not isinstance(estimator, str):
-        raise TypeError(f"estimator must be 'sa' or 'ekf', got {type(estimator).__name__}")
-    _check_choice("estimator", estimator, ESTIMATORS)
-    threads = _core.hardware_threads() if threads is None else _check_int("threads", threads, minimum=1,
-                                                                           maximum=MAX_THREADS)
-    random_x0 = _check_bool("random_x0", random_x0)
-    noisy = _noise_mode(noise) != "none"
-    fall_limit = _check_real("fall_limit", fall_limit, positive=True)
+    settings = _core_settings(episodes, threads=threads, estimator=estimator, random_x0=random_x0, noise=noise,
+                              fall_limit=fall_limit)
     if progress is not None:
         progress = _check_bool("progress", progress)
-    seed = seed_from(rng)
+    settings.seed = seed_from(rng)
+    episodes = settings.episodes
     plant = problem.model() if model is None else model
     S = problem.terminal_weight()
     bar = _progress(episodes, progress)
@@ -206,8 +222,7 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = 10_000, rng: int 
         out = _core.monte_carlo(
             model=plant, G=problem.G, Q_w=problem.Q_w, R_eta=problem.R_eta, M0=problem.M0, x0=problem.x0,
             N=problem.N, Q=problem.Q, R=problem.R, S=S, u_ff=policy.u_ff, K=policy.K, x_ref=policy.x_ref,
-            episodes=episodes, seed=seed, threads=threads, noise=noisy, random_x0=random_x0,
-            fall_limit=fall_limit, estimator=estimator, progress=update)
+            settings=settings, progress=update)
         if bar is not None:
             bar.update(episodes - bar.n)
     finally:
@@ -229,5 +244,5 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = 10_000, rng: int 
         cost=out["cost"], est_rmse=out["est_rmse"], fell=out["fell"], finite=ok, mean=mean, std=std, ci95=ci,
         mean_finite=mean_f, std_finite=std_f, ci95_finite=ci_f, fall_rate=float(out["fell"].mean()),
         nonfinite_rate=(episodes - n_finite) / episodes, x_mean=x_mean, x_std=np.sqrt(x_var), u_mean=u_mean,
-        u_std=np.sqrt(u_var), episodes=episodes, threads=threads, fall_limit=fall_limit, estimator=estimator,
-        elapsed_s=elapsed)
+        u_std=np.sqrt(u_var), episodes=episodes, threads=settings.threads, fall_limit=settings.fall_limit,
+        estimator=settings.estimator, elapsed_s=elapsed)

@@ -12,6 +12,7 @@ import dataclasses
 import math
 import numbers
 import os
+import string
 import sys
 from dataclasses import dataclass, field
 from typing import Any
@@ -25,28 +26,44 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover - exercised on 3.9/3.10 only
     import tomli as tomllib
 
-VARIANTS = ("stabilized", "open_loop")
-STEP_RULES = ("newton", "adam", "gradient")
-GAINS = ("constant", "spall")
-INTEGRATORS = ("euler", "rk4")
-#: The state estimators inside the SASC loop and the rules for xhat(0), as the core names them.
+#: The choices of the settings, as the core names them (settings.hpp, step_rule.hpp), in the core's
+#: enumerator order: the control variable, the step rules of eqs. (31) and (46), the gain sequences,
+#: the state estimators and the rules for xhat(0).
+VARIANTS = tuple(_core.VARIANTS)
+STEP_RULES = tuple(_core.STEP_RULES)
+GAINS = tuple(_core.GAIN_SCHEDULES)
 ESTIMATORS = tuple(_core.STATE_ESTIMATORS)
 INITIAL_ESTIMATES = tuple(_core.INITIAL_ESTIMATES)
+#: The noise modes of `solve` (and of a Result's summary).
+NOISE_MODES = tuple(_core.NOISE_MODES)
+INTEGRATORS = ("euler", "rk4")
 
 
 def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
-    if not isinstance(value, str) or value not in choices:
-        raise ValueError(f"{name} must be one of {', '.join(repr(c) for c in choices)}, got {value!r}")
-    return value
+    """`value` if it is one of `choices`; otherwise the core's ValueError for a refused choice."""
+    return _core.require_choice(name, value, choices)
 
 
-def _check_real(name: str, value: Any, *, positive: bool = False, nonnegative: bool = False) -> float:
+def _as_real(name: str, value: Any) -> float:
+    """A real number (not a bool) as a float: TypeError otherwise, ValueError when it does not fit in
+    a double. Whether its value is allowed is the core's check."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
     try:
-        v = float(value)
+        return float(value)
     except OverflowError:
         raise ValueError(f"{name} must be finite, got an integer too large for a double") from None
+
+
+def _as_int(name: str, value: Any) -> int:
+    """An integer (not a bool) as an int: TypeError otherwise. Its range is the core's check."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer, got {type(value).__name__}")
+    return int(value)
+
+
+def _check_real(name: str, value: Any, *, positive: bool = False, nonnegative: bool = False) -> float:
+    v = _as_real(name, value)
     if not math.isfinite(v):
         raise ValueError(f"{name} must be finite, got {v}")
     if positive and not v > 0:
@@ -57,13 +74,12 @@ def _check_real(name: str, value: Any, *, positive: bool = False, nonnegative: b
 
 
 def _check_int(name: str, value: Any, *, minimum: int, maximum: int | None = None, why: str = "") -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{name} must be an integer, got {type(value).__name__}")
+    value = _as_int(name, value)
     if value < minimum:
         raise ValueError(f"{name} must be >= {minimum}, got {value}")
     if maximum is not None and value > maximum:
         raise ValueError(f"{name} must be <= {maximum}{why}, got {value}")
-    return int(value)
+    return value
 
 
 def _check_bool(name: str, value: Any) -> bool:
@@ -86,9 +102,14 @@ LITERAL_A1 = 1e-5
 LITERAL_A2 = 1e-5
 
 #: Caps on the horizon and on iteration counts, refused before anything is allocated: the
-#: SASC solver holds about 1 kB per time step (about 1 GB at N = MAX_HORIZON).
+#: SASC solver holds about 1 kB per time step (about 1 GB at N = MAX_HORIZON). The largest
+#: Anderson depth. All the core's.
 MAX_HORIZON = int(_core.MAX_HORIZON)
 MAX_ITERATIONS = int(_core.MAX_ITERATIONS)
+MAX_ANDERSON_DEPTH = int(_core.MAX_ANDERSON_DEPTH)
+
+#: The core's defaults of the SASC settings, which `Settings` takes for its own.
+_DEFAULTS = _core.SascSettings()
 
 
 class EntryTypeError(TypeError, ValueError):
@@ -191,89 +212,129 @@ def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
 class Settings:
     """How the SASC iteration is run (section 3.4). The article gives none of these values.
 
+    The defaults, choices and limits are the C++ core's (`sasc._core.SascSettings`), and so is the
+    check of the values: `to_core` gives the core's struct.
+
     Attributes
     ----------
-    variant : {"stabilized", "open_loop"}
+    variant : {$variants}
         "open_loop" takes the control steps on the force sequence u(k) itself, the variable of the
         paper's eq. (46), with whichever step rule is set (only `Problem.literal()` also takes the
-        paper's plain steps). "stabilized" (default) writes u(k) = v(k) - K xhat(k) with K the
+        paper's plain steps). "stabilized" writes u(k) = v(k) - K xhat(k) with K the
         infinite-horizon LQR gain at the upright equilibrium and takes the SA steps on v; see the
-        README for why.
-    step_rule : {"newton", "adam", "gradient"}
+        README for why. Default $variant.
+    step_rule : {$step_rules}
         Control update (eq. 46). "gradient" is the plain step v <- v - a2 dJ/dv (with variant
-        "open_loop" that is eq. 46 itself, u <- u - a2 dH/du). "newton" (default) divides each
-        component by the curvature of the cost-to-go in u(k), 2R + B(k)' P B(k), with P the
-        Riccati solution. "adam" uses Adam moment estimates.
-    estimator_step : {"newton", "adam", "gradient"}
-        State-estimate update (eq. 31). "newton" (default) scales the gradient (30) by the inverse
-        Hessian of J_sse, (M0^-1 + C'R_eta^-1 C)^-1: J_sse is quadratic, so a1 = 1 lands on its
-        minimiser. "gradient" is the paper's plain step (31), stable only for a1 below
+        "open_loop" that is eq. 46 itself, u <- u - a2 dH/du). "newton" divides each component by
+        the curvature of the cost-to-go in u(k), 2R + B(k)' P B(k), with P the Riccati solution.
+        "adam" uses Adam moment estimates. Default $step_rule.
+    estimator_step : {$step_rules}
+        State-estimate update (eq. 31). "newton" scales the gradient (30) by the inverse Hessian of
+        J_sse, (M0^-1 + C'R_eta^-1 C)^-1: J_sse is quadratic, so a1 = 1 lands on its minimiser.
+        "gradient" is the paper's plain step (31), stable only for a1 below
         2 / lambda_max(M0^-1 + C'R_eta^-1 C) (Table 2: 2 / (1/0.2 + 1/1e-5) = 2.0e-5).
-    estimator : {"sa", "ekf"}
-        The state estimator inside the iteration. "sa" (default) is the paper's, eqs. (29)-(32):
-        each xhat(k) weighs y(k) against its prior xbar(k) alone, so with a diagonal M0 the
-        unmeasured velocities are never corrected by the measurements (dead reckoning). "ekf" is
-        the extended Kalman filter: xhat(k) is filtered from y(0..k) and the applied u, with
-        prior N(x0_bar, M0) and noise G Q_w G', R_eta; xbar(k+1) = f(xhat(k), u(k)) stays the
-        state sweep of eq. (37) and the costate sweep and control update are unchanged
-        (estimator_step, estimator_gain and a1 are then not used).
-    initial_estimate : {"prior", "measured"}
-        "prior" (default): xhat(0) = x0_bar, the boundary condition of eq. (40). "measured":
-        xhat(0) is estimated from y(0) like every other step (an SA step on J_sse with prior
-        x0_bar, or the EKF's first update), as the solver did before it followed eq. (40).
-    gain, estimator_gain : {"constant", "spall"}
+        Default $estimator_step.
+    estimator : {$estimators}
+        The state estimator inside the iteration. "sa" is the paper's, eqs. (29)-(32): each
+        xhat(k) weighs y(k) against its prior xbar(k) alone, so with a diagonal M0 the unmeasured
+        velocities are never corrected by the measurements (dead reckoning). "ekf" is the extended
+        Kalman filter: xhat(k) is filtered from y(0..k) and the applied u, with prior
+        N(x0_bar, M0) and noise G Q_w G', R_eta; xbar(k+1) = f(xhat(k), u(k)) stays the state sweep
+        of eq. (37) and the costate sweep and control update are unchanged (estimator_step,
+        estimator_gain and a1 are then not used). Default $estimator.
+    initial_estimate : {$initial_estimates}
+        "prior": xhat(0) = x0_bar, the boundary condition of eq. (40). "measured": xhat(0) is
+        estimated from y(0) like every other step (an SA step on J_sse with prior x0_bar, or the
+        EKF's first update), as the solver did before it followed eq. (40). Default
+        $initial_estimate.
+    gain, estimator_gain : {$gains}
         Gain sequence of a2 and of a1: a_i = a, or Spall's a_i = a / (i + 1 + A)^alpha.
+        Defaults $gain and $estimator_gain.
     a1, a2 : float
-        Gain scale of the estimator (eq. 31) and of the control update (eq. 46). The defaults suit
-        the Newton rules; with "gradient" or "adam" pass gains of your own (see the README's table).
+        Gain scale of the estimator (eq. 31) and of the control update (eq. 46), > 0 (defaults $a1
+        and $a2). The defaults suit the Newton rules; with "gradient" or "adam" pass gains of your
+        own (see the README's table).
     spall_A, spall_alpha : float
-        Stability constant A and decay exponent alpha of the Spall sequence.
+        Stability constant A >= 0 and decay exponent alpha > 0 of the Spall sequence, for both
+        gains (defaults $spall_A and $spall_alpha).
     anderson_depth : int
-        Anderson acceleration of the control iteration, 0 <= depth <= 8 (default 5; 0 takes the
-        step rule's own steps unmixed, which are eq. 46's plain steps only with step_rule
-        "gradient"). The next v is the least-squares combination of the last depth + 1
-        iterates and their steps (Walker & Ni, 2011); it has the plain iteration's fixed points and
-        reaches them in fewer passes (README, "Step rules"). Applied where the iteration is a
-        fixed map: noise "none" or "common" with step_rule "newton" or "gradient"; fresh noise and
-        Adam take plain steps. It restarts from a plain step whenever the step grows twofold.
+        Anderson acceleration of the control iteration, 0 <= depth <= $max_anderson_depth (default
+        $anderson_depth; 0 takes the step rule's own steps unmixed, which are eq. 46's plain steps
+        only with step_rule "gradient"). The next v is the least-squares combination of the last
+        depth + 1 iterates and their steps (Walker & Ni, 2011); it has the plain iteration's fixed
+        points and reaches them in fewer passes (README, "Step rules"). Applied where the iteration
+        is a fixed map: noise "none" or "common" with step_rule "newton" or "gradient"; fresh noise
+        and Adam take plain steps. It restarts from a plain step whenever the step grows twofold.
     eps : float
-        Tolerance: stop when max_k |change of xhat(k)|, max_k |change of the applied u(k)| and
-        max_k |step on v(k)| are all below eps (under acceleration both the plain step and the
-        step taken count).
+        Tolerance, > 0 (default $eps): stop when max_k |change of xhat(k)|, max_k |change of the
+        applied u(k)| and max_k |step on v(k)| are all below eps (under acceleration both the plain
+        step and the step taken count).
     max_iter : int
-        Iteration cap.
+        Iteration cap, 1 <= max_iter <= $max_iterations (default $max_iter).
     """
 
-    variant: str = "stabilized"
-    step_rule: str = "newton"
-    estimator_step: str = "newton"
-    gain: str = "constant"
-    estimator_gain: str = "constant"
-    a1: float = 1.0
-    a2: float = 0.5
-    spall_A: float = 10.0
-    spall_alpha: float = 0.602
-    anderson_depth: int = 5
-    eps: float = 1e-8
-    max_iter: int = 1000
-    estimator: str = "sa"
-    initial_estimate: str = "prior"
+    variant: str = _DEFAULTS.variant
+    step_rule: str = _DEFAULTS.step_rule
+    estimator_step: str = _DEFAULTS.estimator_rule
+    gain: str = _DEFAULTS.a2.schedule
+    estimator_gain: str = _DEFAULTS.a1.schedule
+    a1: float = _DEFAULTS.a1.a
+    a2: float = _DEFAULTS.a2.a
+    spall_A: float = _DEFAULTS.a2.A  # the core's a1 and a2 share their A and alpha by default (tested)
+    spall_alpha: float = _DEFAULTS.a2.alpha
+    anderson_depth: int = _DEFAULTS.anderson_depth
+    eps: float = _DEFAULTS.eps
+    max_iter: int = _DEFAULTS.max_iter
+    estimator: str = _DEFAULTS.estimator
+    initial_estimate: str = _DEFAULTS.initial_estimate
 
     def __post_init__(self) -> None:
-        _check_choice("variant", self.variant, VARIANTS)
-        _check_choice("step_rule", self.step_rule, STEP_RULES)
-        _check_choice("estimator_step", self.estimator_step, STEP_RULES)
-        _check_choice("gain", self.gain, GAINS)
-        _check_choice("estimator_gain", self.estimator_gain, GAINS)
-        _check_choice("estimator", self.estimator, ESTIMATORS)
-        _check_choice("initial_estimate", self.initial_estimate, INITIAL_ESTIMATES)
-        for name in ("a1", "a2", "eps"):
-            object.__setattr__(self, name, _check_real(name, getattr(self, name), positive=True))
-        object.__setattr__(self, "spall_A", _check_real("spall_A", self.spall_A, nonnegative=True))
-        object.__setattr__(self, "spall_alpha", _check_real("spall_alpha", self.spall_alpha, positive=True))
-        object.__setattr__(self, "max_iter", _check_int("max_iter", self.max_iter, minimum=1, maximum=MAX_ITERATIONS))
-        object.__setattr__(self, "anderson_depth", _check_int("anderson_depth", self.anderson_depth, minimum=0,
-                                                              maximum=8))
+        # The types here (the core cannot tell a bool from an int, nor say which Python type it got);
+        # the values in the core, whose messages these are.
+        for name, choices in _SETTINGS_CHOICES.items():
+            _check_choice(name, getattr(self, name), choices)
+        for name in ("a1", "a2", "spall_A", "spall_alpha", "eps"):
+            object.__setattr__(self, name, _as_real(name, getattr(self, name)))
+        for name in ("anderson_depth", "max_iter"):
+            object.__setattr__(self, name, _as_int(name, getattr(self, name)))
+        _core.validate(self.to_core())
+
+    def to_core(self) -> _core.SascSettings:
+        """These settings as the core's struct, which the solvers take (noise, random_x0, seed and
+        explode at the core's defaults: `solve` sets the first three)."""
+        core = _core.SascSettings()
+        core.variant = self.variant
+        core.step_rule = self.step_rule
+        core.estimator_rule = self.estimator_step
+        core.estimator = self.estimator
+        core.initial_estimate = self.initial_estimate
+        for gain, schedule, scale in ((core.a1, self.estimator_gain, self.a1), (core.a2, self.gain, self.a2)):
+            gain.schedule = schedule
+            gain.a = scale
+            gain.A = self.spall_A
+            gain.alpha = self.spall_alpha
+        core.anderson_depth = self.anderson_depth
+        core.eps = self.eps
+        core.max_iter = self.max_iter
+        return core
+
+
+#: The choice fields of `Settings` and their choices.
+_SETTINGS_CHOICES = {"variant": VARIANTS, "step_rule": STEP_RULES, "estimator_step": STEP_RULES, "gain": GAINS,
+                     "estimator_gain": GAINS, "estimator": ESTIMATORS, "initial_estimate": INITIAL_ESTIMATES}
+
+
+def _doc_value(value: Any) -> str:
+    return f'"{value}"' if isinstance(value, str) else repr(value)
+
+
+if Settings.__doc__:  # None under python -OO
+    Settings.__doc__ = string.Template(Settings.__doc__).substitute(
+        {f.name: _doc_value(f.default) for f in dataclasses.fields(Settings)},
+        variants=", ".join(map(_doc_value, VARIANTS)), step_rules=", ".join(map(_doc_value, STEP_RULES)),
+        gains=", ".join(map(_doc_value, GAINS)), estimators=", ".join(map(_doc_value, ESTIMATORS)),
+        initial_estimates=", ".join(map(_doc_value, INITIAL_ESTIMATES)), max_anderson_depth=MAX_ANDERSON_DEPTH,
+        max_iterations=MAX_ITERATIONS)
 
 
 _ARRAY_SHAPES = {
@@ -383,7 +444,7 @@ class Problem:
         L and phi of eqs. (41)-(42). What the article leaves open is stated, not taken from it:
         S(N) = Q (the article gives no S(N); Q is the state weight of L), a1 = `LITERAL_A1` and
         a2 = `LITERAL_A2` (the article gives no gains; see their comment for why these), G = I,
-        eps = 1e-8 and max_iter = 1000 (the defaults), and the data y_p, which `solve` simulates.
+        eps and max_iter at the defaults of `Settings`, and the data y_p, which `solve` simulates.
         """
         tables = cls.paper()
         return dataclasses.replace(tables, S=tables.Q, settings=Settings(

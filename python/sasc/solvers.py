@@ -10,10 +10,12 @@ import numpy as np
 from . import _core
 from ._rng import seed_from
 from .policy import Policy
-from .problem import MAX_ITERATIONS, Problem, _check_bool, _check_int, _check_real
+from .problem import _DEFAULTS as _SASC_DEFAULTS
+from .problem import NOISE_MODES, Problem, _as_int, _as_real, _check_bool
 from .result import History, Result
 
-NOISE_MODES = ("common", "fresh", "none")
+#: The core's defaults of iLQR's settings, which `ilqr` takes for its own.
+_ILQR_DEFAULTS = _core.IlqrSettings()
 
 
 def _noise_mode(noise: Any) -> str:
@@ -37,19 +39,17 @@ def _check_problem(problem: Any) -> Problem:
 
 
 def _sasc_solver(problem: Problem, *, noise: str, random_x0: bool, seed: int) -> _core.SascSolver:
-    s = problem.settings
-    solver = _core.SascSolver(
-        model=problem.model(), G=problem.G, Q_w=problem.Q_w, R_eta=problem.R_eta, M0=problem.M0, x0=problem.x0,
-        N=problem.N, Q=problem.Q, R=problem.R, S=problem.S, variant=s.variant,
-        step_rule=s.step_rule, estimator_step=s.estimator_step, gain=s.gain, estimator_gain=s.estimator_gain,
-        a1=s.a1, a2=s.a2, spall_A=s.spall_A, spall_alpha=s.spall_alpha, eps=s.eps, max_iter=s.max_iter,
-        noise=noise, random_x0=random_x0, seed=seed, anderson_depth=s.anderson_depth, estimator=s.estimator,
-        initial_estimate=s.initial_estimate)
-    return solver
+    settings = problem.settings.to_core()
+    settings.noise = noise
+    settings.random_x0 = random_x0
+    settings.seed = seed
+    return _core.SascSolver(model=problem.model(), G=problem.G, Q_w=problem.Q_w, R_eta=problem.R_eta,
+                            M0=problem.M0, x0=problem.x0, N=problem.N, Q=problem.Q, R=problem.R, S=problem.S,
+                            settings=settings)
 
 
-def solve(problem: Problem, rng: int | np.random.Generator = 0, *, noise: bool | str = True,
-          random_x0: bool = False, **settings: Any) -> Result:
+def solve(problem: Problem, rng: int | np.random.Generator = 0, *, noise: bool | str = _SASC_DEFAULTS.noise,
+          random_x0: bool = _SASC_DEFAULTS.random_x0, **settings: Any) -> Result:
     """Run the SASC algorithm (paper section 3.4) on `problem`.
 
     Parameters
@@ -159,11 +159,8 @@ def estimate(problem: Problem, y: np.ndarray, u: np.ndarray) -> Estimate:
     finite) stops the iteration with status "diverged" and the last finite iterate.
     """
     problem = _check_problem(problem)
-    s = problem.settings
     out = _core.estimate(model=problem.model(), M0=problem.M0, R_eta=problem.R_eta, x0=problem.x0, y=y, u=u,
-                         step_rule=s.estimator_step, gain=s.estimator_gain, a1=s.a1, spall_A=s.spall_A,
-                         spall_alpha=s.spall_alpha, eps=s.eps, max_iter=s.max_iter, N=problem.N,
-                         initial_estimate=s.initial_estimate)
+                         N=problem.N, settings=problem.settings.to_core())
     y_hat = out["x_hat"][:, [0, 2]]
     # out["y"] is y as the core read it (finite, (N+1, 2), |y| <= 1e10): y is not converted twice.
     return Estimate(x_hat=out["x_hat"], x_bar=out["x_bar"], y_hat=y_hat, mse=float(np.mean((out["y"] - y_hat) ** 2)),
@@ -255,8 +252,8 @@ class IlqrResult:
         return Policy("iLQR", self.u, self.K, self.x[:-1])
 
 
-def ilqr(problem: Problem, u_init: np.ndarray | None = None, *, max_iter: int = 200, tol: float = 1e-10,
-         second_order: bool = False) -> IlqrResult:
+def ilqr(problem: Problem, u_init: np.ndarray | None = None, *, max_iter: int = _ILQR_DEFAULTS.max_iter,
+         tol: float = _ILQR_DEFAULTS.tol, second_order: bool = _ILQR_DEFAULTS.second_order) -> IlqrResult:
     """Solve the noise-free problem by iLQR, from `u_init` or from the upright LQR policy's rollout.
 
     second_order=True runs DDP instead: the backward pass adds the analytic second derivatives of
@@ -270,11 +267,12 @@ def ilqr(problem: Problem, u_init: np.ndarray | None = None, *, max_iter: int = 
     max_iter must be in [1, MAX_ITERATIONS] and tol > 0.
     """
     problem = _check_problem(problem)
-    max_iter = _check_int("max_iter", max_iter, minimum=1, maximum=MAX_ITERATIONS)
-    tol = _check_real("tol", tol, positive=True)
-    second_order = _check_bool("second_order", second_order)
+    settings = _core.IlqrSettings()  # the other fields at the core's defaults; IlqrSolver checks them all
+    settings.max_iter = _as_int("max_iter", max_iter)
+    settings.tol = _as_real("tol", tol)
+    settings.second_order = _check_bool("second_order", second_order)
     solver = _core.IlqrSolver(model=problem.model(), x0=problem.x0, N=problem.N, Q=problem.Q, R=problem.R,
-                              S=problem.S, max_iter=max_iter, tol=tol, second_order=second_order)
+                              S=problem.S, settings=settings)
     solver.solve(u_init)
     return IlqrResult(x=solver.x, u=solver.u, K=solver.K, cost=solver.cost,
                       cost_history=np.asarray(solver.cost_history), iterations=solver.iterations,

@@ -175,7 +175,7 @@ def test_ilqr_arguments(paper):
         sasc.ilqr(paper, max_iter=0)
     with pytest.raises(TypeError, match="max_iter must be an integer, got float"):
         sasc.ilqr(paper, max_iter=1.5)
-    with pytest.raises(ValueError, match="tol must be > 0"):
+    with pytest.raises(ValueError, match="tol must be finite and > 0, got 0"):
         sasc.ilqr(paper, tol=0.0)
     with pytest.raises(ValueError, match="tol must be finite"):
         sasc.ilqr(paper, tol=np.nan)

@@ -147,7 +147,7 @@ def test_the_core_memory_needed_grows_with_episodes_by_18_bytes_not_with_chunks(
     ({"random_x0": "no"}, TypeError, "random_x0 must be True or False"),
     ({"fall_limit": True}, TypeError, "fall_limit must be a real number"),
     ({"fall_limit": "1.5"}, TypeError, "fall_limit must be a real number"),
-    ({"fall_limit": -1.0}, ValueError, "fall_limit must be > 0"),
+    ({"fall_limit": -1.0}, ValueError, "fall_limit must be finite and > 0, got -1"),
     ({"estimator": 1}, TypeError, "estimator must be"),
     ({"estimator": "kalman"}, ValueError, "estimator must be one of"),
     ({"progress": "yes"}, TypeError, "progress must be True or False"),

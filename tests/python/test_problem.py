@@ -25,7 +25,7 @@ def test_frozen_and_replace_validates(paper):
     with pytest.raises(ValueError, match="tau"):
         dataclasses.replace(paper, tau=-0.02)
     assert paper.replace(eps=1e-6).settings.eps == 1e-6
-    with pytest.raises(ValueError, match="eps must be > 0"):
+    with pytest.raises(ValueError, match="eps must be finite and > 0, got 0"):
         paper.replace(eps=0.0)
     assert not paper.x0.flags.writeable
 

@@ -196,7 +196,7 @@ def test_bad_solve_arguments(paper):
         sasc.solve(paper, noise="sometimes")
     with pytest.raises(ValueError, match="unknown problem or settings field"):
         sasc.solve(paper, stepsize=1.0)
-    with pytest.raises(ValueError, match="a2 must be > 0"):
+    with pytest.raises(ValueError, match="a2 must be finite and > 0"):
         sasc.solve(paper, a2=-1.0)
     with pytest.raises(ValueError, match="variant must be one of"):
         sasc.solve(paper, variant="closed")
