@@ -11,7 +11,9 @@ import threading
 from typing import Any
 
 from . import __version__
+from .problem import _DEFAULTS as _SASC_DEFAULTS
 from .problem import PRESETS, VARIANTS, Problem
+from .monte_carlo import _DEFAULTS as _MC_DEFAULTS
 from .solvers import NOISE_MODES, solve
 
 
@@ -68,13 +70,14 @@ def _parser() -> argparse.ArgumentParser:
                              "iteration as the article writes it, plain steps on u (sasc.Problem.literal)")
     run.add_argument("--seed", type=int, default=0, help="seed of the real system's noise (default 0)")
     run.add_argument("--variant", choices=VARIANTS, help="override the configuration's variant")
-    run.add_argument("--noise", choices=NOISE_MODES, default="common",
-                     help="noise of the real system: common (default), fresh or none")
+    run.add_argument("--noise", choices=NOISE_MODES, default=_SASC_DEFAULTS.noise,
+                     help=f"noise of the real system: {', '.join(NOISE_MODES)} (default {_SASC_DEFAULTS.noise})")
     run.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     cmp = sub.add_parser("compare", help="SASC beside LQR and iLQR: noise-free and expected cost, fall rate, ...")
     cmp.add_argument("--config", metavar="FILE", help="problem as TOML; default: the paper")
-    cmp.add_argument("--episodes", type=int, default=10_000, help="Monte Carlo episodes per method (default 10000)")
+    cmp.add_argument("--episodes", type=int, default=_MC_DEFAULTS.episodes,
+                     help=f"Monte Carlo episodes per method (default {_MC_DEFAULTS.episodes})")
     cmp.add_argument("--seed", type=int, default=0, help="seed of the noise (default 0)")
     cmp.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
     cmp.add_argument("--random-x0", action="store_true", help="draw x(0) from N(x0_bar, M0) (eq. 24)")

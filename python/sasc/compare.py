@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .monte_carlo import _DEFAULTS as _MC_DEFAULTS
 from .monte_carlo import MonteCarloResult, monte_carlo
 from .policy import Policy, lqr
 from .problem import Problem
@@ -86,8 +87,8 @@ class Comparison:
         return "\n".join(out)
 
 
-def compare(problem: Problem, episodes: int = 10_000, rng: int = 0, *, threads: int | None = None,
-            random_x0: bool = False, progress: bool | None = None) -> Comparison:
+def compare(problem: Problem, episodes: int = _MC_DEFAULTS.episodes, rng: int = 0, *, threads: int | None = None,
+            random_x0: bool = _MC_DEFAULTS.random_x0, progress: bool | None = None) -> Comparison:
     """Solve `problem` with SASC (stabilized, open loop as it ends), LQR and iLQR, and evaluate each
     policy by Monte Carlo with the SA estimator and with the EKF in the loop (same noise draws)."""
     methods = []

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ._io import atomic_write
-from .problem import ESTIMATORS, INITIAL_ESTIMATES
+from .problem import ESTIMATORS, INITIAL_ESTIMATES, NOISE_MODES, STEP_RULES, VARIANTS
 
 if TYPE_CHECKING:
     from .policy import Policy
@@ -252,9 +252,9 @@ class Result:
 _SUMMARY_REALS = ("cost", "mse", "mse_true", "est_rmse_total", "cost_mean", "cost_std", "elapsed_s", "tau")
 #: +inf in a diverged run that has no finite iterate (its first iteration diverged); finite otherwise.
 _DIVERGED_MAY_BE_INF = ("cost", "mse", "mse_true", "est_rmse_total", "cost_mean", "cost_std")
-_SUMMARY_CHOICES = {"status": ("converged", "max_iterations", "diverged"), "variant": ("stabilized", "open_loop"),
-                    "step_rule": ("newton", "adam", "gradient"), "noise": ("common", "fresh", "none"),
-                    "estimator": ESTIMATORS, "initial_estimate": INITIAL_ESTIMATES}
+_SUMMARY_CHOICES = {"status": ("converged", "max_iterations", "diverged"), "variant": VARIANTS,
+                    "step_rule": STEP_RULES, "noise": NOISE_MODES, "estimator": ESTIMATORS,
+                    "initial_estimate": INITIAL_ESTIMATES}
 #: Summary keys of files saved before they existed, and what those runs were: the SA estimator
 #: with x_hat(0) estimated from y(0); their estimation error is computed from x_hat and x_true.
 _SUMMARY_BEFORE_EST = {"estimator": "sa", "initial_estimate": "measured"}

@@ -39,9 +39,10 @@ from typing import Any, Callable
 import numpy as np
 
 from ._rng import seed_from
-from .monte_carlo import ESTIMATORS, MAX_EPISODES, MAX_THREADS, monte_carlo
+from .monte_carlo import _DEFAULTS as _MC_DEFAULTS
+from .monte_carlo import _core_settings, monte_carlo
 from .policy import Policy, lqr
-from .problem import _ARRAY_SHAPES, Problem, Settings, _check_bool, _check_choice, _check_int, _check_real
+from .problem import _ARRAY_SHAPES, Problem, Settings, _check_bool, _check_choice, _check_real
 from .solvers import ilqr, solve
 
 #: The policies named by a string: how each is solved from a cell's problem.
@@ -296,8 +297,9 @@ def _bar(total: int, initial: int, enabled: bool | None) -> Any:
 
 def sweep(problem: Problem, grid: Any, policies: Any = POLICIES, *, episodes: int = 1000,
           rng: int | np.random.Generator = 0, client: Any = None, scheduler: str | None = None,
-          store: str | os.PathLike[str] | None = None, threads: int | None = None, estimator: str = "sa",
-          random_x0: bool = False, fall_limit: float = math.pi / 2, progress: bool | None = None) -> Any:
+          store: str | os.PathLike[str] | None = None, threads: int | None = None,
+          estimator: str = _MC_DEFAULTS.estimator, random_x0: bool = _MC_DEFAULTS.random_x0,
+          fall_limit: float = _MC_DEFAULTS.fall_limit, progress: bool | None = None) -> Any:
     """Evaluate `policies` by Monte Carlo at every point of `grid`; returns an `xarray.Dataset`.
 
     Parameters
@@ -358,15 +360,14 @@ def sweep(problem: Problem, grid: Any, policies: Any = POLICIES, *, episodes: in
         raise TypeError(f"problem must be a sasc.Problem, got {type(problem).__name__}")
     names, points, axes = _points(grid)
     pols = _policies(policies)
-    episodes = _check_int("episodes", episodes, minimum=1, maximum=MAX_EPISODES)
+    # The Monte Carlo arguments are checked here, before any cell runs, by the check each cell's run makes.
+    checked = _core_settings(episodes, threads=1 if threads is None else threads, estimator=estimator,
+                             random_x0=random_x0, noise=True, fall_limit=fall_limit)
+    episodes = checked.episodes
     seed = seed_from(rng)
-    if not isinstance(estimator, str):
-        raise TypeError(f"estimator must be 'sa' or 'ekf', got {type(estimator).__name__}")
-    options = {"estimator": _check_choice("estimator", estimator, ESTIMATORS),
-               "random_x0": _check_bool("random_x0", random_x0),
-               "fall_limit": _check_real("fall_limit", fall_limit, positive=True)}
+    options = {"estimator": checked.estimator, "random_x0": checked.random_x0, "fall_limit": checked.fall_limit}
     if threads is not None:
-        options["threads"] = _check_int("threads", threads, minimum=1, maximum=MAX_THREADS)
+        options["threads"] = checked.threads
     if progress is not None:
         progress = _check_bool("progress", progress)
     if client is not None and scheduler is not None:
