@@ -98,6 +98,7 @@ if(SASC_BUILD_PYTHON)
     cpp/bindings/module.cpp
     cpp/bindings/convert.cpp
     cpp/bindings/gil.cpp
+    cpp/bindings/bind_settings.cpp
     cpp/bindings/bind_model.cpp
     cpp/bindings/bind_solvers.cpp
     cpp/bindings/bind_monte_carlo.cpp
@@ -121,6 +122,7 @@ if(SASC_BUILD_TESTS)
   enable_testing()
   add_executable(sasc_tests
     tests/cpp/test_validate.cpp
+    tests/cpp/test_settings.cpp
     tests/cpp/test_cartpole.cpp
     tests/cpp/test_double_pendulum.cpp
     tests/cpp/test_trig.cpp

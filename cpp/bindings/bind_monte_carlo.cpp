@@ -35,8 +35,6 @@ void bind_monte_carlo(py::module_& m) {
 
   m.def("hardware_threads", [] { return std::max(1u, std::thread::hardware_concurrency()); });
 
-  m.attr("MAX_EPISODES") = kMaxEpisodes;
-  m.attr("MAX_THREADS") = kMaxThreads;
   m.def(
       "monte_carlo_memory_bytes",
       [](int N, long episodes, int threads, int nx, int nu) {

@@ -22,7 +22,6 @@
 namespace sasc::bind {
 
 py::dict history_dict(const std::vector<IterationRecord>& h);
-GainSequence gain(const std::string& schedule, double a, double A, double alpha);
 
 /// h(x(k)) for each state of a trajectory, (T, ny).
 template <class Model>
@@ -106,33 +105,14 @@ void bind_plant(py::module_& m, const std::string& suffix) {
       "SascSolver",
       [](const Model& model, const py::object& G, const py::object& Q_w, const py::object& R_eta, const py::object& M0,
          const py::object& x0, int N, const py::object& Q, const py::object& R, const py::object& S,
-         const std::string& variant, const std::string& step_rule, const std::string& estimator_step,
-         const std::string& gain_schedule, const std::string& estimator_gain, double a1, double a2, double spall_A,
-         double spall_alpha, double eps, int max_iter, const std::string& noise, bool random_x0, std::uint64_t seed,
-         int anderson_depth, const std::string& estimator, const std::string& initial_estimate) {
-        SascSettings s;
-        s.variant = parse_variant(variant);
-        s.step_rule = parse_step_rule(step_rule);
-        s.estimator_rule = parse_step_rule(estimator_step);
-        s.estimator = parse_state_estimator(estimator);
-        s.initial_estimate = parse_initial_estimate(initial_estimate);
-        s.a1 = gain(estimator_gain, a1, spall_A, spall_alpha);
-        s.a2 = gain(gain_schedule, a2, spall_A, spall_alpha);
-        s.eps = eps;
-        s.max_iter = max_iter;
-        s.anderson_depth = anderson_depth;
-        s.noise = parse_noise_mode(noise);
-        s.random_x0 = random_x0;
-        s.seed = seed;
+         const SascSettings& settings) {
+        SascSettings s = settings;
         s.interrupt = python_interrupt();
         return Solver(read_problem(model, x0, N, Q, R, S, G, Q_w, R_eta, M0), s);
       },
       py::kw_only(), py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"), py::arg("x0"),
-      py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg("variant"), py::arg("step_rule"),
-      py::arg("estimator_step"), py::arg("gain"), py::arg("estimator_gain"), py::arg("a1"), py::arg("a2"),
-      py::arg("spall_A"), py::arg("spall_alpha"), py::arg("eps"), py::arg("max_iter"), py::arg("noise"),
-      py::arg("random_x0"), py::arg("seed"), py::arg("anderson_depth"), py::arg("estimator"),
-      py::arg("initial_estimate"));
+      py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg_v("settings", SascSettings{}, "SascSettings()"),
+      "The problem's arrays (checked here, with the model's sizes) and a SascSettings (checked by validate).");
 
   py::class_<Ilqr>(m, ("IlqrSolver" + suffix).c_str(),
                    ("iLQR (Gauss-Newton DDP) on the noise-free problem for the " + suffix + " model.").c_str())
@@ -165,16 +145,13 @@ void bind_plant(py::module_& m, const std::string& suffix) {
   m.def(
       "IlqrSolver",
       [](const Model& model, const py::object& x0, int N, const py::object& Q, const py::object& R, const py::object& S,
-         int max_iter, double tol, bool second_order) {
-        IlqrSettings s;
-        s.max_iter = max_iter;
-        s.tol = tol;
-        s.second_order = second_order;
+         const IlqrSettings& settings) {
+        IlqrSettings s = settings;
         s.interrupt = python_interrupt();
         return Ilqr(read_problem(model, x0, N, Q, R, S), s);
       },
       py::kw_only(), py::arg("model"), py::arg("x0"), py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"),
-      py::arg("max_iter") = 200, py::arg("tol") = 1e-10, py::arg("second_order") = false);
+      py::arg_v("settings", IlqrSettings{}, "IlqrSettings()"));
 
   m.def(
       "equilibrium_lqr",
@@ -223,20 +200,17 @@ void bind_plant(py::module_& m, const std::string& suffix) {
   m.def(
       "estimate",
       [](const Model& model, const py::object& M0, const py::object& R_eta, const py::object& x0, const py::object& y,
-         const py::object& u, const std::string& step_rule, const std::string& gain_schedule, double a1, double spall_A,
-         double spall_alpha, double eps, int max_iter, long long N, const std::string& initial_estimate) {
+         const py::object& u, long long N, const SascSettings& s) {
         const MeasuredOutputs<Model> data = read_outputs(model, y, u, N);
-        const InitialEstimate initial = parse_initial_estimate(initial_estimate);
         const int nx = model.nx(), ny = model.ny();
         Estimator<Model> est(model, read_matrix<MatXX>(M0, "M0", nx, nx), read_matrix<MatYY>(R_eta, "R_eta", ny, ny),
-                             static_cast<int>(data.u.size() / model.nu()), parse_step_rule(step_rule));
-        const GainSequence g = gain(gain_schedule, a1, spall_A, spall_alpha);
+                             static_cast<int>(data.u.size() / model.nu()), s.estimator_rule, s.adam);
         const State x0bar = read_vector<State>(x0, "x0", nx);
         EstimateRun<Model> run;
         {
           ReleasedGil released;
-          run = run_estimator(model, est, x0bar, data.y, data.u, g, eps, max_iter, SascSettings{}.explode,
-                              python_interrupt(), initial);
+          run = run_estimator(model, est, x0bar, data.y, data.u, s.a1, s.eps, s.max_iter, s.explode,
+                              python_interrupt(), s.initial_estimate);
         }
         if (run.interrupted) raise_interrupt();
         py::dict d;
@@ -251,11 +225,11 @@ void bind_plant(py::module_& m, const std::string& suffix) {
         return d;
       },
       py::kw_only(), py::arg("model"), py::arg("M0"), py::arg("R_eta"), py::arg("x0"), py::arg("y"), py::arg("u"),
-      py::arg("step_rule"), py::arg("gain"), py::arg("a1"), py::arg("spall_A"), py::arg("spall_alpha"),
-      py::arg("eps"), py::arg("max_iter"), py::arg("N") = -1, py::arg("initial_estimate"),
-      "SA estimation alone (eqs. 29-32) of y (N+1, ny) under u, xhat(0) by `initial_estimate` (eq. 40: "
-      "'prior'); N, when given (the problem's horizon), only decides which of y and u a length mismatch blames. "
-      "Returns x_hat, x_bar, y (as read), dx, iterations, status, message.");
+      py::arg("N") = -1, py::arg_v("settings", SascSettings{}, "SascSettings()"),
+      "SA estimation alone (eqs. 29-32) of y (N+1, ny) under u with the estimator fields of `settings` "
+      "(estimator_rule, adam, a1, eps, max_iter, explode, initial_estimate: xhat(0), eq. 40 for 'prior'); N, "
+      "when given (the problem's horizon), only decides which of y and u a length mismatch blames. Returns x_hat, "
+      "x_bar, y_hat, y (as read), dx, iterations, status, message.");
 
   m.def(
       "run_ekf",
@@ -351,23 +325,14 @@ void bind_plant(py::module_& m, const std::string& suffix) {
       "monte_carlo",
       [](const Model& model, const py::object& G, const py::object& Q_w, const py::object& R_eta, const py::object& M0,
          const py::object& x0, int N, const py::object& Q, const py::object& R, const py::object& S,
-         const py::object& u_ff, const py::object& K, const py::object& x_ref, long long episodes, std::uint64_t seed,
-         int threads, bool noise, bool random_x0, double fall_limit, const std::string& estimator,
+         const py::object& u_ff, const py::object& K, const py::object& x_ref, const MonteCarloSettings& settings,
          const py::object& progress) {
         if (N < 1) throw std::invalid_argument("N must be >= 1, got " + std::to_string(N));
         const int nx = model.nx(), nu = model.nu();
         SascProblem<Model> p = read_problem(model, x0, N, Q, R, S, G, Q_w, R_eta, M0);
         AffinePolicy<Model> policy{read_controls(u_ff, "policy u_ff", N, nu), read_gains<MatUX>(K, "policy K", N, nu, nx),
                                    read_trajectory<State>(x_ref, "policy x_ref", N, nx)};
-        require_in_range("episodes", episodes, 1, kMaxEpisodes);
-        MonteCarloSettings s;
-        s.episodes = static_cast<long>(episodes);
-        s.seed = seed;
-        s.threads = threads;
-        s.noise = noise;
-        s.random_x0 = random_x0;
-        s.fall_limit = fall_limit;
-        s.estimator = parse_estimator_kind(estimator);
+        MonteCarloSettings s = settings;
         s.interrupt = python_interrupt();
         // Progress only from the main thread: elsewhere the GIL is not taken during the run at all.
         if (!progress.is_none() && in_main_thread())
@@ -398,8 +363,7 @@ void bind_plant(py::module_& m, const std::string& suffix) {
       },
       py::kw_only(), py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"), py::arg("x0"),
       py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg("u_ff"), py::arg("K"), py::arg("x_ref"),
-      py::arg("episodes"), py::arg("seed"), py::arg("threads"), py::arg("noise"), py::arg("random_x0"),
-      py::arg("fall_limit"), py::arg("estimator"), py::arg("progress") = py::none(),
+      py::arg_v("settings", MonteCarloSettings{}, "MonteCarloSettings()"), py::arg("progress") = py::none(),
       "Run the episodes in the core with the GIL released; `progress(done)` is called about every 50 ms "
       "(main thread only) and Ctrl-C raises KeyboardInterrupt within about 0.1 s.");
 }

@@ -13,10 +13,6 @@
 
 namespace sasc::bind {
 
-GainSequence gain(const std::string& schedule, double a, double A, double alpha) {
-  return GainSequence{parse_gain_schedule(schedule), a, A, alpha};
-}
-
 py::dict history_dict(const std::vector<IterationRecord>& h) {
   const auto n = static_cast<py::ssize_t>(h.size());
   py::array_t<double> cost(n), grad(n), dx(n), du(n), dv(n), a1(n), a2(n), mse(n);
@@ -46,12 +42,6 @@ py::dict history_dict(const std::vector<IterationRecord>& h) {
 }
 
 void bind_solvers(py::module_& m) {
-  // The choices of SascSettings' estimator and initial_estimate, in enumerator order (Settings reads them).
-  py::tuple estimators(std::size(kStateEstimatorNames)), initial(std::size(kInitialEstimateNames));
-  for (std::size_t i = 0; i < std::size(kStateEstimatorNames); ++i) estimators[i] = py::str(kStateEstimatorNames[i]);
-  for (std::size_t i = 0; i < std::size(kInitialEstimateNames); ++i) initial[i] = py::str(kInitialEstimateNames[i]);
-  m.attr("STATE_ESTIMATORS") = estimators;
-  m.attr("INITIAL_ESTIMATES") = initial;
 
   m.def(
       "solve_dare",

@@ -19,12 +19,7 @@ IlqrSolver<Model>::IlqrSolver(const SascProblem<Model>& problem, const IlqrSetti
   validate_problem(problem_);
   const Model& model = problem_.model;
   const int nx = model.nx(), nu = model.nu();
-  require_iterations("max_iter", settings_.max_iter);
-  require_positive("tol", settings_.tol);
-  require_positive("mu_init", settings_.mu_init);
-  require_positive("mu_max", settings_.mu_max);
-  if (settings_.mu_max < settings_.mu_init) throw std::invalid_argument("mu_max must be >= mu_init");
-  require_in_range("line_search_steps", settings_.line_search_steps, 1, 60);
+  validate(settings_);
   if (settings_.second_order && !model_has_curvature(model))
     throw std::invalid_argument("second_order: the second-order (DDP) pass needs the model's second derivatives, which the " +
                                 model.name() + " model does not provide here" +

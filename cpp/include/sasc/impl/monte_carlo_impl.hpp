@@ -250,11 +250,7 @@ MonteCarloResult<Model> run_monte_carlo(const SascProblem<Model>& problem, const
   const Model& model = problem.model;
   const int N = problem.N, nx = model.nx(), nu = model.nu();
   require_horizon("N", N);
-  require_in_range("episodes", settings.episodes, 1, kMaxEpisodes);
-  if (settings.first_episode < 0) throw std::invalid_argument("first_episode must be >= 0");
-  require_in_range("threads", settings.threads, 1, kMaxThreads);
-  require_positive("fall_limit", settings.fall_limit);
-  require_positive("explode", settings.explode);
+  validate(settings);
   if (problem.S_from_dare)
     throw std::invalid_argument("S: the Monte Carlo runner needs the terminal weight itself (S_from_dare is not supported)");
   validate_problem(problem);
