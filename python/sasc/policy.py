@@ -13,11 +13,14 @@ from .problem import Problem, _check_array
 
 def _controls(name: str, u: Any) -> np.ndarray:
     """A control sequence: (N,) for one input, (N, nu) for several; N >= 1."""
-    raw = np.asarray(u) if not isinstance(u, np.ndarray) else u
-    shape: tuple[Any, ...] = ("N",) if raw.ndim <= 1 else ("N", "nu")
-    arr = _check_array(name, u, shape)
-    if arr.shape[0] < 1 or (arr.ndim == 2 and arr.shape[1] < 1):
-        raise ValueError(f"{name} must have shape (N,) or (N, nu) with N, nu >= 1, got {arr.shape}")
+    try:
+        several = np.ndim(u) == 2
+    except (TypeError, ValueError, OverflowError):
+        several = False  # _check_array words the failure, naming `name`
+    arr = _check_array(name, u, ("N", "nu") if several else ("N",))
+    if arr.shape[0] < 1 or (several and arr.shape[1] < 1):
+        want = "(N, nu) with N, nu >= 1" if several else "(N,) with N >= 1"
+        raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
     return arr
 
 

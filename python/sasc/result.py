@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .labels import LABELS
 from ._io import atomic_write
 from .problem import ESTIMATORS, INITIAL_ESTIMATES, NOISE_MODES, STEP_RULES, VARIANTS
 
@@ -393,16 +394,23 @@ def _result_from_npz(raw: bytes, path: str) -> Result:
             raise ValueError(f"{path}: {name} must be an array of float64, got {a.dtype}")
 
     cartpole = fields["model"] == "cartpole"
+    # A built-in model's sizes are known (labels.LABELS); another model's come from the arrays.
+    known = LABELS.get(fields["model"])
     x_hat = arrays["x_hat"]
     check_float("x_hat", x_hat)
-    if x_hat.ndim != 2 or x_hat.shape[1] < 1:
-        raise ValueError(f"{path}: x_hat must have shape (N+1, nx), got {x_hat.shape}")
+    want_nx = len(known["states"]) if known else None
+    cols = want_nx if want_nx else "nx"
+    if x_hat.ndim != 2 or x_hat.shape[1] < 1 or (want_nx and x_hat.shape[1] != want_nx):
+        raise ValueError(f"{path}: x_hat must have shape (N+1, {cols}), got {x_hat.shape}")
     if x_hat.shape[0] < 2:
-        raise ValueError(f"{path}: x_hat must have shape (N+1, nx) with N >= 1, got {x_hat.shape}")
+        raise ValueError(f"{path}: x_hat must have shape (N+1, {cols}) with N >= 1, got {x_hat.shape}")
     N, nx = x_hat.shape[0] - 1, x_hat.shape[1]
     y, u = arrays["y"], arrays["u"]
-    ny = y.shape[1] if y.ndim == 2 and y.shape[1] >= 1 else -1
-    nu = 1 if u.ndim == 1 else u.shape[1] if u.ndim == 2 and u.shape[1] > 1 else -1
+    if known:
+        ny, nu = len(known["outputs"]), len(known["controls"])
+    else:
+        ny = y.shape[1] if y.ndim == 2 and y.shape[1] >= 1 else -1
+        nu = 1 if u.ndim == 1 else u.shape[1] if u.ndim == 2 and u.shape[1] > 1 else -1
     x_bar = arrays["x_bar"]
     if "y_bar" not in arrays and cartpole and x_bar.ndim == 2 and x_bar.shape[1] == nx:
         arrays["y_bar"] = np.ascontiguousarray(x_bar[:, _CARTPOLE_MEASURED])
@@ -414,7 +422,7 @@ def _result_from_npz(raw: bytes, path: str) -> Result:
         check_float(name, a)
         shape = sizes[cols] if rows is None else (N + rows, *sizes[cols])
         if a.shape != shape or -1 in shape:
-            raise ValueError(f"{path}: {name} must have shape {shape} (N = {N}, nx = {nx} from x_hat), got {a.shape}")
+            raise ValueError(f"{path}: {name} must have shape {shape} (N = {N} from x_hat), got {a.shape}")
         if not np.all(np.isfinite(a)):
             raise ValueError(f"{path}: {name} must be finite")
     if cartpole and not np.array_equal(arrays["y_bar"], x_bar[:, _CARTPOLE_MEASURED]):

@@ -436,7 +436,7 @@ def test_ekf_process_noise_overflow_names_G_and_Q_w(paper):
 
 def test_lqr_names_the_model_parameters(paper):
     # sasc.lqr used to call CartPole.jacobians itself and fail as "x, u: ...".
-    with pytest.raises(ValueError, match=r"^M, m, l, g, tau: the model's Jacobians at the upright equilibrium"):
+    with pytest.raises(ValueError, match=r"^M, m, l, g, tau: the model's Jacobians at its equilibrium"):
         sasc.lqr(paper.replace(M=1e-20))
 
 

@@ -69,7 +69,7 @@ def test_literal_preset_has_the_stated_fields():
     # Everything else is Tables 1-2 and the defaults, as Problem.paper() has them.
     assert dataclasses.replace(lit, S=None, settings=sasc.Settings()) == paper
     assert (s.eps, s.max_iter) == (sasc.Settings().eps, sasc.Settings().max_iter)
-    assert list(PRESETS) == ["paper", "literal"]
+    assert list(PRESETS)[:2] == ["paper", "literal"]
     assert PRESETS["literal"]() == lit and PRESETS["paper"]() == paper
 
 

@@ -182,7 +182,7 @@ def test_python_and_the_core_refuse_a_value_with_the_same_message(paper, field, 
         setattr(core.a2, core_path[-1], value)
     assert message(lambda: _core.validate(core)) == expected
     p = paper
-    assert message(lambda: _core.SascSolver(model=p.model(), G=p.G, Q_w=p.Q_w, R_eta=p.R_eta, M0=p.M0, x0=p.x0,
+    assert message(lambda: _core.SascSolver(model=p.plant(), G=p.G, Q_w=p.Q_w, R_eta=p.R_eta, M0=p.M0, x0=p.x0,
                                             N=p.N, Q=p.Q, R=p.R, S=p.S, settings=core)) == expected
 
 
