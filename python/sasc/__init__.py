@@ -7,7 +7,7 @@ The paper's cart-pole example in three lines::
     print(result.table())
 """
 
-from ._core import CartPole
+from ._core import CartPole, DoublePendulumCart
 from .monte_carlo import MonteCarloResult, monte_carlo
 from .policy import Lqr, Policy, lqr
 from .problem import Problem, Settings
@@ -19,7 +19,7 @@ from .sweep import save as save_sweep
 from .sweep import sweep  # the function; the module stays importable as sasc.sweep through sys.modules
 from .sweep import table as sweep_table
 
-__all__ = ["CartPole", "Estimate", "History", "IlqrResult", "LinearModel", "Lqr", "MonteCarloResult", "Policy",
+__all__ = ["CartPole", "DoublePendulumCart", "Estimate", "History", "IlqrResult", "Lqr", "MonteCarloResult", "Policy",
            "Problem", "Result", "Settings", "Simulation", "cost_and_gradient", "ekf", "estimate", "ilqr", "lqr",
            "load_sweep", "monte_carlo", "save_sweep", "simulate", "solve", "sweep", "sweep_table"]
 __version__ = "0.1.0"

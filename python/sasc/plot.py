@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ._io import atomic_write
+from .labels import axis_label, control_labels, output_labels, state_labels
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -32,11 +33,22 @@ def _figure(rows: int, cols: int, title: str) -> "Figure":
     return fig
 
 
+def _grid(n: int) -> tuple[int, int]:
+    """Rows and columns for n panels: one column up to 2, two columns beyond."""
+    return (n, 1) if n <= 2 else ((n + 1) // 2, 2)
+
+
 def figure_output(result: "Result") -> "Figure":
-    """Figure 2: y_hat (output estimate) against the measured output y."""
-    fig = _figure(2, 1, FIGURES["fig2_output.png"])
+    """Figure 2: y_hat (output estimate) against the measured output y, one panel per output."""
+    ny = result.y.shape[1]
+    rows, cols = _grid(ny)
+    fig = _figure(rows, cols, FIGURES["fig2_output.png"])
     t = result.t
-    for i, (ax, name) in enumerate(zip(fig.subplots(2, 1, sharex=True), ("y1 = theta [rad]", "y2 = x [m]"))):
+    names = [f"y{i + 1} = {axis_label(lab)}" for i, lab in enumerate(output_labels(result.model, ny))]
+    axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, squeeze=False).ravel())
+    for ax in axes[ny:]:
+        ax.set_visible(False)
+    for i, (ax, name) in enumerate(zip(axes, names)):
         ax.plot(t, result.y[:, i], ".", ms=3, color="0.5", label="real output y (measured)")
         ax.plot(t, result.y_hat[:, i], "-", lw=1.5, label="final output estimate y_hat")
         ax.set_ylabel(name)
@@ -47,24 +59,29 @@ def figure_output(result: "Result") -> "Figure":
 
 
 def figure_states(result: "Result") -> "Figure":
-    """Figure 3: x_hat against the real system's states."""
-    fig = _figure(2, 2, FIGURES["fig3_states.png"])
+    """Figure 3: x_hat against the real system's states, one panel per state."""
+    nx = result.x_hat.shape[1]
+    rows, cols = _grid(nx)
+    fig = _figure(rows, cols, FIGURES["fig3_states.png"])
     t = result.t
-    names = ("x1 = theta [rad]", "x2 = theta_dot [rad/s]", "x3 = x [m]", "x4 = x_dot [m/s]")
-    for i, ax in enumerate(fig.subplots(2, 2, sharex=True).ravel()):
+    names = [f"x{i + 1} = {axis_label(lab)}" for i, lab in enumerate(state_labels(result.model, nx))]
+    axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, squeeze=False).ravel())
+    for ax in axes[nx:]:
+        ax.set_visible(False)
+    for i, ax in enumerate(axes[:nx]):
         ax.plot(t, result.x_true[:, i], "-", color="0.5", lw=2.5, alpha=0.6, label="original state x")
         ax.plot(t, result.x_hat[:, i], "-", lw=1.2, label="final state estimate x_hat")
         ax.set_ylabel(names[i])
         ax.grid(alpha=0.3)
-        if i >= 2:
+        if i >= nx - cols:
             ax.set_xlabel("time k * tau [s]")
     fig.axes[0].legend(loc="best", fontsize=8)
     return fig
 
 
 def _panels(result: "Result", title: str, panels: list[tuple[np.ndarray, str, str]]) -> "Figure":
-    """One panel per (values (N,), legend, y label), each a step plot over k * tau (no legend box
-    when the legend is empty)."""
+    """One panel per (values (N,) or (N, nu): one line per input, legend, y label), each a step plot
+    over k * tau (no legend box when the legend is empty)."""
     fig = _figure(len(panels), 1, title)
     axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0])
     for ax, (values, legend, label) in zip(axes, panels):
@@ -79,8 +96,12 @@ def _panels(result: "Result", title: str, panels: list[tuple[np.ndarray, str, st
 
 
 def figure_control(result: "Result") -> "Figure":
-    """Figure 4: the applied force u(k)."""
-    return _panels(result, FIGURES["fig4_control.png"], [(result.u, "", "u [N]")])
+    """Figure 4: the applied control u(k) (the cart-pole's force), one panel per input."""
+    u = result.u.reshape(len(result.u), -1)
+    labels = control_labels(result.model, u.shape[1])
+    unit = lambda lab: f" [{lab[1]}]" if lab[1] else ""  # noqa: E731
+    return _panels(result, FIGURES["fig4_control.png"],
+                   [(u[:, j], "", f"u{'' if u.shape[1] == 1 else j + 1}{unit(lab)}") for j, lab in enumerate(labels)])
 
 
 #: The unit of a derivative of the cost J (dimensionless, the paper's "units") by a force [N].
@@ -90,7 +111,8 @@ GRADIENT_UNIT = "[cost per N of force]"
 def hamiltonian_gradient(result: "Result", problem: "Problem") -> np.ndarray:
     """dH/du(k) of eq. (45) along the iterate of `result`, with the costate of eq. (38), shape (N,).
 
-    The paper's sweep, written out on the returned x_bar, x_hat and applied u:
+    The paper's sweep, written out on the returned x_bar, x_hat and applied u (deviations from the
+    model's equilibrium, zero for the built-in models):
     p(N) = S x_bar(N) (eqs. 40-41), dH/du(k) = 2R u(k) + B(k)' p(k+1) and
     p(k) = Q x_bar(k) + A(k)' p(k+1), with A(k), B(k) the Jacobians of f at (x_hat(k), u(k)) and
     S = `problem.terminal_weight()`; `problem` must be the one `result` was solved from.
@@ -104,14 +126,18 @@ def hamiltonian_gradient(result: "Result", problem: "Problem") -> np.ndarray:
     converged stabilized iterate dH/du is that residual times up to about 1e11, not zero.
     """
     N = result.u.shape[0]
-    A, B = problem.plant().jacobians(result.x_hat[:N], result.u)
+    plant = problem.plant()
+    x_eq, u_eq = np.asarray(plant.x_eq), np.asarray(plant.u_eq)
+    u = result.u.reshape(N, -1)
+    R = np.atleast_2d(problem.R)
     S = problem.terminal_weight()
-    p = S @ result.x_bar[N]
-    grad = np.empty(N)
+    p = S @ (result.x_bar[N] - x_eq)
+    grad = np.empty_like(u)
     for k in range(N - 1, -1, -1):
-        grad[k] = 2.0 * problem.R * result.u[k] + B[k, :, 0] @ p
-        p = problem.Q @ result.x_bar[k] + A[k].T @ p
-    return grad
+        A, B = plant.jacobians(result.x_hat[k], u[k] if u.shape[1] > 1 else u[k, 0])
+        grad[k] = 2.0 * R @ (u[k] - u_eq) + B.T @ p
+        p = problem.Q @ (result.x_bar[k] - x_eq) + A.T @ p
+    return grad.reshape(result.u.shape)
 
 
 def figure_stationary(result: "Result", problem: "Problem | None" = None) -> "Figure":

@@ -537,13 +537,20 @@ class Problem:
     @classmethod
     def double_pendulum(cls) -> "Problem":
         """The second built-in plant's example: the double inverted pendulum on a cart
-        (`sasc.DoublePendulumCart()`, tau = 0.01 s) at rest with the cart 1 m from the origin and
+        (`sasc.DoublePendulumCart()`, tau = 0.01 s) at rest with the cart 0.5 m from the origin and
         the links tilted 0.05 and -0.05 rad, brought upright over the origin in N = 300 steps
         (3 s). Q weighs the cart position and both angles as the paper weighs the cart-pole's
         (position 100, angles 10, rates 1), R = 0.1; the noise is Table 2's (M0 = 0.2 I,
         Q_w = 1e-5 I, R_eta = 1e-5 I) with the cart position and both angles measured.
+
+        SASC starts from the LQR closed loop at the upright. With the cart 1 m out (the paper's
+        displacement) or the links at +-0.1 rad that start is already too far from the upright for
+        the linear feedback to hold both links, and the iteration diverges in its first
+        iterations (iLQR, a descent method with a line search, still converges from 1 m); at
+        0.5 m and +-0.05 rad the optimal trajectory swings the links to 0.27 rad and SASC converges
+        in 17 iterations (noise-free) to iLQR's optimum.
         """
-        return cls(model=_core.DoublePendulumCart(), N=300, x0=np.array([-1.0, 0.05, -0.05, 0.0, 0.0, 0.0]),
+        return cls(model=_core.DoublePendulumCart(), N=300, x0=np.array([-0.5, 0.05, -0.05, 0.0, 0.0, 0.0]),
                    Q=np.diag([100.0, 10.0, 10.0, 1.0, 1.0, 1.0]), R=0.1)
 
     def plant(self) -> Any:
