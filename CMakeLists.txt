@@ -59,6 +59,7 @@ set(SASC_CORE_SOURCES
   cpp/src/ekf.cpp
   cpp/src/policy.cpp
   cpp/src/monte_carlo.cpp
+  cpp/src/dynamic_model.cpp
 )
 function(sasc_add_core name)
   add_library(${name} STATIC ${SASC_CORE_SOURCES})
@@ -120,6 +121,7 @@ if(SASC_BUILD_TESTS)
     tests/cpp/test_monte_carlo.cpp
     tests/cpp/test_ilqr.cpp
     tests/cpp/test_boundary.cpp
+    tests/cpp/test_dynamic_model.cpp
   )
   target_link_libraries(sasc_tests PRIVATE sasc_core GTest::gtest GTest::gtest_main)
   include(GoogleTest)
