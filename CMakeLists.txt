@@ -96,6 +96,7 @@ if(SASC_BUILD_PYTHON)
     cpp/bindings/bind_model.cpp
     cpp/bindings/bind_solvers.cpp
     cpp/bindings/bind_monte_carlo.cpp
+    cpp/bindings/bind_dynamic_model.cpp
   )
   target_link_libraries(_core PRIVATE sasc_core)
   install(TARGETS _core DESTINATION sasc)

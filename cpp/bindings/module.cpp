@@ -8,6 +8,7 @@ namespace sasc::bind {
 void bind_model(py::module_& m);
 void bind_solvers(py::module_& m);
 void bind_monte_carlo(py::module_& m);
+void bind_dynamic_model(py::module_& m);
 }
 
 PYBIND11_MODULE(_core, m) {
@@ -15,4 +16,5 @@ PYBIND11_MODULE(_core, m) {
   sasc::bind::bind_model(m);
   sasc::bind::bind_solvers(m);
   sasc::bind::bind_monte_carlo(m);
+  sasc::bind::bind_dynamic_model(m);
 }
