@@ -55,11 +55,13 @@ set(SASC_CORE_SOURCES
   cpp/src/settings.cpp
   cpp/src/linear_model.cpp
   cpp/src/monte_carlo.cpp
+  cpp/src/dynamic_model.cpp
 )
 # The solvers compiled for each built-in model (instantiate.hpp): one file per plant.
 set(SASC_MODEL_INSTANCES
   cpp/src/instances/cartpole.cpp
   cpp/src/instances/double_pendulum.cpp
+  cpp/src/instances/dynamic_model.cpp
 )
 # sasc_add_core(name [instances...]): the core library with the given model instances (all by default).
 function(sasc_add_core name)
@@ -104,6 +106,8 @@ if(SASC_BUILD_PYTHON)
     cpp/bindings/bind_monte_carlo.cpp
     cpp/bindings/plants/cartpole.cpp
     cpp/bindings/plants/double_pendulum.cpp
+    cpp/bindings/plants/dynamic_model.cpp
+    cpp/bindings/bind_dynamic_model.cpp
   )
   target_link_libraries(_core PRIVATE sasc_core)
   install(TARGETS _core DESTINATION sasc)
@@ -131,6 +135,7 @@ if(SASC_BUILD_TESTS)
     tests/cpp/test_monte_carlo.cpp
     tests/cpp/test_ilqr.cpp
     tests/cpp/test_boundary.cpp
+    tests/cpp/test_dynamic_model.cpp
   )
   target_link_libraries(sasc_tests PRIVATE sasc_core GTest::gtest GTest::gtest_main)
   include(GoogleTest)

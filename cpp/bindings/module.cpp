@@ -11,6 +11,8 @@ void bind_solvers(py::module_& m);
 void bind_monte_carlo(py::module_& m);
 void bind_cartpole_solvers(py::module_& m);
 void bind_double_pendulum(py::module_& m);
+void bind_dynamic_model(py::module_& m);
+void bind_dynamic_model_solvers(py::module_& m);
 }
 
 PYBIND11_MODULE(_core, m) {
@@ -22,4 +24,6 @@ PYBIND11_MODULE(_core, m) {
   // The solvers, once per model (bind_plant.hpp); the model classes above come first.
   sasc::bind::bind_cartpole_solvers(m);
   sasc::bind::bind_double_pendulum(m);
+  sasc::bind::bind_dynamic_model(m);
+  sasc::bind::bind_dynamic_model_solvers(m);
 }

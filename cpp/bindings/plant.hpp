@@ -119,8 +119,7 @@ SascProblem<Model> read_problem(const Model& model, const py::object& x0, int N,
                                 const py::object& M0 = py::none()) {
   SASC_MODEL_TYPES(Model);
   const int nx = model.nx(), nu = model.nu(), ny = model.ny();
-  SascProblem<Model> p;
-  p.model = model;
+  SascProblem<Model> p{model};
   p.x0bar = read_vector<State>(x0, "x0", nx);
   p.N = N;
   p.Q = read_matrix<MatXX>(Q, "Q", nx, nx);

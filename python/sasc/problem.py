@@ -392,7 +392,8 @@ class Problem:
         Cart mass [kg], pendulum mass [kg], rod length [m], gravity [m/s^2] (Table 1); the
         cart-pole's only (refused with another `model`).
     tau : float
-        Sampling time [s] (Table 2); the cart-pole's (another model has its own).
+        Sampling time [s] (Table 2); the cart-pole's. A built-in model has its own; for a model
+        written in Python it only labels the time axis of results and figures.
     N : int
         Final time step (Table 2): controls u(0..N-1), states x(0..N).
     x0 : (nx,) array
@@ -454,7 +455,9 @@ class Problem:
                     set_(name, own)
                 set_("model", None)
             else:
-                changed = [n for n in _CARTPOLE_FIELDS
+                # tau stays the time axis of a model without a sampling time of its own.
+                own = [n for n in _CARTPOLE_FIELDS if n != "tau" or hasattr(self.model, "tau")]
+                changed = [n for n in own
                            if getattr(self, n) != next(f.default for f in dataclasses.fields(Problem) if f.name == n)]
                 if changed:
                     raise ValueError(f"{', '.join(changed)}: the cart-pole's parameters, but the model is "
@@ -561,9 +564,9 @@ class Problem:
 
     @property
     def sampling_time(self) -> float:
-        """The model's sampling time [s]: `tau` for the cart-pole, the model's own `tau` otherwise
-        (nan for a model without one)."""
-        return float(getattr(self.plant(), "tau", math.nan)) if self.model is not None else self.tau
+        """The model's sampling time [s], the time axis of results: the model's own `tau` (the
+        built-in models), else this problem's `tau` (a model written in Python has none)."""
+        return float(getattr(self.plant(), "tau", self.tau))
 
     def lqr(self) -> dict[str, Any]:
         """DARE at the model's equilibrium of the discrete map, stage cost 0.5 x'Qx + u'Ru.

@@ -49,7 +49,8 @@ def test_ekf_on_a_linear_model_is_the_kalman_filter(paper):
     rng = np.random.default_rng(0)
     y = rng.normal(0, 0.01, (p.N + 1, 2))
     est = sasc.ekf(p, y, u, model=lin)
-    ref = kalman_filter(lin.A, lin.B, sasc.CartPole.C, p.M0, p.G @ p.Q_w @ p.G.T, p.R_eta, p.x0, y, u)
+    A, B = lin.jacobians(np.zeros(4), 0.0)  # a linear model's own A, B
+    ref = kalman_filter(A, B, sasc.CartPole.C, p.M0, p.G @ p.Q_w @ p.G.T, p.R_eta, p.x0, y, u)
     np.testing.assert_allclose(est.x_hat, ref, rtol=1e-9, atol=1e-12)
 
 
@@ -112,7 +113,7 @@ def closed_form_expected_cost(lin, p, K, L):
     """Exact E[J] for the linear plant under u = -K xhat with the fixed-gain estimator
     xhat(k) = xbar(k) + L (y(k) - C xbar(k)), xbar(k) = A xhat(k-1) + B u(k-1), x(0) ~ N(x0_bar, M0):
     mean and covariance of z = (x, xhat) propagated step by step."""
-    A, B, C = lin.A, lin.B, sasc.CartPole.C
+    (A, B), C = lin.jacobians(np.zeros(4), 0.0), sasc.CartPole.C
     Gw = p.G @ p.Q_w @ p.G.T
     I = np.eye(4)
     # z(0): x = x0, xhat = x0_bar + L (C x0 + eta - C x0_bar)

@@ -11,7 +11,7 @@ namespace sasc {
 
 /// L = 0.5 (x - x_eq)'Q(x - x_eq) + (u - u_eq)'R(u - u_eq), eq. (42) (no 1/2 on the control term,
 /// as the paper writes it), and phi = 0.5 (x - x_eq)'S(x - x_eq), eq. (41). The one place the cost
-/// is written; the solvers that cache Q (x - x_eq) for the costate use `deviation` and the same sums.
+/// is written; the solvers that cache Q (x - x_eq) for the costate (SASC) write the same sums.
 /// Holds copies (a solver that is moved keeps a valid cost).
 template <class Model>
 struct QuadraticCost {
@@ -22,8 +22,6 @@ struct QuadraticCost {
   State x_eq;
   Control u_eq;
 
-  State deviation(const State& x) const { return x - x_eq; }
-  Control deviation(const Control& u) const { return u - u_eq; }
   /// u'Ru of the control's deviation.
   double control(const Control& u) const {
     const Control du = u - u_eq;

@@ -53,7 +53,7 @@ Estimator<Model>::Estimator(const Model& model, const MatXX& M0, const MatYY& R_
   Rinv_ = R_eta.llt().solve(MatYY::Identity(ny, ny));
   const MatYX C = model_.output_jacobian(model_.x_eq());
   const MatXX H = M0inv_ + C.transpose() * Rinv_ * C;
-  Hinv_ = H.llt().solve(MatXX::Identity());
+  Hinv_ = H.llt().solve(MatXX::Identity(nx, nx));
   Wx_ = Hinv_ * M0inv_;
   Wy_ = Hinv_ * C.transpose() * Rinv_;
   if (!M0inv_.allFinite()) throw std::invalid_argument("M0 is too close to singular to invert in double precision");

@@ -24,13 +24,17 @@ IlqrSolver<Model>::IlqrSolver(const SascProblem<Model>& problem, const IlqrSetti
     throw std::invalid_argument("second_order: the second-order (DDP) pass needs the model's second derivatives, which the " +
                                 model.name() + " model does not provide here" +
                                 (model.name() == "cartpole" ? std::string(" (they need integrator 'euler')") : std::string()));
-  try {
-    const LqrSolution<Model> lqr = equilibrium_lqr(model, problem_.Q, problem_.R, false);
+  // The LQR start needs finite Jacobians at the equilibrium; without them iLQR needs u_init (a
+  // model's own error, e.g. a Python model's, propagates).
+  State next = sized<State>(nx);
+  MatXX A = sized<MatXX>(nx, nx);
+  MatXU B = sized<MatXU>(nx, nu);
+  model.step_jacobians(model.x_eq(), model.u_eq(), next, A, B);
+  if (A.allFinite() && B.allFinite()) {
+    const LqrSolution<Model> lqr = solve_dare<Model>(A, B, problem_.Q, MatUU(2.0 * problem_.R));
     lqr_ok_ = lqr.converged && lqr.K.allFinite();
     if (lqr_ok_) K_lqr_ = lqr.K;
     if (lqr_ok_ && problem_.S_from_dare) problem_.S = lqr.P;
-  } catch (const std::invalid_argument&) {
-    lqr_ok_ = false;  // Jacobians at the equilibrium not finite: no LQR start (u_init is then needed)
   }
   if (problem_.S_from_dare && !lqr_ok_)
     throw std::invalid_argument(

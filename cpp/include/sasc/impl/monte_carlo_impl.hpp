@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cxxabi.h>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -313,6 +314,8 @@ MonteCarloResult<Model> run_monte_carlo(const SascProblem<Model>& problem, const
         sums.release(c);
         episodes_done.fetch_add(last - c * detail::kChunk, std::memory_order_relaxed);
       }
+    } catch (abi::__forced_unwind&) {
+      throw;  // a thread ended by the runtime (CPython 3.11 at exit, waiting for the GIL) must unwind
     } catch (...) {
       {
         std::lock_guard<std::mutex> lock(error_mutex);
