@@ -7,7 +7,7 @@
 
 #include "bind_plant.hpp"
 #include "convert.hpp"
-#include "sasc/cartpole.hpp"
+#include "sasc/dynamic_model.hpp"
 #include "sasc/lqr.hpp"
 #include "sasc/sasc.hpp"
 
@@ -45,20 +45,27 @@ void bind_solvers(py::module_& m) {
 
   m.def(
       "solve_dare",
-      [](const py::object& A, const py::object& B, const py::object& Q, double r) {
-        const LqrSolution<CartPole> sol = solve_dare<CartPole>(
-            as_matrix(A, "A", 4, 4), as_matrix(B, "B", 4, 1), as_matrix(Q, "Q", 4, 4), CartPole::MatUU::Constant(r));
+      [](const py::object& A, const py::object& B, const py::object& Q, const py::object& r) {
+        // Any sizes: the run-time-sized model's types. B (n,) is one input.
+        const Array a = as_array(A, "A");
+        if (a.ndim() != 2 || a.shape(0) != a.shape(1))
+          throw std::invalid_argument("A must be a square matrix (n, n), got shape " + shape_str(a));
+        const int n = static_cast<int>(a.shape(0));
+        const Array b = as_array(B, "B");
+        const int nu = b.ndim() == 2 ? static_cast<int>(b.shape(1)) : 1;
+        const Eigen::MatrixXd Bm = b.ndim() == 1 ? Eigen::MatrixXd(as_vector(B, "B", n)) : as_matrix(B, "B", n, nu);
+        const LqrSolution<DynamicModel> sol = solve_dare<DynamicModel>(
+            as_matrix(A, "A", n, n), Bm, as_matrix(Q, "Q", n, n), read_control_weight<DynamicModel>(r, nu));
         py::dict d;
         d["P"] = to_array(Eigen::MatrixXd(sol.P));
-        d["K"] = to_array(Eigen::VectorXd(sol.K.transpose()));
+        d["K"] = nu == 1 ? to_array(Eigen::VectorXd(sol.K.row(0).transpose())) : to_array(Eigen::MatrixXd(sol.K));
         d["iterations"] = sol.iterations;
         d["converged"] = sol.converged;
         return d;
       },
       py::arg("A"), py::arg("B"), py::arg("Q"), py::arg("r"),
-      "DARE for x+ = Ax + Bu with stage cost 0.5 x'Qx + 0.5 r u^2: dict of P (4, 4), K (4,) (u = -K x), "
-      "iterations, converged.");
-
+      "DARE for x+ = Ax + Bu (A (n, n), B (n,) or (n, m)) with stage cost 0.5 x'Qx + 0.5 u'ru: dict of P (n, n), "
+      "K ((n,) for one input, else (m, n); u = -K x), iterations, converged.");
 }
 
 }  // namespace sasc::bind

@@ -9,7 +9,7 @@ void bind_settings(py::module_& m);
 void bind_model(py::module_& m);
 void bind_solvers(py::module_& m);
 void bind_monte_carlo(py::module_& m);
-void bind_cartpole_solvers(py::module_& m);
+void bind_cartpole(py::module_& m);
 void bind_double_pendulum(py::module_& m);
 void bind_dynamic_model(py::module_& m);
 void bind_dynamic_model_solvers(py::module_& m);
@@ -21,8 +21,8 @@ PYBIND11_MODULE(_core, m) {
   sasc::bind::bind_model(m);
   sasc::bind::bind_solvers(m);
   sasc::bind::bind_monte_carlo(m);
-  // The solvers, once per model (bind_plant.hpp); the model classes above come first.
-  sasc::bind::bind_cartpole_solvers(m);
+  // Each model: its class, then its solvers (bind_plant.hpp).
+  sasc::bind::bind_cartpole(m);
   sasc::bind::bind_double_pendulum(m);
   sasc::bind::bind_dynamic_model(m);
   sasc::bind::bind_dynamic_model_solvers(m);

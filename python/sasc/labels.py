@@ -5,18 +5,21 @@ The built-in models have their own; any other model gets x[i], y[i] and u[i] wit
 
 from __future__ import annotations
 
-#: (name, unit) of the states, outputs and controls of the built-in models, by model name.
-LABELS: dict[str, dict[str, tuple[tuple[str, str], ...]]] = {
+#: (name, unit) of the states, outputs and controls of the built-in models, by model name, and the
+#: state columns their linear output map picks.
+LABELS: dict[str, dict[str, tuple]] = {
     "cartpole": {
         "states": (("theta", "rad"), ("theta_dot", "rad/s"), ("x", "m"), ("x_dot", "m/s")),
         "outputs": (("theta", "rad"), ("x", "m")),
         "controls": (("force", "N"),),
+        "measured": (0, 2),  # the state columns h picks: y = (theta, x_cart)
     },
     "double_pendulum": {
         "states": (("x", "m"), ("theta1", "rad"), ("theta2", "rad"), ("x_dot", "m/s"), ("theta1_dot", "rad/s"),
                    ("theta2_dot", "rad/s")),
         "outputs": (("x", "m"), ("theta1", "rad"), ("theta2", "rad")),
         "controls": (("force", "N"),),
+        "measured": (0, 1, 2),
     },
 }
 

@@ -363,9 +363,6 @@ def _check_summary(path: str, fields: dict[str, Any]) -> dict[str, Any]:
     return fields
 
 
-#: The columns of the cart-pole's state that its output map h picks (theta, x_cart).
-_CARTPOLE_MEASURED = [0, 2]
-
 #: Rows of each array in units of N (None: no time axis), and what its columns are: "nx" states,
 #: "ny" outputs, "nu" controls (a model with one input has none: (N,)), "K" the gain ((nx,) or (nu, nx)).
 _ARRAY_SHAPES = {"x_true": (1, "nx"), "x_hat": (1, "nx"), "x_bar": (1, "nx"), "y": (1, "ny"), "y_hat": (1, "ny"),
@@ -393,7 +390,6 @@ def _result_from_npz(raw: bytes, path: str) -> Result:
         if a.dtype != np.float64:
             raise ValueError(f"{path}: {name} must be an array of float64, got {a.dtype}")
 
-    cartpole = fields["model"] == "cartpole"
     # A built-in model's sizes are known (labels.LABELS); another model's come from the arrays.
     known = LABELS.get(fields["model"])
     x_hat = arrays["x_hat"]
@@ -412,8 +408,9 @@ def _result_from_npz(raw: bytes, path: str) -> Result:
         ny = y.shape[1] if y.ndim == 2 and y.shape[1] >= 1 else -1
         nu = 1 if u.ndim == 1 else u.shape[1] if u.ndim == 2 and u.shape[1] > 1 else -1
     x_bar = arrays["x_bar"]
-    if "y_bar" not in arrays and cartpole and x_bar.ndim == 2 and x_bar.shape[1] == nx:
-        arrays["y_bar"] = np.ascontiguousarray(x_bar[:, _CARTPOLE_MEASURED])
+    measured = list(known["measured"]) if known else None  # the columns a built-in model's h picks
+    if "y_bar" not in arrays and measured and x_bar.ndim == 2 and x_bar.shape[1] == nx:
+        arrays["y_bar"] = np.ascontiguousarray(x_bar[:, measured])
     if "x_eq" not in arrays:
         arrays["x_eq"] = np.zeros(nx)  # files written before x_eq existed: the built-in models' origin
     sizes = {"nx": (nx,), "ny": (ny,), "nu": () if nu == 1 else (nu,), "K": (nx,) if nu == 1 else (nu, nx)}
@@ -425,8 +422,8 @@ def _result_from_npz(raw: bytes, path: str) -> Result:
             raise ValueError(f"{path}: {name} must have shape {shape} (N = {N} from x_hat), got {a.shape}")
         if not np.all(np.isfinite(a)):
             raise ValueError(f"{path}: {name} must be finite")
-    if cartpole and not np.array_equal(arrays["y_bar"], x_bar[:, _CARTPOLE_MEASURED]):
-        raise ValueError(f"{path}: y_bar must equal h(x_bar) (eq. 39: the theta and x_cart columns of x_bar)")
+    if measured and not np.array_equal(arrays["y_bar"], x_bar[:, measured]):
+        raise ValueError(f"{path}: y_bar must equal h(x_bar) (eq. 39: the columns {measured} of x_bar)")
     n_iter = fields["iterations"]
     if "history_mixing" not in arrays:
         arrays["history_mixing"] = np.zeros(len(arrays["history_cost"]), dtype=np.int32)
