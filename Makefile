@@ -59,17 +59,23 @@ demo: setup
 
 # Figures 2-5 come from `sasc run` (the paper preset, seed 0), compare_costs.png and
 # compare_trajectories.png from `sasc compare` (10000 episodes, seed 0, x(0) = x0_bar), sweep.png from
-# `sasc sweep --config examples/sweep.toml`. All write into $(FIGURES_BUILD) (with their tables and
-# data); only the PNGs are copied.
+# `sasc sweep --config examples/sweep.toml`, double_pendulum_*.png from `sasc run --preset
+# double_pendulum` (seed 0). All write into $(FIGURES_BUILD) (with their tables and data); only the
+# PNGs are copied.
 figures: setup
 	$(VENV)/bin/sasc run --seed 0 --out $(FIGURES_BUILD)/run
+	$(VENV)/bin/sasc run --preset double_pendulum --seed 0 --out $(FIGURES_BUILD)/double_pendulum
+	mv -f $(FIGURES_BUILD)/double_pendulum/fig3_states.png $(FIGURES_BUILD)/double_pendulum/double_pendulum_states.png
+	mv -f $(FIGURES_BUILD)/double_pendulum/fig4_control.png $(FIGURES_BUILD)/double_pendulum/double_pendulum_control.png
 	$(VENV)/bin/sasc compare --seed 0 --out $(FIGURES_BUILD)/compare
 	rm -rf $(FIGURES_BUILD)/sweep
 	$(VENV)/bin/sasc sweep --config examples/sweep.toml --out $(FIGURES_BUILD)/sweep
 	mkdir -p $(FIGURES_DIR)
 	cp $(FIGURES_BUILD)/run/fig2_output.png $(FIGURES_BUILD)/run/fig3_states.png $(FIGURES_BUILD)/run/fig4_control.png \
 	  $(FIGURES_BUILD)/run/fig5_stationary.png $(FIGURES_BUILD)/compare/compare_costs.png \
-	  $(FIGURES_BUILD)/compare/compare_trajectories.png $(FIGURES_BUILD)/sweep/sweep.png $(FIGURES_DIR)/
+	  $(FIGURES_BUILD)/compare/compare_trajectories.png $(FIGURES_BUILD)/sweep/sweep.png \
+	  $(FIGURES_BUILD)/double_pendulum/double_pendulum_states.png \
+	  $(FIGURES_BUILD)/double_pendulum/double_pendulum_control.png $(FIGURES_DIR)/
 
 cpp-test:
 	$(VENV)/bin/cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DSASC_LTO=OFF

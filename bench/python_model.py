@@ -10,7 +10,9 @@ case, `case=... unit=ns median=... min=... max=...` (nanoseconds per call). Case
   Jacobians: 2 (nx + nu) + 1 = 11 calls of f for jacobians, 8 of h for output_jacobian);
 - linear_*: DynamicModel.linear (4, 1, 2), no Python at all: std::function and heap vectors only;
 - *_thread: the same from a C++ thread Python did not start (a kept thread state, see
-  bind_dynamic_model.cpp).
+  bind_dynamic_model.cpp);
+- solve_*: a whole sasc.solve of the paper's problem (noise-free) with the built-in C++ cart-pole
+  and with the numpy cart-pole as a Python model: microseconds per solve, and the ratio.
 """
 
 from __future__ import annotations
@@ -35,6 +37,38 @@ def case(name: str, model, what: str, inner: int, repeats: int, thread: bool = F
           f"repeats={repeats} inner={inner}", flush=True)
 
 
+def solve_case(name: str, problem, repeats: int, mode: str = "none") -> float:
+    """One whole sasc.solve of `problem` (the paper's, noise-free by default), wall time per solve."""
+    import time
+
+    import sasc
+
+    sasc.solve(problem, noise=mode)  # warm-up
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r = sasc.solve(problem, noise=mode)
+        times.append((time.perf_counter() - t0) * 1e6)
+    med = statistics.median(times)
+    print(f"case={name} unit=us median={med:.1f} min={min(times):.1f} max={max(times):.1f} repeats={repeats} "
+          f"inner=1 iterations={r.iterations} status={r.status} cost={r.cost:.9f}", flush=True)
+    return med
+
+
+def solves(repeats: int) -> None:
+    """The paper's problem solved with the built-in C++ cart-pole and with the same plant written in
+    numpy (analytic Jacobians, or central differences): the cost of a Python model per solve."""
+    import sasc
+
+    paper = sasc.Problem.paper()
+    builtin = solve_case("solve_builtin_cartpole", paper, repeats)
+    for label, given in (("analytic", True), ("differences", False)):
+        model = numpy_cartpole.make_model(jacobians=given, output_jacobian=given)
+        p = sasc.Problem(model=model, x0=paper.x0, Q=paper.Q, R=paper.R)
+        t = solve_case(f"solve_numpy_cartpole_{label}", p, repeats)
+        print(f"ratio=solve_numpy_cartpole_{label}/solve_builtin_cartpole value={t / builtin:.0f}", flush=True)
+
+
 def main() -> None:
     repeats = int(sys.argv[1]) if len(sys.argv) > 1 else 7
     identity = _core.PythonModel(lambda x, u: x, lambda x: x[:2], 4, 1, 2)
@@ -54,6 +88,7 @@ def main() -> None:
     case("linear_step", linear, "step", 200000, repeats)
     case("linear_jacobians", linear, "jacobians", 200000, repeats)
     case("linear_output", linear, "output", 200000, repeats)
+    solves(repeats)
 
 
 if __name__ == "__main__":

@@ -124,10 +124,10 @@ double CartPole::energy(const State& x) const noexcept {
   return T + V;
 }
 
-void CartPole::add_curvature(const State& x, const Control& u, const State& Vx, MatXX& Qxx, MatUX& Qux,
-                             MatUU&) const {
+CartPole::Curvature CartPole::curvature(const State& x, const Control& u) const { return euler_curvature(x, u(0)); }
+
+void CartPole::add_curvature(const Curvature& H, const State& Vx, MatXX& Qxx, MatUX& Qux, MatUU&) const noexcept {
   // Only rows 1 and 3 of the Euler map are curved, in theta, theta_dot and u (euler_curvature).
-  const EulerCurvature H = euler_curvature(x, u(0));
   const double v1 = Vx(1), v3 = Vx(3);
   Qxx(0, 0) += v1 * H.tt[0] + v3 * H.tt[1];
   const double tw = v1 * H.tw[0] + v3 * H.tw[1];

@@ -67,7 +67,8 @@ def _parser() -> argparse.ArgumentParser:
                         "preset")
     source.add_argument("--preset", choices=PRESETS, default=next(iter(PRESETS)),
                         help="paper (default): Tables 1-2 with our defaults (sasc.Problem.paper); literal: the "
-                             "iteration as the article writes it, plain steps on u (sasc.Problem.literal)")
+                             "iteration as the article writes it, plain steps on u (sasc.Problem.literal); "
+                             "double_pendulum: the second built-in plant (sasc.Problem.double_pendulum)")
     run.add_argument("--seed", type=int, default=0, help="seed of the real system's noise (default 0)")
     run.add_argument("--variant", choices=VARIANTS, help="override the configuration's variant")
     run.add_argument("--noise", choices=NOISE_MODES, default=_SASC_DEFAULTS.noise,

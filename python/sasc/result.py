@@ -192,7 +192,7 @@ class Result:
         return Policy.feedback(f"SASC ({self.variant})", self.v, self.K, self.x_eq)
 
     def table(self) -> str:
-        """Table 3 of the paper beside this run's numbers.
+        """Table 3 of the paper beside this run's numbers (the paper's row for the cart-pole only).
 
         A diverged run has no optimal cost: its row shows "- (diverged)" for the cost and "-" for
         the MSEs (the last finite iterate's numbers stay in `cost`, `mse`, `mse_true`), so that
@@ -202,11 +202,12 @@ class Result:
         ours = (("- (diverged)", "-", "-", "-") if diverged else
                 (f"{self.cost:.4f}", f"{self.mse:.4e}", f"{self.mse_true:.4e}", f"{self.est_rmse_total:.4e}"))
         rows = [
-            ("SASC, paper (Table 3)", f"{PAPER_TABLE3['cost']:.4f}", f"{PAPER_TABLE3['mse']:.4e}", "-", "-",
-             str(PAPER_TABLE3["iterations"]), f"{PAPER_TABLE3['elapsed_s']:.3f}", "-"),
             (f"SASC, sasc ({self.variant}, {self.step_rule})", *ours, str(self.iterations), f"{self.elapsed_s:.6f}",
              self.status),
         ]
+        if self.model == "cartpole":  # the paper's row belongs beside the paper's plant only
+            rows.insert(0, ("SASC, paper (Table 3)", f"{PAPER_TABLE3['cost']:.4f}", f"{PAPER_TABLE3['mse']:.4e}", "-",
+                            "-", str(PAPER_TABLE3["iterations"]), f"{PAPER_TABLE3['elapsed_s']:.3f}", "-"))
         head = ("Algorithm", "Optimal cost", "MSE (y)", "MSE (h(x))", "RMSE (x)", "Iterations", "Elapsed time (s)",
                 "Status")
         widths = [max(len(r[i]) for r in (head, *rows)) for i in range(len(head))]

@@ -233,7 +233,7 @@ TEST(CartPole, AddCurvatureIsTheValueWeightedSecondDerivativeFromDifferencesOfTh
     MatXX Qxx0 = MatXX::Random(), Qxx = Qxx0;  // arbitrary starting values: add_curvature adds to them
     RowX Qux0 = RowX::Random(), Qux = Qux0;
     CartPole::MatUU Quu0 = CartPole::MatUU::Constant(0.7), Quu = Quu0;
-    model.add_curvature(x, u, Vx, Qxx, Qux, Quu);
+    model.add_curvature(model.curvature(x, u), Vx, Qxx, Qux, Quu);
     MatXX Hxx;
     RowX Hux;
     MatXX Ap, Am;

@@ -81,8 +81,13 @@ class CartPole : public CartPoleTypes {
   static MatYX output_jacobian(const State&) noexcept { return output_jacobian(); }
   /// Second derivatives for DDP: the Euler map's (euler_curvature); none for RK4.
   bool has_curvature() const noexcept { return p_.integrator == Integrator::kEuler; }
-  /// Qxx += sum_i Vx(i) d2f_i/dx2, Qux += sum_i Vx(i) d2f_i/du dx (Quu: d2f/du2 = 0); Euler only.
-  void add_curvature(const State& x, const Control& u, const State& Vx, MatXX& Qxx, MatUX& Qux, MatUU& Quu) const;
+  struct EulerCurvature;
+  using Curvature = EulerCurvature;
+  /// euler_curvature(x, u): throws std::logic_error unless the integrator is Euler.
+  Curvature curvature(const State& x, const Control& u) const;
+  /// Qxx += sum_i Vx(i) d2f_i/dx2, Qux += sum_i Vx(i) d2f_i/du dx (Quu: d2f/du2 = 0), from the
+  /// curvature at the point.
+  void add_curvature(const Curvature& H, const State& Vx, MatXX& Qxx, MatUX& Qux, MatUU& Quu) const noexcept;
   /// Monte Carlo's "fell": |theta| beyond the limit.
   static bool fallen(const State& x, double limit) noexcept { return std::abs(x(0)) > limit; }
 

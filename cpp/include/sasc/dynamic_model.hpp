@@ -163,7 +163,7 @@ class DynamicModel : public ModelTypes<Eigen::Dynamic, Eigen::Dynamic, Eigen::Dy
   /// The linear model x(k+1) = A x(k) + B u(k), y = C x(k) with nx = rows of A, nu = columns of B,
   /// ny = rows of C; linear_output() is true and the Jacobians are A, B and C (no differences).
   /// Equilibrium (0, 0). Throws std::invalid_argument naming A, B or C when a size disagrees or an
-  /// entry is not finite. Meant to take over from the fixed 4x1 LinearModel (linear_model.hpp).
+  /// entry is not finite. Python: sasc.LinearModel(A, B, C).
   static DynamicModel linear(const MatXX& A, const MatXU& B, const MatYX& C, std::string name = "linear");
 
   int nx() const noexcept { return nx_; }

@@ -62,7 +62,7 @@ class IlqrSolver {
 
  private:
   double rollout(const Eigen::VectorXd& u, Trajectory<State>& x) const;
-  /// A, B of f along x_, u_.
+  /// A, B (and the curvature for DDP) of f along x_, u_.
   void linearize();
   /// Writes the gains into Kfb_new_, kff_; returns -1 on success, else the time step k at which
   /// Q_uu + mu was not positive definite and finite (N: the value function became non-finite).
@@ -79,6 +79,7 @@ class IlqrSolver {
   Trajectory<State> x_, x_new_;
   Trajectory<MatXX> A_, A_new_;
   Trajectory<MatXU> B_, B_new_;
+  Trajectory<CurvatureOf<Model>> H_, H_new_;  ///< DDP only: the second derivatives along x_, u_
   Trajectory<MatUX> Kfb_, Kfb_new_;
   Eigen::VectorXd u_, u_new_, kff_;
   double dV1_ = 0.0, dV2_ = 0.0;

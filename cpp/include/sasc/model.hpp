@@ -30,7 +30,9 @@
 ///                              MatXX& Ab, MatXU& Bb) const;  // f at two states under one control (the
 ///                              // plant and the estimator's prediction), equal to step()/step_jacobians()
 ///     bool has_curvature() const;  // second derivatives available (for DDP)
-///     void add_curvature(const State& x, const Control& u, const State& Vx, MatXX& Qxx, MatUX& Qux,
+///     using Curvature = ...;       // what the second derivatives at one (x, u) are stored as
+///     Curvature curvature(const State& x, const Control& u) const;
+///     void add_curvature(const Curvature& H, const State& Vx, MatXX& Qxx, MatUX& Qux,
 ///                        MatUU& Quu) const;  // adds sum_i Vx(i) d2 f_i / d(x,u)2, blockwise
 ///     bool fallen(const State& x, double limit) const;  // Monte Carlo's "fell" (e.g. |angle| > limit)
 ///     std::string parameter_names() const;  // "M, m, l, g, tau": named by messages about the model
@@ -160,13 +162,39 @@ bool model_has_curvature(const Model& model) {
   return false;
 }
 
-/// Adds the model's curvature terms (see the concept); a model without second derivatives adds none
-/// (the solvers refuse second_order for it before they get here).
+namespace detail {
+struct NoCurvature {};
+template <class M, class = void>
+struct CurvatureOf {
+  using type = NoCurvature;
+};
+template <class M>
+struct CurvatureOf<M, std::void_t<typename M::Curvature>> {
+  using type = typename M::Curvature;
+};
+}  // namespace detail
+
+/// The type a model stores its second derivatives at one point as (an empty one without them).
 template <class Model>
-void model_add_curvature(const Model& model, const typename Model::State& x, const typename Model::Control& u,
-                         const typename Model::State& Vx, typename Model::MatXX& Qxx, typename Model::MatUX& Qux,
-                         typename Model::MatUU& Quu) {
-  if constexpr (detail::HasCurvature<Model>::value) model.add_curvature(x, u, Vx, Qxx, Qux, Quu);
+using CurvatureOf = typename detail::CurvatureOf<Model>::type;
+
+/// The model's second derivatives at (x, u); nothing for a model without them (the solvers refuse
+/// second_order for it before they get here).
+template <class Model>
+CurvatureOf<Model> model_curvature(const Model& model, const typename Model::State& x,
+                                   const typename Model::Control& u) {
+  if constexpr (detail::HasCurvature<Model>::value) {
+    return model.curvature(x, u);
+  } else {
+    return {};
+  }
+}
+
+/// Adds the curvature terms sum_i Vx(i) d2 f_i to the DDP blocks; nothing without second derivatives.
+template <class Model>
+void model_add_curvature(const Model& model, const CurvatureOf<Model>& H, const typename Model::State& Vx,
+                         typename Model::MatXX& Qxx, typename Model::MatUX& Qux, typename Model::MatUU& Quu) {
+  if constexpr (detail::HasCurvature<Model>::value) model.add_curvature(H, Vx, Qxx, Qux, Quu);
 }
 
 /// The names a message about the model's values names: its parameter_names(), else "the <name> model".

@@ -49,6 +49,10 @@ IlqrSolver<Model>::IlqrSolver(const SascProblem<Model>& problem, const IlqrSetti
   A_new_.assign(N, MatXX::Zero(nx, nx));
   B_.assign(N, MatXU::Zero(nx, nu));
   B_new_.assign(N, MatXU::Zero(nx, nu));
+  if (settings_.second_order) {
+    H_.assign(N, CurvatureOf<Model>{});
+    H_new_.assign(N, CurvatureOf<Model>{});
+  }
   Kfb_.assign(N, MatUX::Zero(nu, nx));
   Kfb_new_.assign(N, MatUX::Zero(nu, nx));
   u_ = u_new_ = kff_ = Eigen::VectorXd::Zero(Eigen::Index(N) * nu);
@@ -70,7 +74,10 @@ double IlqrSolver<Model>::rollout(const Eigen::VectorXd& u, Trajectory<State>& x
 template <class Model>
 void IlqrSolver<Model>::linearize() {
   State next = x_[0];
-  for (int k = 0; k < problem_.N; ++k) problem_.model.step_jacobians(x_[k], control_at(u_, k), next, A_[k], B_[k]);
+  for (int k = 0; k < problem_.N; ++k) {
+    problem_.model.step_jacobians(x_[k], control_at(u_, k), next, A_[k], B_[k]);
+    if (settings_.second_order) H_[k] = model_curvature(problem_.model, x_[k], control_at(u_, k));
+  }
 }
 
 template <class Model>
@@ -96,7 +103,7 @@ int IlqrSolver<Model>::backward(double mu) {
       MatUU Quu;
       Quu(0, 0) = R2(0, 0) + B.col(0).dot(VB.col(0));
       // DDP: + sum_i Vx_i d2f_i, with Vx = V_x(k+1).
-      if (settings_.second_order) model_add_curvature(model, x_[k], control_at(u_, k), Vx, Qxx, Qux, Quu);
+      if (settings_.second_order) model_add_curvature(model, H_[k], Vx, Qxx, Qux, Quu);
       const double quu = Quu(0, 0);
       const double Quu_reg = quu + mu;
       if (!(Quu_reg > 0.0) || !std::isfinite(Quu_reg)) return k;
@@ -115,7 +122,7 @@ int IlqrSolver<Model>::backward(double mu) {
       const Control Qu = R2 * (control_at(u_, k) - objective_.u_eq) + B.transpose() * Vx;
       MatUU Quu = R2;
       Quu.noalias() += B.transpose() * VB;
-      if (settings_.second_order) model_add_curvature(model, x_[k], control_at(u_, k), Vx, Qxx, Qux, Quu);
+      if (settings_.second_order) model_add_curvature(model, H_[k], Vx, Qxx, Qux, Quu);
       const MatUU Quu_reg = Quu + mu * MatUU::Identity(nu, nu);
       const Eigen::LLT<MatUU> llt(Quu_reg);
       if (llt.info() != Eigen::Success || !Quu_reg.allFinite()) return k;
@@ -241,9 +248,10 @@ SascStatus IlqrSolver<Model>::solve(const Eigen::VectorXd* u_init) {
           }
           u_new_.segment(Eigen::Index(k) * nu, nu) = uk;
           J += objective_.stage(x_new_[k], uk);
-          // The Jacobians come with the rollout: if it is accepted they are the next iteration's
-          // linearisation, so there is no separate pass.
+          // The Jacobians (and curvature) come with the rollout: if it is accepted they are the
+          // next iteration's linearisation, so there is no separate pass.
           model.step_jacobians(x_new_[k], uk, x_new_[k + 1], A_new_[k], B_new_[k]);
+          if (settings_.second_order) H_new_[k] = model_curvature(model, x_new_[k], uk);
         }
         J += objective_.terminal(x_new_[N]);
         const double expected = -(alpha * dV1_ + alpha * alpha * dV2_);
@@ -265,6 +273,7 @@ SascStatus IlqrSolver<Model>::solve(const Eigen::VectorXd* u_init) {
         std::swap(u_, u_new_);
         std::swap(A_, A_new_);
         std::swap(B_, B_new_);
+        std::swap(H_, H_new_);
         mu = std::max(settings_.mu_init, mu / 10.0);
         if (step < settings_.tol) status_ = SascStatus::kConverged;
         completed = true;
