@@ -21,13 +21,6 @@ void require_result(const char* fn, const char* what, const Mat& m, Eigen::Index
                    size_str(m.rows(), m.cols()));
 }
 
-std::string show(double v) {
-  std::ostringstream s;
-  s.precision(17);
-  s << v;
-  return s.str();
-}
-
 }  // namespace
 
 DynamicModel::DynamicModel(long long nx, long long nu, long long ny, Functions functions, std::string name,
@@ -63,7 +56,7 @@ DynamicModel::DynamicModel(long long nx, long long nu, long long ny, Functions f
   const double tol = kEquilibriumTolerance * (1.0 + x_eq_.lpNorm<Eigen::Infinity>());
   if (!(gap <= tol))
     throw std::invalid_argument("equilibrium: (x_eq, u_eq) is not an equilibrium: |f(x_eq, u_eq) - x_eq|_inf = " +
-                                show(gap) + " > " + show(tol) + " (1e-8 (1 + |x_eq|_inf))");
+                                format_exact(gap) + " > " + format_exact(tol) + " (1e-8 (1 + |x_eq|_inf))");
   has_equilibrium_ = true;
 }
 

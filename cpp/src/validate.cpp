@@ -11,13 +11,15 @@ namespace {
 [[noreturn]] void fail(const std::string& name, const std::string& what) {
   throw std::invalid_argument(name + " " + what);
 }
-std::string show(double v) {
+std::string show(double v) { return format_exact(v); }
+}  // namespace
+
+std::string format_exact(double v) {
   std::ostringstream s;
   s.precision(17);
   s << v;
   return s.str();
 }
-}  // namespace
 
 void require_in_range(const std::string& name, long long value, long long lo, long long hi) {
   if (value < lo) fail_range(name, std::to_string(value), false, lo, hi);

@@ -221,7 +221,8 @@ class Settings:
         "open_loop" takes the control steps on the force sequence u(k) itself, the variable of the
         paper's eq. (46), with whichever step rule is set (only `Problem.literal()` also takes the
         paper's plain steps). "stabilized" writes u(k) = v(k) - K xhat(k) with K the
-        infinite-horizon LQR gain at the upright equilibrium and takes the SA steps on v; see the
+        infinite-horizon LQR gain at the model's equilibrium (the cart-pole's upright) and takes the
+        SA steps on v; see the
         README for why. Default $variant.
     step_rule : {$step_rules}
         Control update (eq. 46). "gradient" is the plain step v <- v - a2 dJ/dv (with variant

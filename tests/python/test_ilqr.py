@@ -38,9 +38,9 @@ def test_overflowing_start_is_diverged_without_nan(paper, scale):
 
 
 def test_overflowing_lqr_start_has_no_cost_rather_than_zero(paper):
-    # The example: from x0 = (1, 0, 0, 0) the upright LQR policy's rollout overflows.
+    # The example: from x0 = (1, 0, 0, 0) the equilibrium (upright) LQR policy's rollout overflows.
     result = sasc.ilqr(paper.replace(x0=[1.0, 0.0, 0.0, 0.0]))
-    assert result.status == "diverged" and "of the upright LQR policy" in result.message
+    assert result.status == "diverged" and "of the equilibrium LQR policy" in result.message
     assert result.cost == np.inf and "the cost is inf" in result.message
     assert_finite(result)
 

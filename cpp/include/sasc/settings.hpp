@@ -35,7 +35,7 @@ InitialEstimate parse_initial_estimate(const std::string& name, const std::strin
 
 /// The control variable of the SA steps. Names in enumerator order: kVariantNames.
 enum class Variant {
-  kStabilized,  ///< u(k) = v(k) - K xhat(k), K the DARE gain at the upright equilibrium; SA steps on v
+  kStabilized,  ///< u(k) = v(k) - K (xhat(k) - x_eq), K the DARE gain at the model's equilibrium; SA steps on v
   kOpenLoop,    ///< the paper's variable: SA steps on the force sequence u(k) itself (with the step rule set)
 };
 inline constexpr const char* kVariantNames[] = {"stabilized", "open_loop"};

@@ -16,6 +16,9 @@ inline constexpr long long kMaxHorizon = 1000000;
 /// Largest iteration cap accepted (the per-iteration history is reserved up front, 64 bytes each).
 inline constexpr long long kMaxIterations = 1000000;
 
+/// `v` with 17 significant digits (every double reads back exactly), for messages.
+std::string format_exact(double v);
+
 /// Throws unless lo <= value <= hi ("N must be >= 1, got 0").
 void require_in_range(const std::string& name, long long value, long long lo, long long hi);
 /// The refusal of require_in_range for a value that does not fit in a long long, shown as `shown`

@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <utility>
 
+#include "sasc/divergence.hpp"
 #include "sasc/estimator.hpp"
 #include "sasc/validate.hpp"
 
@@ -18,20 +19,15 @@ inline int checked_horizon(int N) {
   return N;
 }
 
-inline std::string show(double v) {
-  std::ostringstream s;
-  s.precision(3);
-  s << v;
-  return s.str();
-}
-
-/// Empty when x is finite with every entry within `limit`, otherwise what is wrong with it.
+/// Empty when x (time step k) is finite with every entry within `limit`, otherwise what is wrong
+/// with it, worded as every solver's divergence messages are (divergence.hpp).
 template <class State>
 std::string state_problem(const char* name, const State& x, int k, double limit) {
-  if (!x.allFinite()) return std::string(name) + " became non-finite at k = " + std::to_string(k);
-  const double a = x.cwiseAbs().maxCoeff();
-  if (a > limit) return std::string(name) + " exploded at k = " + std::to_string(k) + " (" + show(a) + " > " + show(limit) + ")";
-  return "";
+  std::string m = first_divergence(name, [&](int) { return inf_norm_or_nan(x); }, 1, limit);
+  const std::string at_zero = " at k = 0";
+  const std::size_t pos = m.find(at_zero);
+  if (pos != std::string::npos) m.replace(pos, at_zero.size(), " at k = " + std::to_string(k));
+  return m;
 }
 }  // namespace detail
 

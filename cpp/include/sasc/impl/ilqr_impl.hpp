@@ -160,7 +160,7 @@ SascStatus IlqrSolver<Model>::solve(const Eigen::VectorXd* u_init) {
   } else {
     if (!lqr_ok_)
       throw std::invalid_argument(
-          "u_init: none given, and the upright LQR policy that would start iLQR is not available (the Riccati "
+          "u_init: none given, and the equilibrium LQR policy that would start iLQR is not available (the Riccati "
           "equation for this model and Q, R did not converge); pass u_init");
     State x = problem_.x0bar;
     for (int k = 0; k < N; ++k) {
@@ -192,7 +192,7 @@ SascStatus IlqrSolver<Model>::solve(const Eigen::VectorXd* u_init) {
     }
     status_ = SascStatus::kDiverged;
     message_ = std::string("diverged before the first iteration: the initial rollout (") +
-               (u_init ? "from u_init" : "of the upright LQR policy") + ") overflows: " + where +
+               (u_init ? "from u_init" : "of the equilibrium LQR policy") + ") overflows: " + where +
                "; no finite iterate to report: x, u and K are zeros and the cost is inf";
     for (auto& x : x_) x.setZero();
     u_.setZero();

@@ -12,6 +12,22 @@
 namespace sasc {
 
 namespace detail {
+/// A (nx, nx) and B (nx, nu) finite, r positive (definite), Q PSD; std::invalid_argument naming them.
+template <class Model>
+void check_lqr_inputs(const typename Model::MatXX& A, const typename Model::MatXU& B, const typename Model::MatXX& Q,
+                      const typename Model::MatUU& r) {
+  const Eigen::Index nx = A.rows(), nu = B.cols();
+  require_shape("A", A, nx, nx);
+  require_shape("B", B, nx, nu);
+  if (nu == 1)
+    require_positive("r", r(0, 0));
+  else
+    require_covariance("r", r, nu, true);
+  require_covariance("Q", Q, nx, false);
+  require_finite("A", A);
+  require_finite("B", B);
+}
+
 /// (r + B'PB)^-1 B'PA for the gain, from PB = P B (the Riccati update needs PB too: formed once).
 /// One input: a division, as the scalar formula was written.
 template <class Model>
@@ -32,16 +48,7 @@ LqrSolution<Model> solve_dare(const typename Model::MatXX& A, const typename Mod
                               const typename Model::MatXX& Q, const typename Model::MatUU& r, double tol,
                               int max_iter) {
   SASC_MODEL_TYPES(Model);
-  const Eigen::Index nx = A.rows(), nu = B.cols();
-  require_shape("A", A, nx, nx);
-  require_shape("B", B, nx, nu);
-  if (nu == 1)
-    require_positive("r", r(0, 0));
-  else
-    require_covariance("r", r, nu, true);
-  require_covariance("Q", Q, nx, false);
-  require_finite("A", A);
-  require_finite("B", B);
+  detail::check_lqr_inputs<Model>(A, B, Q, r);
   require_positive("tol", tol);
   require_iterations("max_iter", max_iter);
   LqrSolution<Model> sol;
@@ -76,17 +83,9 @@ FiniteHorizonLqr<Model> solve_finite_horizon(const typename Model::MatXX& A, con
                                              const typename Model::MatXX& S, int N) {
   SASC_MODEL_TYPES(Model);
   if (N < 1) throw std::invalid_argument("N must be >= 1, got " + std::to_string(N));
+  detail::check_lqr_inputs<Model>(A, B, Q, r);
   const Eigen::Index nx = A.rows(), nu = B.cols();
-  require_shape("A", A, nx, nx);
-  require_shape("B", B, nx, nu);
-  if (nu == 1)
-    require_positive("r", r(0, 0));
-  else
-    require_covariance("r", r, nu, true);
-  require_covariance("Q", Q, nx, false);
   require_covariance("S", S, nx, false);
-  require_finite("A", A);
-  require_finite("B", B);
   FiniteHorizonLqr<Model> out;
   out.K.assign(N, MatUX::Zero(nu, nx));
   out.P.assign(N + 1, MatXX::Zero(nx, nx));
