@@ -3,6 +3,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "sasc/rk4.hpp"
 #include "sasc/trig.hpp"
 #include "sasc/validate.hpp"
 
@@ -30,12 +31,7 @@ CartPole::CartPole(const CartPoleParams& params) : p_(params) {
 }
 
 State CartPole::step_rk4(const State& x, double u) const noexcept {
-  const double h = p_.tau;
-  const State k1 = continuous(x, u);
-  const State k2 = continuous(x + 0.5 * h * k1, u);
-  const State k3 = continuous(x + 0.5 * h * k2, u);
-  const State k4 = continuous(x + h * k3, u);
-  return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+  return rk4_step([&](const State& z) { return continuous(z, u); }, x, p_.tau);
 }
 
 namespace {
@@ -52,26 +48,9 @@ void derivatives(const CartPoleParams& p, const State& x, double u, State& xdot,
 }  // namespace
 
 void CartPole::step_jacobians_rk4(const State& x, double u, State& next, MatXX& A, State& B) const noexcept {
-  // RK4 by the chain rule through the stages: dk_i = J_i (I + c_i h dk_{i-1}) and likewise for u.
-  const double h = p_.tau;
-  const MatXX I = MatXX::Identity();
-  MatXX J;
-  State Jb, k1, k2, k3, k4;
-  derivatives(p_, x, u, k1, J, Jb);
-  const MatXX K1x = J;
-  const State K1u = Jb;
-  derivatives(p_, x + 0.5 * h * k1, u, k2, J, Jb);
-  const MatXX K2x = J * (I + 0.5 * h * K1x);
-  const State K2u = J * (0.5 * h * K1u) + Jb;
-  derivatives(p_, x + 0.5 * h * k2, u, k3, J, Jb);
-  const MatXX K3x = J * (I + 0.5 * h * K2x);
-  const State K3u = J * (0.5 * h * K2u) + Jb;
-  derivatives(p_, x + h * k3, u, k4, J, Jb);
-  const MatXX K4x = J * (I + h * K3x);
-  const State K4u = J * (h * K3u) + Jb;
-  next = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
-  A = I + (h / 6.0) * (K1x + 2.0 * K2x + 2.0 * K3x + K4x);
-  B = (h / 6.0) * (K1u + 2.0 * K2u + 2.0 * K3u + K4u);
+  rk4_step_jacobians<MatXX, State>(
+      [&](const State& z, State& xdot, MatXX& J, State& Ju) { derivatives(p_, z, u, xdot, J, Ju); }, x, p_.tau, next,
+      A, B);
 }
 
 CartPole::EulerCurvature CartPole::euler_curvature(const State& x, double u) const {

@@ -3,6 +3,7 @@
 #include <Eigen/LU>  // the closed-form 3x3 inverse
 #include <stdexcept>
 
+#include "sasc/rk4.hpp"
 #include "sasc/trig.hpp"
 #include "sasc/validate.hpp"
 
@@ -141,38 +142,14 @@ void DoublePendulumCart::step_jacobians(const State& x, const Control& u, State&
 }
 
 DoublePendulumCart::State DoublePendulumCart::step_rk4(const State& x, double u) const noexcept {
-  const double h = p_.tau;
-  const auto f = [&](const State& z) { return state_derivative(z, accelerations<false>(p_, z, u).qdd); };
-  const State k1 = f(x);
-  const State k2 = f(x + 0.5 * h * k1);
-  const State k3 = f(x + 0.5 * h * k2);
-  const State k4 = f(x + h * k3);
-  return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+  return rk4_step([&](const State& z) { return state_derivative(z, accelerations<false>(p_, z, u).qdd); }, x, p_.tau);
 }
 
 void DoublePendulumCart::step_jacobians_rk4(const State& x, double u, State& next, MatXX& A,
                                             MatXU& B) const noexcept {
-  // RK4 by the chain rule through the stages: dk_i = J_i (I + c_i h dk_{i-1}) and likewise for u.
-  const double h = p_.tau;
-  const MatXX I = MatXX::Identity();
-  MatXX J;
-  MatXU Jb;
-  State k1, k2, k3, k4;
-  derivatives(p_, x, u, k1, J, Jb);
-  const MatXX K1x = J;
-  const MatXU K1u = Jb;
-  derivatives(p_, x + 0.5 * h * k1, u, k2, J, Jb);
-  const MatXX K2x = J * (I + 0.5 * h * K1x);
-  const MatXU K2u = J * (0.5 * h * K1u) + Jb;
-  derivatives(p_, x + 0.5 * h * k2, u, k3, J, Jb);
-  const MatXX K3x = J * (I + 0.5 * h * K2x);
-  const MatXU K3u = J * (0.5 * h * K2u) + Jb;
-  derivatives(p_, x + h * k3, u, k4, J, Jb);
-  const MatXX K4x = J * (I + h * K3x);
-  const MatXU K4u = J * (h * K3u) + Jb;
-  next = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
-  A = I + (h / 6.0) * (K1x + 2.0 * K2x + 2.0 * K3x + K4x);
-  B = (h / 6.0) * (K1u + 2.0 * K2u + 2.0 * K3u + K4u);
+  rk4_step_jacobians<MatXX, MatXU>(
+      [&](const State& z, State& xdot, MatXX& J, MatXU& Ju) { derivatives(p_, z, u, xdot, J, Ju); }, x, p_.tau, next,
+      A, B);
 }
 
 double DoublePendulumCart::energy(const State& x) const noexcept {

@@ -127,7 +127,7 @@ struct MonteCarloSettings {
   int threads = 1;         ///< worker threads, 1 <= threads <= kMaxThreads
   bool noise = true;       ///< the process and measurement noise of eqs. (21)-(22); false: noise-free
   bool random_x0 = false;  ///< x(0) ~ N(x0bar, M0), eq. (24)
-  double fall_limit = 1.5707963267948966;  ///< an episode "fell" if |theta| exceeds this [rad] (pi/2), > 0
+  double fall_limit = 1.5707963267948966;  ///< "fell": the model's fallen(x, limit), e.g. |theta| > limit [rad] (pi/2), > 0
   double explode = 1e10;                   ///< |state| beyond this counts as non-finite, > 0
   EstimatorKind estimator = EstimatorKind::kSa;  ///< the estimator in the loop: "sa" or "ekf"
   /// Polled by the calling thread about every 50 ms while the workers run (and then `progress` is
