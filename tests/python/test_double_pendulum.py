@@ -103,3 +103,14 @@ def test_the_cart_poles_fields_are_refused_beside_another_model(dp):
 def test_ddp_needs_second_derivatives_the_double_pendulum_does_not_have(dp):
     with pytest.raises(ValueError, match="second_order: .*double_pendulum model does not provide"):
         sasc.ilqr(dp, second_order=True)
+
+
+def test_the_built_in_models_and_their_problems_pickle(dp):
+    import pickle
+
+    for model in (sasc.CartPole(M=0.7, integrator="rk4"), sasc.DoublePendulumCart(m2=0.25, integrator="rk4")):
+        back = pickle.loads(pickle.dumps(model))
+        assert type(back) is type(model) and repr(back) == repr(model)
+        x = np.linspace(0.1, 0.4, model.nx)
+        np.testing.assert_array_equal(back.step(x, 0.3), model.step(x, 0.3))
+    assert pickle.loads(pickle.dumps(dp)) == dp
