@@ -12,14 +12,6 @@
 
 namespace sasc::bind {
 
-/// "(4,)", "(100, 2)": the shape a model's array has, for messages.
-inline std::string shape_of(std::initializer_list<long long> dims) {
-  std::string s = "(";
-  std::size_t i = 0;
-  for (long long d : dims) s += (i++ ? ", " : "") + std::to_string(d);
-  return s + (dims.size() == 1 ? ",)" : ")");
-}
-
 template <class Vec>
 Vec read_vector(const py::object& obj, const std::string& name, int n) {
   return as_vector(obj, name, n);

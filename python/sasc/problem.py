@@ -338,9 +338,9 @@ if Settings.__doc__:  # None under python -OO
         max_iterations=MAX_ITERATIONS)
 
 
-#: The built-in model classes a Problem takes (the run-time-sized ones join when they are bound).
-MODEL_TYPES = tuple(t for t in (getattr(_core, n, None) for n in ("CartPole", "DoublePendulumCart", "DynamicModel"))
-                    if t is not None)
+#: The model classes a Problem takes: the built-in plants and the run-time-sized model (Python and
+#: linear models).
+MODEL_TYPES = (_core.CartPole, _core.DoublePendulumCart, _core.DynamicModel)
 
 #: The cart-pole's parameters as Problem fields (Table 1), used when `model` is None.
 _CARTPOLE_FIELDS = ("M", "m", "l", "g", "tau", "integrator")
@@ -364,10 +364,12 @@ def _check_model(model: Any) -> Any:
 
 
 def _model_key(model: Any) -> Any:
-    """What two equal models share: a built-in model's type and parameters; a run-time model itself."""
+    """What two equal models share: a built-in plant's type and parameters (its pickled state); a
+    run-time model is equal only to itself. (A CartPole model never gets here: Problem stores it as
+    its own fields.)"""
     if model is None:
         return None
-    if hasattr(type(model), "__getstate__") and isinstance(model, (_core.CartPole, getattr(_core, "DoublePendulumCart", ()))):
+    if isinstance(model, _core.DoublePendulumCart):
         return (type(model).__name__, model.__getstate__())
     return id(model)
 
