@@ -135,6 +135,9 @@ if(SASC_BUILD_TESTS)
     tests/cpp/test_ilqr.cpp
     tests/cpp/test_boundary.cpp
     tests/cpp/test_dynamic_model.cpp
+    tests/cpp/test_bounds_sasc.cpp
+    tests/cpp/test_bounds_ilqr.cpp
+    tests/cpp/test_mpc.cpp
   )
   target_link_libraries(sasc_tests PRIVATE sasc_core GTest::gtest GTest::gtest_main)
   include(GoogleTest)

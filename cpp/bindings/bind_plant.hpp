@@ -43,16 +43,19 @@ void bind_plant(py::module_& m, const std::string& suffix) {
                      ("The SASC iteration of paper section 3.4 for the " + suffix + " model (use sasc.solve).").c_str())
       .def(
           "solve",
-          [](Solver& s) {
+          [](Solver& s, const py::object& v_init) {
+            Eigen::VectorXd v;
+            if (!v_init.is_none()) v = read_controls(v_init, "v_init", s.problem().N, s.problem().model.nu());
             SascStatus status;
             {
               ReleasedGil released;
-              status = s.solve();
+              status = s.solve(v_init.is_none() ? nullptr : &v);
             }
             if (status == SascStatus::kInterrupted) raise_interrupt();
             return std::string(status_name(status));
           },
-          "Run the iteration with the GIL released; Ctrl-C raises KeyboardInterrupt within about 50 ms "
+          py::arg("v_init") = py::none(),
+          "Run the iteration (from v = v_init, a warm start, when given) with the GIL released; Ctrl-C raises KeyboardInterrupt within about 50 ms "
           "plus one iteration.")
       .def(
           "cost_and_gradient",
@@ -99,20 +102,30 @@ void bind_plant(py::module_& m, const std::string& suffix) {
       .def_property_readonly("elapsed_s", &Solver::elapsed_s)
       .def_property_readonly("status", [](const Solver& s) { return std::string(status_name(s.status())); })
       .def_property_readonly("message", &Solver::message)
+      .def_property_readonly("control_violation", &Solver::control_violation,
+                             "Largest violation of the control bounds by u (0 within them).")
+      .def_property_readonly("state_violation", &Solver::state_violation,
+                             "Largest violation of the state bounds by x_bar, the state sweep (0 within them).")
       .def_property_readonly("history", [](const Solver& s) { return history_dict(s.history()); });
 
   m.def(
       "SascSolver",
       [](const Model& model, const py::object& G, const py::object& Q_w, const py::object& R_eta, const py::object& M0,
          const py::object& x0, int N, const py::object& Q, const py::object& R, const py::object& S,
-         const SascSettings& settings) {
+         const SascSettings& settings, const py::object& u_min, const py::object& u_max, const py::object& x_min,
+         const py::object& x_max) {
         SascSettings s = settings;
         s.interrupt = python_interrupt();
-        return Solver(read_problem(model, x0, N, Q, R, S, G, Q_w, R_eta, M0), s);
+        SascProblem<Model> p = read_problem(model, x0, N, Q, R, S, G, Q_w, R_eta, M0);
+        read_bounds(p, u_min, u_max, x_min, x_max);
+        return Solver(p, s);
       },
       py::kw_only(), py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"), py::arg("x0"),
       py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg_v("settings", SascSettings{}, "SascSettings()"),
-      "The problem's arrays (checked here, with the model's sizes) and a SascSettings (checked by validate).");
+      py::arg("u_min") = py::none(), py::arg("u_max") = py::none(), py::arg("x_min") = py::none(),
+      py::arg("x_max") = py::none(),
+      "The problem's arrays (checked here, with the model's sizes), a SascSettings (checked by validate) and the "
+      "bounds (None: none; a number, or (nu,) / (nx,) arrays with +-inf for no bound).");
 
   py::class_<Ilqr>(m, ("IlqrSolver" + suffix).c_str(),
                    ("iLQR (Gauss-Newton DDP) on the noise-free problem for the " + suffix + " model.").c_str())
@@ -140,18 +153,26 @@ void bind_plant(py::module_& m, const std::string& suffix) {
       .def_property_readonly("iterations", &Ilqr::iterations)
       .def_property_readonly("elapsed_s", &Ilqr::elapsed_s)
       .def_property_readonly("status", [](const Ilqr& s) { return std::string(status_name(s.status())); })
-      .def_property_readonly("message", &Ilqr::message);
+      .def_property_readonly("message", &Ilqr::message)
+      .def_property_readonly("control_violation", &Ilqr::control_violation,
+                             "Largest violation of the control bounds by u (0 within them).")
+      .def_property_readonly("state_violation", &Ilqr::state_violation,
+                             "Largest violation of the state bounds by x (0 within them).");
 
   m.def(
       "IlqrSolver",
       [](const Model& model, const py::object& x0, int N, const py::object& Q, const py::object& R, const py::object& S,
-         const IlqrSettings& settings) {
+         const IlqrSettings& settings, const py::object& u_min, const py::object& u_max, const py::object& x_min,
+         const py::object& x_max) {
         IlqrSettings s = settings;
         s.interrupt = python_interrupt();
-        return Ilqr(read_problem(model, x0, N, Q, R, S), s);
+        SascProblem<Model> p = read_problem(model, x0, N, Q, R, S);
+        read_bounds(p, u_min, u_max, x_min, x_max);
+        return Ilqr(p, s);
       },
       py::kw_only(), py::arg("model"), py::arg("x0"), py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"),
-      py::arg_v("settings", IlqrSettings{}, "IlqrSettings()"));
+      py::arg_v("settings", IlqrSettings{}, "IlqrSettings()"), py::arg("u_min") = py::none(),
+      py::arg("u_max") = py::none(), py::arg("x_min") = py::none(), py::arg("x_max") = py::none());
 
   m.def(
       "equilibrium_lqr",
@@ -326,10 +347,12 @@ void bind_plant(py::module_& m, const std::string& suffix) {
       [](const Model& model, const py::object& G, const py::object& Q_w, const py::object& R_eta, const py::object& M0,
          const py::object& x0, int N, const py::object& Q, const py::object& R, const py::object& S,
          const py::object& u_ff, const py::object& K, const py::object& x_ref, const MonteCarloSettings& settings,
-         const py::object& progress) {
+         const py::object& progress, const py::object& u_min, const py::object& u_max, const py::object& x_min,
+         const py::object& x_max) {
         if (N < 1) throw std::invalid_argument("N must be >= 1, got " + std::to_string(N));
         const int nx = model.nx(), nu = model.nu();
         SascProblem<Model> p = read_problem(model, x0, N, Q, R, S, G, Q_w, R_eta, M0);
+        read_bounds(p, u_min, u_max, x_min, x_max);
         AffinePolicy<Model> policy{read_controls(u_ff, "policy u_ff", N, nu), read_gains<MatUX>(K, "policy K", N, nu, nx),
                                    read_trajectory<State>(x_ref, "policy x_ref", N, nx)};
         MonteCarloSettings s = settings;
@@ -364,6 +387,8 @@ void bind_plant(py::module_& m, const std::string& suffix) {
       py::kw_only(), py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"), py::arg("x0"),
       py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg("u_ff"), py::arg("K"), py::arg("x_ref"),
       py::arg_v("settings", MonteCarloSettings{}, "MonteCarloSettings()"), py::arg("progress") = py::none(),
+      py::arg("u_min") = py::none(), py::arg("u_max") = py::none(), py::arg("x_min") = py::none(),
+      py::arg("x_max") = py::none(),
       "Run the episodes in the core with the GIL released; `progress(done)` is called about every 50 ms "
       "(main thread only) and Ctrl-C raises KeyboardInterrupt within about 0.1 s.");
 }

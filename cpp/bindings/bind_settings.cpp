@@ -154,6 +154,18 @@ void bind_settings(py::module_& m) {
       .field("epsilon", &AdamParams::epsilon, "Added to sqrt(second moment), > 0.")
       .done();
 
+  m.attr("MAX_OUTER") = kMaxOuter;
+  Struct<ConstraintSettings>(m, "ConstraintSettings",
+                             "The state bounds' augmented Lagrangian outer loop (unused without finite state bounds).")
+      .field("tol", &ConstraintSettings::tol, "Largest state-bound violation accepted as converged, > 0.")
+      .field("penalty", &ConstraintSettings::penalty, "Initial penalty rho, > 0.")
+      .field("penalty_growth", &ConstraintSettings::penalty_growth,
+             "rho's factor when the violation did not shrink fourfold, > 1.")
+      .field("penalty_max", &ConstraintSettings::penalty_max, "rho's cap, >= penalty.")
+      .integer("max_outer", &ConstraintSettings::max_outer, kMaxOuterRange,
+               "Outer iterations (multiplier updates), 1 <= max_outer <= MAX_OUTER.")
+      .done();
+
   Struct<SascSettings>(m, "SascSettings",
                        "The SASC iteration's settings (sasc.Settings builds one: Settings.to_core()); the "
                        "defaults are the package's.")
@@ -189,6 +201,7 @@ void bind_settings(py::module_& m) {
       .field("explode", &SascSettings::explode,
              "A state, output, control or control-parameter entry beyond this magnitude counts as diverged; a "
              "costate or gradient entry beyond its square. > 0.")
+      .field("constraints", &SascSettings::constraints, "The state bounds' augmented Lagrangian.")
       .done();
 
   Struct<IlqrSettings>(m, "IlqrSettings", "iLQR's settings; the defaults are sasc.ilqr's.")
@@ -200,6 +213,7 @@ void bind_settings(py::module_& m) {
                "Step lengths 1, 1/2, ..., 2^-(steps-1); 1 <= steps <= MAX_LINE_SEARCH_STEPS.")
       .field("second_order", &IlqrSettings::second_order,
              "DDP: second derivatives of f in the backward pass (analytic, Euler integrator only).")
+      .field("constraints", &IlqrSettings::constraints, "The state bounds' augmented Lagrangian.")
       .done();
 
   Struct<MonteCarloSettings>(m, "MonteCarloSettings", "The Monte Carlo runner's settings; the defaults are "
@@ -224,6 +238,7 @@ void bind_settings(py::module_& m) {
   const char* validate_doc =
       "The one check of the settings: ValueError naming the field (by its sasc.Settings name first where that "
       "differs, e.g. \"spall_A (a1.A)\").";
+  m.def("validate", py::overload_cast<const ConstraintSettings&>(&validate), py::arg("settings"), validate_doc);
   m.def("validate", py::overload_cast<const SascSettings&>(&validate), py::arg("settings"), validate_doc);
   m.def("validate", py::overload_cast<const IlqrSettings&>(&validate), py::arg("settings"), validate_doc);
   m.def("validate", py::overload_cast<const MonteCarloSettings&>(&validate), py::arg("settings"), validate_doc);

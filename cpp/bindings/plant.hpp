@@ -3,6 +3,7 @@
 // and their trajectories, with the sizes the model reports. Controls over a horizon are (N,) for a
 // model with one input (the cart-pole's force) and (N, nu) otherwise; gains (N, nx) and (N, nu, nx).
 
+#include <limits>
 #include <string>
 
 #include "convert.hpp"
@@ -99,6 +100,36 @@ Trajectory<MatUX> read_gains(const py::object& obj, const std::string& name, int
 template <class Mat>
 py::array_t<double> matrix_to_array(const Mat& m) {
   return to_array(Eigen::MatrixXd(m));
+}
+
+/// One side of a box bound: None is none (+-inf of size n, `sign` the side), a number applies to
+/// every entry, else an (n,) array whose entries may be +-inf (checked further by Bounds::validate).
+template <class Vec>
+Vec read_bound(const py::object& obj, const std::string& name, int n, double sign) {
+  if (obj.is_none()) return Vec::Constant(n, sign * std::numeric_limits<double>::infinity());
+  if (py::isinstance<py::str>(obj) || py::isinstance<py::bool_>(obj))
+    throw std::invalid_argument(name + " must be a number or an array of " + std::to_string(n) + " numbers");
+  const Array a = Array::ensure(obj);
+  if (!a) {
+    PyErr_Clear();
+    throw std::invalid_argument(name + " must be a number or an array of " + std::to_string(n) + " numbers");
+  }
+  if (a.ndim() == 0 || (a.ndim() == 1 && a.size() == 1 && n != 1)) return Vec::Constant(n, a.data()[0]);
+  if (a.ndim() != 1 || a.shape(0) != n)
+    throw std::invalid_argument(name + " must be a number or have shape (" + std::to_string(n) + ",), got " + shape_str(a));
+  return Eigen::Map<const Eigen::VectorXd>(a.data(), n);
+}
+
+/// The bounds of a problem from their Python parts (None: none).
+template <class Model>
+void read_bounds(SascProblem<Model>& p, const py::object& u_min, const py::object& u_max, const py::object& x_min,
+                 const py::object& x_max) {
+  SASC_MODEL_TYPES(Model);
+  const int nx = p.model.nx(), nu = p.model.nu();
+  p.bounds.u_min = read_bound<Control>(u_min, "u_min", nu, -1.0);
+  p.bounds.u_max = read_bound<Control>(u_max, "u_max", nu, 1.0);
+  p.bounds.x_min = read_bound<State>(x_min, "x_min", nx, -1.0);
+  p.bounds.x_max = read_bound<State>(x_max, "x_max", nx, 1.0);
 }
 
 /// The problem of problem.hpp from its Python parts; each array checked for the model's shape.

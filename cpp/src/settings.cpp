@@ -32,6 +32,19 @@ const char* status_name(SascStatus s) {
   }
 }
 
+void validate(const ConstraintSettings& s) {
+  require_positive("constraint_tol (constraints.tol)", s.tol);
+  require_positive("penalty (constraints.penalty)", s.penalty);
+  require_positive("penalty_growth (constraints.penalty_growth)", s.penalty_growth);
+  if (!(s.penalty_growth > 1.0))
+    throw std::invalid_argument("penalty_growth (constraints.penalty_growth) must be > 1, got " + format_exact(s.penalty_growth));
+  require_positive("penalty_max (constraints.penalty_max)", s.penalty_max);
+  if (s.penalty_max < s.penalty)
+    throw std::invalid_argument("penalty_max (constraints.penalty_max) must be >= penalty, got " +
+                                format_exact(s.penalty_max) + " < " + format_exact(s.penalty));
+  kMaxOuterRange.require(s.max_outer);
+}
+
 void validate(const SascSettings& s) {
   require_enum("variant", kVariantNames, s.variant);
   require_enum("noise", kNoiseModeNames, s.noise);
@@ -47,6 +60,7 @@ void validate(const SascSettings& s) {
   require_positive("explode", s.explode);
   kMaxIterRange.require(s.max_iter);
   kAndersonDepthRange.require(s.anderson_depth);
+  validate(s.constraints);
 }
 
 void validate(const IlqrSettings& s) {
@@ -56,6 +70,7 @@ void validate(const IlqrSettings& s) {
   require_positive("mu_max", s.mu_max);
   if (s.mu_max < s.mu_init) throw std::invalid_argument("mu_max must be >= mu_init");
   kLineSearchStepsRange.require(s.line_search_steps);
+  validate(s.constraints);
 }
 
 void validate(const MonteCarloSettings& s) {

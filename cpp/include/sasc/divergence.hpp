@@ -7,7 +7,9 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <cstdarg>
 #include <cstddef>
+#include <cstdio>
 #include <limits>
 #include <sstream>
 #include <string>
@@ -15,6 +17,20 @@
 #include "sasc/types.hpp"
 
 namespace sasc {
+
+/// printf-style into `out`, in place: no allocation when `out` has the capacity (the solvers reserve
+/// it), so that a solve that converges allocates nothing, also for its message (a receding-horizon
+/// controller solves at every step). At most 255 characters.
+inline void write_message(std::string& out, const char* format, ...) {
+  char buffer[256];
+  va_list args;
+  va_start(args, format);
+  std::vsnprintf(buffer, sizeof buffer, format, args);
+  va_end(args);
+  out.assign(buffer);
+}
+/// Capacity the solvers reserve for their messages.
+inline constexpr std::size_t kMessageCapacity = 256;
 
 /// "1.23e+10": three significant digits, for messages.
 inline std::string format_value(double v) {

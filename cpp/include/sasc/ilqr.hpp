@@ -45,7 +45,14 @@ class IlqrSolver {
   /// kDiverged (kInterrupted: the completed iterations, iterations() + 1 or iterations()).
   SascStatus solve(const Eigen::VectorXd* u_init = nullptr);
 
+  /// Moves the initial state x0bar without allocating (a receding-horizon controller re-solves
+  /// from each new estimate). Throws std::invalid_argument (x0: shape, finite, within the state bounds).
+  void set_initial_state(const State& x0bar);
+
   const SascProblem<Model>& problem() const noexcept { return problem_; }
+  /// The largest violation of the control bounds by u() and of the state bounds by x(); 0 within them.
+  double control_violation() const noexcept { return problem_.bounds.control_violation(u_); }
+  double state_violation() const noexcept { return problem_.bounds.state_violation(x_); }
   const Trajectory<State>& x() const noexcept { return x_; }
   /// The controls, N nu entries, time-major.
   const Eigen::VectorXd& u() const noexcept { return u_; }

@@ -3,6 +3,7 @@
 /// Problem (P) of the paper for any model: the plant, the noise of eqs. (21)-(24), the horizon, the
 /// initial mean, and the quadratic cost of eqs. (41)-(42) about the model's equilibrium.
 
+#include "sasc/bounds.hpp"
 #include "sasc/model.hpp"
 #include "sasc/noise.hpp"
 #include "sasc/types.hpp"
@@ -53,13 +54,17 @@ struct SascProblem {
   /// Use the DARE solution P at the model's equilibrium as S (S is then ignored): the Python
   /// layer's S = None, solved once in the solver instead of once more before it.
   bool S_from_dare = false;
+  /// Bounds on the applied control and on the state; infinite (none) by default. Empty vectors of
+  /// a run-time-sized model are no bounds too (the solvers resize them).
+  Bounds<Model> bounds;
 
   QuadraticCost<Model> cost() const { return {Q, R, S, model.x_eq(), model.u_eq()}; }
 };
 
 /// Checks the model-independent parts against the model's sizes, naming the parameter: x0 (nx,),
 /// Q and S (nx, nx) symmetric PSD (S unless S_from_dare), R (nu, nu) symmetric positive definite
-/// (for nu = 1: finite and > 0), 1 <= N <= kMaxHorizon. The noise is checked by NoiseModel.
+/// (for nu = 1: finite and > 0), 1 <= N <= kMaxHorizon, the bounds (Bounds::validate). The noise
+/// is checked by NoiseModel.
 template <class Model>
 void validate_problem(const SascProblem<Model>& problem);
 

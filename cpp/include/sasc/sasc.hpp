@@ -67,8 +67,9 @@ class SascSolver {
   /// equilibrium for K and P.
   SascSolver(const SascProblem<Model>& problem, const SascSettings& settings);
 
-  /// Runs the iteration from v = u_eq (zero for the built-in models) and xhat(k) = x0bar (kPrior
-  /// keeps xhat(0) there); returns the status. Every array of pass() is finite afterwards, whatever
+  /// Runs the iteration from v = v_init (N nu entries, time-major, finite; a warm start) or, when
+  /// null, v = u_eq (zero for the built-in models), and xhat(k) = x0bar (kPrior keeps xhat(0)
+  /// there); returns the status. Every array of pass() is finite afterwards, whatever
   /// the status: on divergence it is the last finite iterate (the initial one, x_hat = x0bar and
   /// zeros, when the first iteration diverged). pass().cost, mse_measured(), mse_true(),
   /// cost_mean() and cost_std() are those of that iterate (finite), or +inf when there is none
@@ -79,7 +80,12 @@ class SascSolver {
   /// diverge completes and adds one record to history(), so history().size() == iterations(),
   /// or iterations() - 1 when the status is kDiverged (kInterrupted: the iterations completed
   /// before the check, == iterations()).
-  SascStatus solve();
+  SascStatus solve(const Eigen::VectorXd* v_init = nullptr);
+
+  /// Moves the initial mean x0bar (eq. 24) without allocating, for a receding-horizon controller
+  /// that re-solves from each new estimate. Throws std::invalid_argument (x0: shape, finite, within
+  /// the state bounds).
+  void set_initial_mean(const State& x0bar);
 
   /// Noise-free cost J(v) and its costate gradient dJ/dv for a given control parameter sequence
   /// (N nu entries), with the estimator at its fixed point (xhat = x); for checking the sweep
@@ -95,6 +101,10 @@ class SascSolver {
   /// The feedback gain of the stabilised variant (zero for the open loop): u = v - K (xhat - x_eq).
   const MatUX& K() const noexcept { return K_; }
   const SascProblem<Model>& problem() const noexcept { return problem_; }
+  /// The largest violation of the control bounds by pass().u and of the state bounds by
+  /// pass().x_bar (the state sweep, on which the cost is evaluated); 0 when within them.
+  double control_violation() const noexcept { return problem_.bounds.control_violation(last().u); }
+  double state_violation() const noexcept { return problem_.bounds.state_violation(last().x_bar); }
   /// Iterations started (see solve() for the counting rule).
   int iterations() const noexcept { return iterations_; }
   double elapsed_s() const noexcept { return elapsed_s_; }

@@ -71,6 +71,22 @@ inline constexpr IntRange kEpisodesRange{"episodes", 1, kMaxEpisodes};
 inline constexpr IntRange kFirstEpisodeRange{"first_episode", 0, LLONG_MAX};
 inline constexpr IntRange kThreadsRange{"threads", 1, kMaxThreads};
 
+/// The state bounds' augmented Lagrangian (ALTRO's outer loop, Howell et al. 2019): each inner
+/// solve minimises J + sum_k sum_i psi(c_i(x(k)), lambda, rho) with psi = (max(0, lambda + rho c)^2 -
+/// lambda^2) / (2 rho) for c = x - x_max and x_min - x; then lambda <- max(0, lambda + rho c), and
+/// rho <- growth rho when the largest violation did not shrink fourfold. Not used without finite state
+/// bounds (the solve is then the unconstrained one, unchanged). Control bounds are met by projection,
+/// exactly, and need none of this.
+struct ConstraintSettings {
+  double tol = 1e-7;              ///< largest state-bound violation accepted as converged (> 0)
+  double penalty = 1.0;           ///< initial rho (> 0)
+  double penalty_growth = 10.0;   ///< rho's factor (> 1)
+  double penalty_max = 1e8;       ///< rho's cap (>= penalty)
+  int max_outer = 30;             ///< outer iterations (multiplier updates), 1 <= max_outer <= kMaxOuter
+};
+inline constexpr int kMaxOuter = 1000;
+inline constexpr IntRange kMaxOuterRange{"max_outer", 1, kMaxOuter};
+
 /// The SASC iteration's settings; the defaults are the package's (sasc.Settings reads them).
 struct SascSettings {
   Variant variant = Variant::kStabilized;       ///< SA steps on v, u = v - K xhat ("stabilized"), or on u ("open_loop")
@@ -97,6 +113,8 @@ struct SascSettings {
   /// A state, output, control or control-parameter entry beyond this magnitude counts as
   /// diverged; a costate or gradient entry beyond its square. > 0.
   double explode = 1e10;
+  /// The state bounds' augmented Lagrangian (unused without finite state bounds).
+  ConstraintSettings constraints;
   /// Polled once per iteration; when it returns true the solve stops with kInterrupted.
   InterruptCheck interrupt;
 };
@@ -115,6 +133,8 @@ struct IlqrSettings {
   int line_search_steps = 20;  ///< step lengths 1, 1/2, ..., 2^-(steps-1); 1 <= steps <= kMaxLineSearchSteps
   /// DDP: second derivatives of f in the backward pass (analytic, Euler integrator only).
   bool second_order = false;
+  /// The state bounds' augmented Lagrangian (unused without finite state bounds).
+  ConstraintSettings constraints;
   /// Polled once per iteration; when it returns true the solve stops with kInterrupted.
   InterruptCheck interrupt;
 };
@@ -140,6 +160,7 @@ struct MonteCarloSettings {
 
 /// The one check of each settings struct (not of the callbacks): throws std::invalid_argument
 /// naming the field, by its Python Settings name first where that differs.
+void validate(const ConstraintSettings& s);
 void validate(const SascSettings& s);
 void validate(const IlqrSettings& s);
 void validate(const MonteCarloSettings& s);

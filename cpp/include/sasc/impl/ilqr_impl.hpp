@@ -7,6 +7,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "sasc/divergence.hpp"
 #include "sasc/ilqr.hpp"
 #include "sasc/lqr.hpp"
 #include "sasc/validate.hpp"
@@ -19,6 +20,7 @@ IlqrSolver<Model>::IlqrSolver(const SascProblem<Model>& problem, const IlqrSetti
   validate_problem(problem_);
   const Model& model = problem_.model;
   const int nx = model.nx(), nu = model.nu();
+  problem_.bounds.resize(nx, nu);
   validate(settings_);
   if (settings_.second_order && !model_has_curvature(model))
     throw std::invalid_argument("second_order: the second-order (DDP) pass needs the model's second derivatives, which the " +
@@ -57,6 +59,15 @@ IlqrSolver<Model>::IlqrSolver(const SascProblem<Model>& problem, const IlqrSetti
   Kfb_new_.assign(N, MatUX::Zero(nu, nx));
   u_ = u_new_ = kff_ = Eigen::VectorXd::Zero(Eigen::Index(N) * nu);
   history_.reserve(settings_.max_iter + 1);
+  message_.reserve(kMessageCapacity);
+}
+
+template <class Model>
+void IlqrSolver<Model>::set_initial_state(const State& x0bar) {
+  require_shape("x0", x0bar, problem_.model.nx(), 1);
+  require_finite("x0", x0bar);
+  problem_.x0bar = x0bar;
+  problem_.bounds.validate(problem_.model.nx(), problem_.model.nu(), problem_.x0bar);
 }
 
 template <class Model>
@@ -293,9 +304,9 @@ SascStatus IlqrSolver<Model>::solve(const Eigen::VectorXd* u_init) {
     if (completed) history_.push_back(cost_);  // J after this iteration
   }
   if (status_ == SascStatus::kConverged)
-    message_ = "converged in " + std::to_string(iterations_) + " iterations";
+    write_message(message_, "converged in %d iterations", iterations_);
   else if (status_ == SascStatus::kMaxIterations)
-    message_ = "stopped at max_iter = " + std::to_string(settings_.max_iter);
+    write_message(message_, "stopped at max_iter = %d", settings_.max_iter);
   elapsed_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return status_;
 }

@@ -21,6 +21,7 @@ void validate_problem(const SascProblem<Model>& problem) {
     require_covariance("R", problem.R, nu, true);
   require_covariance("Q", problem.Q, nx, false);
   if (!problem.S_from_dare) require_covariance("S", problem.S, nx, false);
+  problem.bounds.validate(nx, nu, problem.x0bar);
 }
 
 }  // namespace sasc

@@ -80,6 +80,7 @@ SascSolver<Model>::SascSolver(const SascProblem<Model>& problem, const SascSetti
       cost_(problem.cost()) {
   const Model& model = problem_.model;
   const int nx = model.nx(), nu = model.nu(), ny = model.ny();
+  problem_.bounds.resize(nx, nu);
   if (problem_.S_from_dare) problem_.S = lqr_.P;
   require_covariance("S", problem_.S, nx, false);
   cost_ = problem_.cost();
@@ -99,6 +100,7 @@ SascSolver<Model>::SascSolver(const SascProblem<Model>& problem, const SascSetti
   adam_s_ = Eigen::VectorXd::Zero(n);
   anderson_.resize(n, settings_.anderson_depth);
   history_.reserve(settings_.max_iter);
+  message_.reserve(kMessageCapacity);
 }
 
 template <class Model>
@@ -261,10 +263,26 @@ std::string SascSolver<Model>::check(const SascPass<Model>& pass, double lim) co
 }
 
 template <class Model>
-SascStatus SascSolver<Model>::solve() {
+void SascSolver<Model>::set_initial_mean(const State& x0bar) {
+  require_shape("x0", x0bar, problem_.model.nx(), 1);
+  require_finite("x0", x0bar);
+  problem_.x0bar = x0bar;
+  problem_.bounds.validate(problem_.model.nx(), problem_.model.nu(), problem_.x0bar);
+}
+
+template <class Model>
+SascStatus SascSolver<Model>::solve(const Eigen::VectorXd* v_init) {
   const auto t0 = std::chrono::steady_clock::now();
   const int N = problem_.N, nu = problem_.model.nu();
-  v_ = v0_;
+  if (v_init) {
+    if (v_init->size() != v0_.size())
+      throw std::invalid_argument("v_init must have shape (" + std::to_string(N) +
+                                  (nu == 1 ? ",)" : ", " + std::to_string(nu) + ")") + ", got " +
+                                  std::to_string(v_init->size()) + " entries");
+    require_finite("v_init", *v_init);
+  }
+  const Eigen::VectorXd& v_start = v_init ? *v_init : v0_;
+  v_ = v_start;
   adam_m_.setZero();
   adam_s_.setZero();
   anderson_.reset();
@@ -273,8 +291,8 @@ SascStatus SascSolver<Model>::solve() {
   Rng rng(settings_.seed);
   set_noise(settings_.noise == NoiseMode::kNone, &rng);
   // xhat(k)^(0) = x0bar, v^(0) = u_eq; both buffers, so that no earlier solve shows through.
-  passes_[0].reset(problem_.x0bar, v0_);
-  passes_[1].reset(problem_.x0bar, v0_);
+  passes_[0].reset(problem_.x0bar, v_start);
+  passes_[1].reset(problem_.x0bar, v_start);
   status_ = SascStatus::kMaxIterations;
   message_.clear();
   iterations_ = 0;
@@ -332,12 +350,14 @@ SascStatus SascSolver<Model>::solve() {
       break;
     }
   }
-  if (status_ == SascStatus::kMaxIterations)
-    message_ = settings_.noise == NoiseMode::kFresh
-                   ? "ran " + std::to_string(iterations_) + " iterations on fresh noise (no fixed point to converge to)"
-                   : "stopped at max_iter = " + std::to_string(settings_.max_iter) + " before the tolerance eps was met";
-  else if (status_ == SascStatus::kConverged)
-    message_ = "converged in " + std::to_string(iterations_) + " iterations";
+  if (status_ == SascStatus::kMaxIterations) {
+    if (settings_.noise == NoiseMode::kFresh)
+      write_message(message_, "ran %d iterations on fresh noise (no fixed point to converge to)", iterations_);
+    else
+      write_message(message_, "stopped at max_iter = %d before the tolerance eps was met", settings_.max_iter);
+  } else if (status_ == SascStatus::kConverged) {
+    write_message(message_, "converged in %d iterations", iterations_);
+  }
   // Cost statistics over the second half of the iterations (the SA estimate of eq. 25 in fresh mode),
   // as a running mean and a scaled sum of squares so that costs near the double range do not overflow.
   // No completed iteration (the first one diverged): no cost to average, +inf rather than a zero.
