@@ -1,6 +1,14 @@
 """Our solvers beside the tools a user would otherwise pick, on the paper's noise-free problem, in one run.
 
 Run: .venv/bin/python bench/compare.py [--repeats 7]
+     .venv/bin/python bench/compare.py --nlp [--repeats 7]
+The --nlp mode is the cross-check of the bounded solvers instead: for the paper's problem unbounded,
+with a force limit, a track limit and both (bench/nlp.py's PAPER_CASES, limits that bind), it prints
+the optimal cost of the CasADi + IPOPT reference (bench/nlp.py, needs casadi), of sasc.ilqr and of
+the noise-free sasc.solve, their differences relative to the reference and the median solve times
+(the NLP's without building it; iLQR's and SASC's the C++ solve, IlqrResult/Result.elapsed_s).
+Until sasc.Problem has the bound fields (u_min, u_max, x_min, x_max) only the unbounded row has
+iLQR and SASC.
 Peers are optional (`pip install .[bench]`): CasADi + IPOPT (multiple shooting) and python-control's
 dlqr are used when importable; the numpy iLQR reference below always runs. Every optimiser must reach
 the same cost (checked to 1e-6 relative) before its time is reported. Times are medians of the
@@ -135,10 +143,54 @@ def casadi_ipopt(p: sasc.Problem, x_init: np.ndarray, u_init: np.ndarray):
     return build, solve
 
 
+def nlp_cross_check(repeats: int) -> None:
+    """--nlp: the bounded solvers beside the CasADi + IPOPT reference, case by case."""
+    import dataclasses
+
+    import casadi
+
+    import nlp  # bench/nlp.py, beside this script
+
+    p = sasc.Problem.paper()
+    has_bounds = "u_min" in {f.name for f in dataclasses.fields(sasc.Problem)}
+    print(f"CasADi {casadi.__version__} + IPOPT (multiple shooting, tol 1e-12) on the paper's problem; median of "
+          f"{repeats}; rel = (cost - NLP's) / NLP's; times are the solves (NLP without its build, C++ elapsed_s)")
+    print(f"{'case':<12} {'NLP cost':>16} {'NLP time':>10} {'iLQR cost':>16} {'rel':>9} {'time':>10} "
+          f"{'SASC cost':>16} {'rel':>9} {'time':>10}  note")
+
+    def ms(t):
+        return f"{t * 1e3:.2f} ms"
+
+    for case, bounds in nlp.PAPER_CASES.items():
+        refs = [nlp.solve_nlp(p, **bounds) for _ in range(repeats)]
+        ref = refs[-1]
+        row = f"{case:<12} {ref['cost']:>16.10f} {ms(statistics.median(r['seconds'] for r in refs)):>10}"
+        note = f"IPOPT {ref['status']}, {ref['iterations']} iterations"
+        if bounds and not has_bounds:
+            dashes = f" {'-':>16} {'-':>9} {'-':>10}"
+            print(f"{row}{dashes}{dashes}  {note}; sasc.Problem has no bounds yet")
+            continue
+        problem = p.replace(**bounds) if bounds else p
+        for name, run in (("iLQR", lambda: sasc.ilqr(problem)), ("SASC", lambda: sasc.solve(problem, noise="none"))):
+            results = [run() for _ in range(repeats)]
+            r = results[-1]
+            row += (f" {r.cost:>16.10f} {(r.cost - ref['cost']) / ref['cost']:>9.1e}"
+                    f" {ms(statistics.median(x.elapsed_s for x in results)):>10}")
+            if r.status != "converged":
+                note += f"; {name} {r.status}"
+            note += f"; {name} max|du| {np.abs(np.asarray(r.u) - ref['u']).max():.1e}"
+        print(f"{row}  {note}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--nlp", action="store_true",
+                        help="cross-check the bounded solvers against the CasADi + IPOPT reference (bench/nlp.py)")
     args = parser.parse_args()
+    if args.nlp:
+        nlp_cross_check(args.repeats)
+        return
     p = sasc.Problem.paper()
     reps = args.repeats
     lq = sasc.lqr(p)

@@ -27,6 +27,17 @@ from typing import Any
 
 import numpy as np
 
+_INF = float("inf")
+#: Bounds that bind on the paper's problem (`sasc.Problem.paper()`), for the cross-checks
+#: (tests/python/test_nlp_reference.py, bench/compare.py --nlp). The unbounded optimum's largest
+#: force is 12.85 N and its cart goes back to -1.142 m (from x0's -1 m) before it comes to the
+#: origin: the limits are about half that force and a track ending 0.1 m behind the start
+#: (symmetric, +-1.1 m; the far end does not bind).
+PAPER_FORCE = {"u_min": -6.0, "u_max": 6.0}
+PAPER_TRACK = {"x_min": np.array([-_INF, -_INF, -1.1, -_INF]), "x_max": np.array([_INF, _INF, 1.1, _INF])}
+PAPER_CASES = {"unbounded": {}, "force": PAPER_FORCE, "track": PAPER_TRACK,
+               "force+track": {**PAPER_FORCE, **PAPER_TRACK}}
+
 #: IPOPT's options: tight tolerances (the optimum is a reference for others to be checked against),
 #: exact Hessian (CasADi's default, stated), quiet.
 IPOPT_OPTIONS = {

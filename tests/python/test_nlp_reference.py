@@ -21,13 +21,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "bench"))
 import nlp  # noqa: E402  (bench/nlp.py)
 
 INF = np.inf
-#: The bounds that bind on the paper's problem. The unbounded optimum's largest force is 12.85 N and
-#: its cart goes back to -1.142 m (from x0's -1 m) before it comes to the origin; the limits are
-#: about half that force and a track ending 0.1 m behind the start (symmetric, the far end does
-#: not bind).
-FORCE = {"u_min": -6.0, "u_max": 6.0}
-TRACK = {"x_min": np.array([-INF, -INF, -1.1, -INF]), "x_max": np.array([INF, INF, 1.1, INF])}
-CASES = {"unbounded": {}, "force": FORCE, "track": TRACK, "force+track": {**FORCE, **TRACK}}
+FORCE, TRACK, CASES = nlp.PAPER_FORCE, nlp.PAPER_TRACK, nlp.PAPER_CASES  # the bounds that bind, and why: there
 
 
 @pytest.fixture(scope="module")
