@@ -169,7 +169,8 @@ needs_bounds = pytest.mark.skipif(not HAS_BOUNDS, reason="sasc.Problem has no u_
 def control_tolerance(paper, bounds, ref):
     """How far a solver's controls may be from the NLP's, from its stopping rules.
 
-    The bounded solvers accept a state-bound violation up to ConstraintSettings.tol (1e-7): their
+    The bounded solvers accept a state-bound violation up to the constraint tolerance
+    (`Settings.constraint_tol` when it exists, else the core's ConstraintSettings.tol, 1e-7): their
     optimum is the NLP's with the state bound moved by up to that much. The NLP's controls move with
     the bound by s = max_k |du(k)/db| (measured here by moving the bound 1e-5; 180-250 N/m on the
     paper's problem), so that accounts for s * tol, counted ten times for the inner iteration's own
@@ -180,7 +181,8 @@ def control_tolerance(paper, bounds, ref):
         return 1e-6
     moved = {**bounds, "x_min": bounds["x_min"] - 1e-5 * np.isfinite(bounds["x_min"])}
     s = np.abs(nlp.solve_nlp(paper, **moved)["u"] - ref["u"]).max() / 1e-5
-    return 1e-6 + 10 * s * sasc._core.ConstraintSettings().tol
+    tol = getattr(paper.settings, "constraint_tol", sasc._core.ConstraintSettings().tol)
+    return 1e-6 + 10 * s * tol
 
 
 @needs_bounds
