@@ -175,6 +175,20 @@ void bind_plant(py::module_& m, const std::string& suffix) {
       py::arg("u_max") = py::none(), py::arg("x_min") = py::none(), py::arg("x_max") = py::none());
 
   m.def(
+      "validate_bounds",
+      [](const Model& model, const py::object& x0, const py::object& u_min, const py::object& u_max,
+         const py::object& x_min, const py::object& x_max) {
+        SascProblem<Model> p{model};
+        p.x0bar = read_vector<State>(x0, "x0", model.nx());
+        read_bounds(p, u_min, u_max, x_min, x_max);
+        p.bounds.validate(model.nx(), model.nu(), p.x0bar);
+      },
+      py::kw_only(), py::arg("model"), py::arg("x0"), py::arg("u_min") = py::none(), py::arg("u_max") = py::none(),
+      py::arg("x_min") = py::none(), py::arg("x_max") = py::none(),
+      "The core's check of a problem's bounds (Bounds::validate): sizes, no NaN, min < max, x0 within the state "
+      "bounds; ValueError naming the bound.");
+
+  m.def(
       "equilibrium_lqr",
       [](const Model& model, const py::object& Q, const py::object& R) {
         const int nx = model.nx(), nu = model.nu();

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -26,14 +27,17 @@ class MethodRow:
     status : str
         The solver's status ("converged", "max_iterations", "diverged").
     solve_s : float
-        Wall time of the solve from Python [s].
+        Wall time of the solve from Python [s] (MPC: none ahead of time, 0; its time per control
+        step is `step_us`).
+    step_us : float or None
+        MPC only: the mean wall time of one control step, the re-solve, in the SA-in-loop runs [us].
     noise_free_cost : float
         Cost of the policy on the noise-free plant (eq. 33; +inf if it blows up).
     mc : MonteCarloResult
         The policy with the SA estimator in the loop.
     mc_ekf : MonteCarloResult
         The same episodes (same noise) with the EKF in the loop.
-    policy : Policy
+    policy : Policy or MpcPolicy
     """
 
     name: str
@@ -42,7 +46,8 @@ class MethodRow:
     noise_free_cost: float
     mc: MonteCarloResult
     mc_ekf: MonteCarloResult
-    policy: Policy
+    policy: Any
+    step_us: float | None = None
 
 
 @dataclass(frozen=True)
@@ -51,11 +56,13 @@ class Comparison:
     episodes: int
     random_x0: bool
     seed: int
+    tau: float = 0.05
+    bounds: str = "none"
 
     def table(self) -> str:
         head = ("Method", "Status", "Noise-free cost", "Expected cost, SA in loop [95% CI]", "Fall", "Non-finite",
                 "Expected cost, EKF in loop [95% CI]", "Fall", "Non-finite", "Est. RMSE SA", "Est. RMSE EKF",
-                "Solve time (s)")
+                "State-bound viol. (max)", "Solve time (s)", "Per step (us)")
         lines = []
         for r in self.rows:
             def ci(mc: MonteCarloResult) -> str:
@@ -70,17 +77,23 @@ class Comparison:
                 ok = mc.est_rmse[mc.finite]
                 return f"{np.median(ok):.2e}" if ok.size else "-"
 
+            violation = max(float(np.max(r.mc.state_violation, initial=0.0)),
+                            float(np.max(r.mc_ekf.state_violation, initial=0.0)))
             lines.append((r.name, r.status, f"{r.noise_free_cost:.4f}" if math.isfinite(r.noise_free_cost) else "inf",
                           ci(r.mc), f"{r.mc.fall_rate:.3f}", f"{r.mc.nonfinite_rate:.3f}", ci(r.mc_ekf),
                           f"{r.mc_ekf.fall_rate:.3f}", f"{r.mc_ekf.nonfinite_rate:.3f}", rmse(r.mc), rmse(r.mc_ekf),
-                          f"{r.solve_s:.4f}"))
+                          f"{violation:.3g}", f"{r.solve_s:.4f}" if r.step_us is None else "-",
+                          "-" if r.step_us is None else f"{r.step_us:.1f}"))
         widths = [max(len(str(x[i])) for x in (head, *lines)) for i in range(len(head))]
         fmt = "  ".join("{:<%d}" % w for w in widths)
         out = [fmt.format(*head), fmt.format(*("-" * w for w in widths))] + [fmt.format(*x) for x in lines]
         out.append(f"{self.episodes} episodes per method, seed {self.seed}, x(0) "
                    f"{'~ N(x0_bar, M0)' if self.random_x0 else '= x0_bar'}; fall: |theta| > "
                    f"{self.rows[0].mc.fall_limit:.3f} rad; est. RMSE: median over episodes of the RMS of xhat - x; "
-                   "solve time: wall time of the Python call.")
+                   "solve time: wall time of the Python call; per step: MPC's re-solve per control step, against "
+                   f"tau = {self.tau * 1e6:.0f} us.")
+        out.append(f"bounds: {self.bounds} (the plant saturates at the control bounds: every policy's force is "
+                   "clipped to them); state-bound viol.: the largest violation by the true state over all episodes.")
         if any(not (r.mc.finite.all() and r.mc_ekf.finite.all()) for r in self.rows):
             out.append("Expected cost (eq. 25): the mean over all episodes, inf when any episode blew up (non-finite); "
                        "'finite:' is the mean over finite episodes only, E[J | no blow-up], not the expected cost.")
@@ -88,9 +101,12 @@ class Comparison:
 
 
 def compare(problem: Problem, episodes: int = _MC_DEFAULTS.episodes, rng: int = 0, *, threads: int | None = None,
-            random_x0: bool = _MC_DEFAULTS.random_x0, progress: bool | None = None) -> Comparison:
+            random_x0: bool = _MC_DEFAULTS.random_x0, progress: bool | None = None, with_mpc: bool = False,
+            horizon: int = 30) -> Comparison:
     """Solve `problem` with SASC (stabilized, open loop as it ends), LQR and iLQR, and evaluate each
-    policy by Monte Carlo with the SA estimator and with the EKF in the loop (same noise draws)."""
+    policy by Monte Carlo with the SA estimator and with the EKF in the loop (same noise draws).
+    `with_mpc` adds receding-horizon control with SASC and with DDP inside (`sasc.mpc`, horizon
+    `horizon`), evaluated on the same episodes. The plant saturates at the problem's control bounds."""
     methods = []
     t = time.perf_counter()
     stab = solve(problem.replace(variant="stabilized"), rng=rng)
@@ -105,12 +121,41 @@ def compare(problem: Problem, episodes: int = _MC_DEFAULTS.episodes, rng: int = 
     t = time.perf_counter()
     nominal = ilqr(problem)
     methods.append((nominal.policy(), nominal.status, time.perf_counter() - t))
+    if with_mpc:
+        from .mpc import mpc
+
+        for solver in ("sasc", "ddp"):
+            methods.append((mpc(problem, horizon=horizon, solver=solver), "-", 0.0))
     rows = []
     for policy, status, seconds in methods:
         clean = monte_carlo(problem, policy, 1, rng, threads=1, noise=False, progress=False)
         common = dict(threads=threads, random_x0=random_x0, progress=progress)
+        mc = monte_carlo(problem, policy, episodes, rng, estimator="sa", **common)
+        step_us = None
+        if not isinstance(policy, Policy):  # an MpcPolicy
+            step_us = 1e6 * mc.mpc_seconds / max(mc.mpc_solves, 1)
+            status = "fallbacks: " + (f"{mc.mpc_fallbacks / max(mc.mpc_solves, 1):.1%}" if mc.mpc_fallbacks else "0")
         rows.append(MethodRow(name=policy.name, status=status, solve_s=seconds, noise_free_cost=clean.mean,
-                              mc=monte_carlo(problem, policy, episodes, rng, estimator="sa", **common),
-                              mc_ekf=monte_carlo(problem, policy, episodes, rng, estimator="ekf", **common),
-                              policy=policy))
-    return Comparison(rows=rows, episodes=episodes, random_x0=random_x0, seed=int(rng))
+                              mc=mc, mc_ekf=monte_carlo(problem, policy, episodes, rng, estimator="ekf", **common),
+                              policy=policy, step_us=step_us))
+    from .result import describe_bounds
+
+    bounds = describe_bounds(problem.plant().name, *problem.bounds.values())
+    return Comparison(rows=rows, episodes=episodes, random_x0=random_x0, seed=int(rng), tau=problem.sampling_time,
+                      bounds=bounds)
+
+
+def scenarios(problem: Problem | None = None) -> dict[str, tuple[Problem, bool]]:
+    """The three settings of the MPC comparison (README), each a (problem, random_x0) pair:
+    "paper": the problem as it is; "force_limit": with |u| <= FORCE_LIMIT, where the LQR law
+    saturates from x0; "noisy": ten times the process noise Q_w with x(0) drawn from N(x0_bar, M0)."""
+    base = Problem.paper() if problem is None else problem
+    return {"paper": (base, False),
+            "force_limit": (base.replace(u_min=-FORCE_LIMIT, u_max=FORCE_LIMIT), False),
+            "noisy": (base.replace(Q_w=10.0 * base.Q_w), True)}
+
+
+#: The force limit [N] of the "force_limit" scenario, the one of the cross-checks against IPOPT
+#: (bench/nlp.py): about half the unbounded optimum's largest force (12.85 N), where the LQR law
+#: saturates too.
+FORCE_LIMIT = 6.0

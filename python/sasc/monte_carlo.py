@@ -7,7 +7,7 @@ import math
 import sys
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -16,6 +16,9 @@ from ._rng import seed_from
 from .policy import Policy
 from .problem import Problem, _as_int, _as_real, _check_bool
 from .solvers import _noise_mode
+
+if TYPE_CHECKING:
+    from .mpc import MpcPolicy
 
 #: The estimators in the loop, as the core names them (those of `Settings.estimator`).
 ESTIMATORS = tuple(_core.STATE_ESTIMATORS)
@@ -83,6 +86,14 @@ class MonteCarloResult:
     fall_limit : float
     estimator : str
     elapsed_s : float
+    state_violation : (episodes,) array
+        Per episode, the largest violation of the problem's state bounds by the true state (zeros
+        without state bounds). The control bounds are never violated: the plant saturates at them.
+    mpc_solves, mpc_iterations, mpc_fallbacks : int
+        MPC only (zeros otherwise): the re-solves, the inner solvers' iterations summed, and the
+        steps whose re-solve failed and fell back to the clipped LQR law.
+    mpc_seconds : float
+        MPC only: the workers' wall time inside the re-solves, summed [s].
 
     Every statistic is a number or +inf (the lower end of an interval may be -inf), never NaN,
     even when the costs are finite but too large to add up in double precision.
@@ -109,6 +120,15 @@ class MonteCarloResult:
     fall_limit: float
     estimator: str
     elapsed_s: float
+    state_violation: np.ndarray | None = None
+    mpc_solves: int = 0
+    mpc_iterations: int = 0
+    mpc_fallbacks: int = 0
+    mpc_seconds: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.state_violation is None:
+            object.__setattr__(self, "state_violation", np.zeros(self.cost.shape[0]))
 
 
 def _statistics(costs: np.ndarray) -> tuple[float, float, tuple[float, float]]:
@@ -142,8 +162,10 @@ def _progress(total: int, enabled: bool | None) -> Any:
     return tqdm(total=total, unit="episode", unit_scale=True, leave=False)
 
 
-def _as_policy(policy: Any) -> Policy:
-    if isinstance(policy, Policy):
+def _as_policy(policy: Any) -> "Policy | MpcPolicy":
+    from .mpc import MpcPolicy
+
+    if isinstance(policy, (Policy, MpcPolicy)):
         return policy
     make = getattr(policy, "policy", None)
     if callable(make):
@@ -165,8 +187,10 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = _DEFAULTS.episode
     ----------
     problem : Problem
         Plant, noise, x0_bar, N and the cost (Q, R, S).
-    policy : Policy, or anything with a .policy() method
-        A `Policy`, or a `Result`, `IlqrResult` or `Lqr`, whose `.policy()` is used.
+    policy : Policy, MpcPolicy, or anything with a .policy() method
+        A `Policy`, or a `Result`, `IlqrResult` or `Lqr`, whose `.policy()` is used, or a
+        receding-horizon controller from `sasc.mpc` (re-solved in the core at every step of every
+        episode, from the estimate of the estimator in the loop, for `problem`'s cost and bounds).
     episodes : int
         1 <= episodes <= MAX_EPISODES (1e8). The core keeps 18 bytes per episode and Python another
         18, plus about 80 bytes per time step for each of 2 * threads + 1 partial sums and 40 per
@@ -208,7 +232,7 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = _DEFAULTS.episode
     if not isinstance(problem, Problem):
         raise TypeError(f"problem must be a sasc.Problem, got {type(problem).__name__}")
     policy = _as_policy(policy)
-    if policy.N != problem.N:
+    if isinstance(policy, Policy) and policy.N != problem.N:
         raise ValueError(f"policy has N = {policy.N} steps but the problem has N = {problem.N}")
     settings = _core_settings(episodes, threads=threads, estimator=estimator, random_x0=random_x0, noise=noise,
                               fall_limit=fall_limit)
@@ -222,10 +246,12 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = _DEFAULTS.episode
     update = None if bar is None else (lambda done: bar.update(done - bar.n))
     t0 = time.perf_counter()
     try:
-        out = _core.monte_carlo(
-            model=plant, G=problem.G, Q_w=problem.Q_w, R_eta=problem.R_eta, M0=problem.M0, x0=problem.x0,
-            N=problem.N, Q=problem.Q, R=problem.R, S=S, u_ff=policy.u_ff, K=policy.K, x_ref=policy.x_ref,
-            settings=settings, progress=update)
+        common = dict(model=plant, G=problem.G, Q_w=problem.Q_w, R_eta=problem.R_eta, M0=problem.M0, x0=problem.x0,
+                      N=problem.N, Q=problem.Q, R=problem.R, S=S, settings=settings, progress=update, **problem.bounds)
+        if not isinstance(policy, Policy):  # an MpcPolicy (_as_policy)
+            out = _core.monte_carlo_mpc(mpc=policy.to_core(problem), **common)
+        else:
+            out = _core.monte_carlo(u_ff=policy.u_ff, K=policy.K, x_ref=policy.x_ref, **common)
         if bar is not None:
             bar.update(episodes - bar.n)
     finally:
@@ -248,4 +274,5 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = _DEFAULTS.episode
         mean_finite=mean_f, std_finite=std_f, ci95_finite=ci_f, fall_rate=float(out["fell"].mean()),
         nonfinite_rate=(episodes - n_finite) / episodes, x_mean=x_mean, x_std=np.sqrt(x_var), u_mean=u_mean,
         u_std=np.sqrt(u_var), episodes=episodes, threads=settings.threads, fall_limit=settings.fall_limit,
-        estimator=settings.estimator, elapsed_s=elapsed)
+        estimator=settings.estimator, elapsed_s=elapsed, state_violation=out["state_violation"],
+        **{k: out[k] for k in ("mpc_solves", "mpc_iterations", "mpc_fallbacks", "mpc_seconds") if k in out})

@@ -14,6 +14,7 @@ from .labels import axis_label, control_labels, output_labels, state_labels
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
+    from .monte_carlo import MonteCarloResult
     from .problem import Problem
     from .result import Result
 
@@ -36,6 +37,15 @@ def _figure(rows: int, cols: int, title: str) -> "Figure":
 def _grid(n: int) -> tuple[int, int]:
     """Rows and columns for n panels: one column up to 2, two columns beyond."""
     return (n, 1) if n <= 2 else ((n + 1) // 2, 2)
+
+
+def _draw_bounds(ax, lo: np.ndarray | None, hi: np.ndarray | None, i: int) -> None:
+    """The finite bounds of entry i as dashed red lines (labelled once per panel)."""
+    label = "bound"
+    for b in (lo, hi):
+        if b is not None and np.isfinite(b[i]):
+            ax.axhline(float(b[i]), color="tab:red", ls="--", lw=1.0, label=label)
+            label = None
 
 
 def figure_output(result: "Result") -> "Figure":
@@ -71,6 +81,7 @@ def figure_states(result: "Result") -> "Figure":
     for i, ax in enumerate(axes[:nx]):
         ax.plot(t, result.x_true[:, i], "-", color="0.5", lw=2.5, alpha=0.6, label="original state x")
         ax.plot(t, result.x_hat[:, i], "-", lw=1.2, label="final state estimate x_hat")
+        _draw_bounds(ax, result.x_min, result.x_max, i)
         ax.set_ylabel(names[i])
         ax.grid(alpha=0.3)
         if i >= nx - cols:
@@ -79,17 +90,20 @@ def figure_states(result: "Result") -> "Figure":
     return fig
 
 
-def _panels(result: "Result", title: str, panels: list[tuple[np.ndarray, str, str]]) -> "Figure":
+def _panels(result: "Result", title: str, panels: list[tuple[np.ndarray, str, str]],
+            bounds: tuple[np.ndarray | None, np.ndarray | None] = (None, None)) -> "Figure":
     """One panel per (values (N,) or (N, nu): one line per input, legend, y label), each a step plot
-    over k * tau (no legend box when the legend is empty)."""
+    over k * tau (no legend box when the legend is empty); `bounds` (lo, hi), one entry per panel,
+    drawn where finite."""
     fig = _figure(len(panels), 1, title)
     axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0])
-    for ax, (values, legend, label) in zip(axes, panels):
+    for i, (ax, (values, legend, label)) in enumerate(zip(axes, panels)):
         ax.step(result.t[:-1], values, where="post", lw=1.5, label=legend)
         ax.axhline(0.0, color="0.6", lw=0.8)
+        _draw_bounds(ax, bounds[0], bounds[1], i)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-        if legend:
+        if legend or ax.get_legend_handles_labels()[1]:
             ax.legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time k * tau [s]")
     return fig
@@ -101,7 +115,8 @@ def figure_control(result: "Result") -> "Figure":
     labels = control_labels(result.model, u.shape[1])
     unit = lambda lab: f" [{lab[1]}]" if lab[1] else ""  # noqa: E731
     return _panels(result, FIGURES["fig4_control.png"],
-                   [(u[:, j], "", f"u{'' if u.shape[1] == 1 else j + 1}{unit(lab)}") for j, lab in enumerate(labels)])
+                   [(u[:, j], "", f"u{'' if u.shape[1] == 1 else j + 1}{unit(lab)}") for j, lab in enumerate(labels)],
+                   bounds=(result.u_min, result.u_max))
 
 
 #: The unit of a derivative of the cost J (dimensionless, the paper's "units") by a force [N].
@@ -236,6 +251,41 @@ def figure_mean_trajectories(comparison, tau: float) -> "Figure":
         axes[0].legend(fontsize=8)
     for ax in axes:
         ax.grid(alpha=0.3)
+    return fig
+
+
+def figure_closed_loop(episodes: "dict[str, MonteCarloResult]", tau: float, model: str = "cartpole", *,
+                       bounds: "dict[str, np.ndarray | None] | None" = None) -> "Figure":
+    """One closed-loop episode per controller ({name: the MonteCarloResult of a one-episode run}):
+    every state and the applied control over time, with the finite bounds dashed."""
+    first = next(iter(episodes.values()))
+    nx = first.x_mean.shape[1]
+    u0 = first.u_mean.reshape(len(first.u_mean), -1)
+    nu = u0.shape[1]
+    names = [axis_label(lab) for lab in state_labels(model, nx)] + [axis_label(lab) for lab in control_labels(model, nu)]
+    rows, cols = _grid(nx + nu)
+    fig = _figure(rows, cols, "One closed-loop episode (the real system, the estimator in the loop)")
+    axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, squeeze=False).ravel())
+    for ax in axes[nx + nu:]:
+        ax.set_visible(False)
+    b = bounds or {}
+    for name, mc in episodes.items():
+        t = np.arange(mc.x_mean.shape[0]) * tau
+        u = mc.u_mean.reshape(len(mc.u_mean), -1)
+        for i in range(nx):
+            axes[i].plot(t, mc.x_mean[:, i], lw=1.3, label=name)
+        for j in range(nu):
+            axes[nx + j].step(t[:-1], u[:, j], where="post", lw=1.3, label=name)
+    for i in range(nx):
+        _draw_bounds(axes[i], b.get("x_min"), b.get("x_max"), i)
+    for j in range(nu):
+        _draw_bounds(axes[nx + j], b.get("u_min"), b.get("u_max"), j)
+    for ax, name in zip(axes, names):
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+    for ax in axes[max(0, nx + nu - cols):nx + nu]:
+        ax.set_xlabel("time k * tau [s]")
+    axes[0].legend(fontsize=8)
     return fig
 
 

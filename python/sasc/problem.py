@@ -272,6 +272,13 @@ class Settings:
         step and the step taken count).
     max_iter : int
         Iteration cap, 1 <= max_iter <= $max_iterations (default $max_iter).
+    constraint_tol, penalty, penalty_growth, penalty_max, max_outer
+        The state bounds' augmented Lagrangian (used by `solve` and `ilqr` only when the problem
+        has a finite x_min or x_max; control bounds are met exactly, by projection): the largest
+        state-bound violation accepted as converged (default $constraint_tol), the initial penalty
+        rho (default $penalty), its growth factor when the violation did not shrink fourfold
+        (default $penalty_growth), its cap (default $penalty_max) and the number of outer
+        iterations, multiplier updates (1 <= max_outer <= $max_outer_limit, default $max_outer).
     """
 
     variant: str = _DEFAULTS.variant
@@ -288,15 +295,21 @@ class Settings:
     max_iter: int = _DEFAULTS.max_iter
     estimator: str = _DEFAULTS.estimator
     initial_estimate: str = _DEFAULTS.initial_estimate
+    constraint_tol: float = _DEFAULTS.constraints.tol
+    penalty: float = _DEFAULTS.constraints.penalty
+    penalty_growth: float = _DEFAULTS.constraints.penalty_growth
+    penalty_max: float = _DEFAULTS.constraints.penalty_max
+    max_outer: int = _DEFAULTS.constraints.max_outer
 
     def __post_init__(self) -> None:
         # The types here (the core cannot tell a bool from an int, nor say which Python type it got);
         # the values in the core, whose messages these are.
         for name, choices in _SETTINGS_CHOICES.items():
             _check_choice(name, getattr(self, name), choices)
-        for name in ("a1", "a2", "spall_A", "spall_alpha", "eps"):
+        for name in ("a1", "a2", "spall_A", "spall_alpha", "eps", "constraint_tol", "penalty", "penalty_growth",
+                     "penalty_max"):
             object.__setattr__(self, name, _as_real(name, getattr(self, name)))
-        for name in ("anderson_depth", "max_iter"):
+        for name in ("anderson_depth", "max_iter", "max_outer"):
             object.__setattr__(self, name, _as_int(name, getattr(self, name)))
         _core.validate(self.to_core())
 
@@ -317,7 +330,18 @@ class Settings:
         core.anderson_depth = self.anderson_depth
         core.eps = self.eps
         core.max_iter = self.max_iter
+        core.constraints = self.constraints_to_core()
         return core
+
+    def constraints_to_core(self) -> _core.ConstraintSettings:
+        """The augmented Lagrangian's settings as the core's struct (SASC's and iLQR's)."""
+        c = _core.ConstraintSettings()
+        c.tol = self.constraint_tol
+        c.penalty = self.penalty
+        c.penalty_growth = self.penalty_growth
+        c.penalty_max = self.penalty_max
+        c.max_outer = self.max_outer
+        return c
 
 
 #: The choice fields of `Settings` and their choices.
@@ -335,7 +359,7 @@ if Settings.__doc__:  # None under python -OO
         variants=", ".join(map(_doc_value, VARIANTS)), step_rules=", ".join(map(_doc_value, STEP_RULES)),
         gains=", ".join(map(_doc_value, GAINS)), estimators=", ".join(map(_doc_value, ESTIMATORS)),
         initial_estimates=", ".join(map(_doc_value, INITIAL_ESTIMATES)), max_anderson_depth=MAX_ANDERSON_DEPTH,
-        max_iterations=MAX_ITERATIONS)
+        max_iterations=MAX_ITERATIONS, max_outer_limit=int(_core.MAX_OUTER))
 
 
 #: The model classes a Problem takes: the built-in plants and the run-time-sized model (Python and
@@ -348,6 +372,30 @@ _CARTPOLE_FIELDS = ("M", "m", "l", "g", "tau", "integrator")
 
 #: The Problem fields that are arrays (vectors or matrices), by name.
 ARRAY_FIELDS = ("x0", "M0", "G", "Q_w", "R_eta", "Q", "S")
+#: The bounds: on the applied control (nu,) and on the state (nx,); +-inf entries are none.
+BOUND_FIELDS = ("u_min", "u_max", "x_min", "x_max")
+
+
+def _check_bound(name: str, value: Any, n: int) -> np.ndarray:
+    """A bound as an (n,) float array: a number applies to every entry; +-inf is allowed (no bound),
+    NaN, bools and non-numbers are refused naming `name`."""
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        raise TypeError(f"{name} must be a number or an array of {n} numbers, got {type(value).__name__}")
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a number or an array of {n} numbers ({exc})") from None
+    if arr.dtype.kind not in "fiu" or arr.dtype.kind == "b":
+        raise TypeError(f"{name} must be real numbers, got dtype {arr.dtype}")
+    arr = arr.astype(float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must be a number or have shape ({n},), got shape {arr.shape}")
+    if np.any(np.isnan(arr)):
+        raise ValueError(f"{name} must not contain NaN (use -inf or inf for no bound), found NaN at index "
+                         f"{int(np.flatnonzero(np.isnan(arr))[0])}")
+    return arr
 
 
 def _array_shapes(nx: int, ny: int) -> dict[str, tuple[int, ...]]:
@@ -423,6 +471,15 @@ class Problem:
         The cart-pole's: the paper's Euler step (eqs. 15-18) or RK4.
     settings : Settings
         How the SASC iteration is run.
+    u_min, u_max : float or (nu,) array or None
+        Bounds on the applied control, u_min <= u(k) <= u_max (an actuator that saturates): a
+        number for every input, or one entry per input; -inf / inf (or None, the default) is no
+        bound. `solve` and `ilqr` honour them exactly (projected steps, box-constrained DDP) and
+        the Monte Carlo plant saturates at them.
+    x_min, x_max : (nx,) array or None
+        Bounds on the state, x_min <= x(k) <= x_max for k = 1..N (the cart's track): -inf / inf
+        entries are no bound; x0 must lie within them. Honoured by an augmented Lagrangian
+        (`Settings.constraint_tol`, ...); every result reports its largest violation.
     """
 
     M: float = 0.6
@@ -442,6 +499,10 @@ class Problem:
     integrator: str = "euler"
     settings: Settings = field(default_factory=Settings)
     model: Any = None
+    u_min: Any = None
+    u_max: Any = None
+    x_min: np.ndarray | None = None
+    x_max: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen dataclass)
@@ -495,6 +556,11 @@ class Problem:
             _core.require_covariance("S", self.S, nx, False)
         if not isinstance(self.settings, Settings):
             raise TypeError(f"settings must be a sasc.Settings, got {type(self.settings).__name__}")
+        for name, n in (("u_min", nu), ("u_max", nu), ("x_min", nx), ("x_max", nx)):
+            if getattr(self, name) is not None:
+                set_(name, _check_bound(name, getattr(self, name), n))
+        if any(b is not None for b in self.bounds.values()):
+            _core.validate_bounds(model=plant, x0=self.x0, **self.bounds)  # the core's check: min < max, x0 inside
 
     def _set_control_weight(self, nu: int) -> None:
         R = self.R
@@ -558,6 +624,16 @@ class Problem:
         """
         return cls(model=_core.DoublePendulumCart(), N=300, x0=np.array([-0.5, 0.05, -0.05, 0.0, 0.0, 0.0]),
                    Q=np.diag([100.0, 10.0, 10.0, 1.0, 1.0, 1.0]), R=0.1)
+
+    @property
+    def bounds(self) -> dict[str, np.ndarray | None]:
+        """u_min, u_max, x_min, x_max by name (None: no bound), as the solvers take them."""
+        return {name: getattr(self, name) for name in BOUND_FIELDS}
+
+    @property
+    def has_bounds(self) -> bool:
+        """True when some bound is finite."""
+        return any(b is not None and bool(np.any(np.isfinite(b))) for b in self.bounds.values())
 
     def plant(self) -> Any:
         """The model: `model`, or the C++ cart-pole with this problem's parameters when it is None."""

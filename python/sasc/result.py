@@ -136,6 +136,12 @@ class Result:
     x_eq : (nx,) array
         The model's equilibrium, about which the cost and the feedback K are taken (zeros for the
         built-in models).
+    control_violation, state_violation : float
+        The largest violation of the control bounds by u and of the state bounds by x_bar (the
+        state sweep the cost is evaluated on); 0 within them and without bounds. With bounds,
+        "converged" means stationary for the bounded problem and every bound met to tolerance.
+    u_min, u_max, x_min, x_max : arrays or None
+        The problem's bounds ((nu,), (nx,); +-inf entries are none), for the figures.
     """
 
     x_true: np.ndarray
@@ -170,6 +176,12 @@ class Result:
     initial_estimate: str
     model: str = "cartpole"
     x_eq: np.ndarray | None = None
+    control_violation: float = 0.0
+    state_violation: float = 0.0
+    u_min: np.ndarray | None = None
+    u_max: np.ndarray | None = None
+    x_min: np.ndarray | None = None
+    x_max: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.x_eq is None:
@@ -179,6 +191,16 @@ class Result:
     def converged(self) -> bool:
         """True when the tolerance was met: the only status whose numbers are a solution."""
         return self.status == "converged"
+
+    @property
+    def has_bounds(self) -> bool:
+        """True when the problem had a finite bound."""
+        return any(b is not None and bool(np.any(np.isfinite(b))) for b in
+                   (self.u_min, self.u_max, self.x_min, self.x_max))
+
+    def bounds_text(self) -> str:
+        """The finite bounds in words, e.g. "|u| <= 5, x_cart in [-1.2, inf]"."""
+        return describe_bounds(self.model, self.u_min, self.u_max, self.x_min, self.x_max)
 
     @property
     def t(self) -> np.ndarray:
@@ -214,6 +236,9 @@ class Result:
         fmt = "  ".join("{:<%d}" % w for w in widths)
         lines = [fmt.format(*head), fmt.format(*("-" * w for w in widths))] + [fmt.format(*r) for r in rows]
         lines.append(f"noise: {self.noise}, seed {self.seed}; {self.message}.")
+        if self.has_bounds:
+            lines.append(f"bounds: {self.bounds_text()}; largest violation: control {self.control_violation:.3e}, "
+                         f"state (x_bar) {self.state_violation:.3e}")
         lines.append("MSE (y): y_hat against the measured output; MSE (h(x)): against the noise-free output; "
                      "RMSE (x): x_hat against the true state.")
         if not diverged:
@@ -231,7 +256,7 @@ class Result:
     def summary(self) -> dict[str, Any]:
         """The scalar fields, JSON-ready."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                if not isinstance(getattr(self, f.name), (np.ndarray, History))}
+                if not isinstance(getattr(self, f.name), (np.ndarray, History)) and f.name not in _BOUND_ARRAYS}
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write every array and scalar to one .npz file, atomically."""
@@ -269,7 +294,30 @@ class Result:
         return _result_from_npz(raw, path)
 
 
-_SUMMARY_REALS = ("cost", "mse", "mse_true", "est_rmse_total", "cost_mean", "cost_std", "elapsed_s", "tau")
+def describe_bounds(model: str, u_min: Any, u_max: Any, x_min: Any, x_max: Any) -> str:
+    """The finite bounds of a problem in words, with the model's labels ("F in [-5, 5], x in [-1.2, inf]")."""
+    from .labels import control_labels, state_labels
+
+    parts = []
+    for lo, hi, labels in ((u_min, u_max, None), (x_min, x_max, "states")):
+        if lo is None and hi is None:
+            continue
+        n = len(lo if lo is not None else hi)
+        lo = np.full(n, -np.inf) if lo is None else np.asarray(lo)
+        hi = np.full(n, np.inf) if hi is None else np.asarray(hi)
+        names = state_labels(model, n) if labels else control_labels(model, n)
+        for i, (name, _unit) in enumerate(names):
+            if np.isfinite(lo[i]) or np.isfinite(hi[i]):
+                parts.append(f"{name} in [{lo[i]:g}, {hi[i]:g}]")
+    return ", ".join(parts) if parts else "none"
+
+
+_SUMMARY_REALS = ("cost", "mse", "mse_true", "est_rmse_total", "cost_mean", "cost_std", "elapsed_s", "tau",
+                  "control_violation", "state_violation")
+#: The bounds: arrays saved only when set, whose entries may be +-inf (no bound).
+_BOUND_ARRAYS = {"u_min": "nu", "u_max": "nu", "x_min": "nx", "x_max": "nx"}
+#: Summary keys of files saved before the bounds existed: those runs had none.
+_SUMMARY_BEFORE_BOUNDS = {"control_violation": 0.0, "state_violation": 0.0}
 #: +inf in a diverged run that has no finite iterate (its first iteration diverged); finite otherwise.
 _DIVERGED_MAY_BE_INF = ("cost", "mse", "mse_true", "est_rmse_total", "cost_mean", "cost_std")
 _SUMMARY_CHOICES = {"status": ("converged", "max_iterations", "diverged"), "variant": VARIANTS,
@@ -320,10 +368,11 @@ def _check_keys(path: str, what: str, found: set[str], expected: set[str], optio
 
 def _check_summary(path: str, fields: dict[str, Any]) -> dict[str, Any]:
     expected = {f.name for f in dataclasses.fields(Result)
-                if f.name not in _ARRAY_SHAPES and f.name not in ("history", "est_rmse")}
+                if f.name not in _ARRAY_SHAPES and f.name not in ("history", "est_rmse") and f.name not in _BOUND_ARRAYS}
     new_keys = {"est_rmse_total", *_SUMMARY_BEFORE_EST}
-    _check_keys(path, "summary key(s)", set(fields), expected, optional=new_keys | {"model"})
-    fields = {"model": "cartpole", **fields}  # files written before other models existed: the cart-pole's
+    _check_keys(path, "summary key(s)", set(fields), expected, optional=new_keys | {"model", *_SUMMARY_BEFORE_BOUNDS})
+    # files written before other models existed: the cart-pole's; before the bounds: none
+    fields = {"model": "cartpole", **_SUMMARY_BEFORE_BOUNDS, **fields}
     if not isinstance(fields["model"], str) or not fields["model"]:
         raise ValueError(f"{path}: model must be a model's name (a non-empty string), got {fields['model']!r:.80}")
     present = new_keys & set(fields)
@@ -343,7 +392,8 @@ def _check_summary(path: str, fields: dict[str, Any]) -> dict[str, Any]:
             raise ValueError(f"{path}: {name} must be finite, got {v}")
         if name == "tau" and not v > 0:
             raise ValueError(f"{path}: tau must be > 0, got {v}")
-        if name in ("mse", "mse_true", "est_rmse_total", "cost_std", "elapsed_s") and not v >= 0:
+        if name in ("mse", "mse_true", "est_rmse_total", "cost_std", "elapsed_s", "control_violation",
+                    "state_violation") and not v >= 0:
             raise ValueError(f"{path}: {name} must be >= 0, got {v}")
     for name, lo, hi in (("iterations", 0, None), ("seed", 0, 2**64)):
         v = fields[name]
@@ -379,7 +429,8 @@ def _result_from_npz(raw: bytes, path: str) -> Result:
     # Files written before `mixing` existed lack it: no mixing recorded means plain steps. Files
     # written before `y_bar` existed lack it: it is h(x_bar), eq. (39), taken from x_bar below.
     _check_keys(path, "array(s)", set(arrays) | ({"summary"} if fields is not None else set()),
-                set(_ARRAY_SHAPES) | history_keys | {"summary", "est_rmse"}, optional=_OPTIONAL_ARRAYS)
+                set(_ARRAY_SHAPES) | history_keys | {"summary", "est_rmse"} | set(_BOUND_ARRAYS),
+                optional=_OPTIONAL_ARRAYS | set(_BOUND_ARRAYS))
     before_est = "estimator" not in fields  # saved before est_rmse existed (or incomplete: refused below)
     fields = _check_summary(path, fields)
     if before_est == ("est_rmse" in arrays):
@@ -452,6 +503,17 @@ def _result_from_npz(raw: bytes, path: str) -> Result:
             raise ValueError(f"{path}: {key} must be finite")
     history = History(**{f.name: arrays[f"history_{f.name}"] for f in dataclasses.fields(History)})
     fields["est_rmse"] = _check_est_rmse(path, arrays, fields, no_iterate=history.cost.size == 0)
+    for name, cols in _BOUND_ARRAYS.items():
+        if name not in arrays:
+            continue
+        a = arrays[name]
+        check_float(name, a)
+        want = (nx,) if cols == "nx" else (max(nu, 1),)
+        if a.shape != want:
+            raise ValueError(f"{path}: {name} must have shape {want}, got {a.shape}")
+        if np.any(np.isnan(a)):
+            raise ValueError(f"{path}: {name} must not contain NaN (+-inf is no bound)")
+        fields[name] = a
     return Result(history=history, **{k: arrays[k] for k in _ARRAY_SHAPES}, **fields)
 
 

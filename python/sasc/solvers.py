@@ -45,11 +45,11 @@ def _sasc_solver(problem: Problem, *, noise: str, random_x0: bool, seed: int) ->
     settings.seed = seed
     return _core.SascSolver(model=problem.plant(), G=problem.G, Q_w=problem.Q_w, R_eta=problem.R_eta,
                             M0=problem.M0, x0=problem.x0, N=problem.N, Q=problem.Q, R=problem.R, S=problem.S,
-                            settings=settings)
+                            settings=settings, **problem.bounds)
 
 
 def solve(problem: Problem, rng: int | np.random.Generator = 0, *, noise: bool | str = _SASC_DEFAULTS.noise,
-          random_x0: bool = _SASC_DEFAULTS.random_x0, **settings: Any) -> Result:
+          random_x0: bool = _SASC_DEFAULTS.random_x0, v_init: np.ndarray | None = None, **settings: Any) -> Result:
     """Run the SASC algorithm (paper section 3.4) on `problem`.
 
     Parameters
@@ -65,6 +65,9 @@ def solve(problem: Problem, rng: int | np.random.Generator = 0, *, noise: bool |
         False / "none": noise-free plant; the estimator keeps its weights M0, R_eta.
     random_x0 : bool
         Draw the real x(0) from N(x0_bar, M0) (eq. 24) instead of taking the mean.
+    v_init : (N,) or (N, nu) array, optional
+        Start the iteration from these control parameters (a warm start, e.g. an earlier
+        result's `v`) instead of v = u_eq.
     **settings
         Overrides of `problem.settings` by name: variant, step_rule, a2, eps, max_iter, ...
 
@@ -91,7 +94,7 @@ def solve(problem: Problem, rng: int | np.random.Generator = 0, *, noise: bool |
     mode = _noise_mode(noise)
     seed = seed_from(rng)
     solver = _sasc_solver(problem, noise=mode, random_x0=_check_bool("random_x0", random_x0), seed=seed)
-    solver.solve()
+    solver.solve(v_init)
     plant = problem.plant()
     return Result(
         x_true=solver.x_true, x_hat=solver.x_hat, x_bar=solver.x_bar, y=solver.y, y_hat=solver.y_hat,
@@ -101,7 +104,8 @@ def solve(problem: Problem, rng: int | np.random.Generator = 0, *, noise: bool |
         est_rmse_total=solver.est_rmse_total, cost_mean=solver.cost_mean,
         cost_std=solver.cost_std, iterations=solver.iterations, elapsed_s=solver.elapsed_s, status=solver.status,
         message=solver.message, variant=s.variant, step_rule=s.step_rule, noise=mode, seed=seed, tau=problem.sampling_time,
-        estimator=s.estimator, initial_estimate=s.initial_estimate, model=plant.name, x_eq=np.asarray(plant.x_eq))
+        estimator=s.estimator, initial_estimate=s.initial_estimate, model=plant.name, x_eq=np.asarray(plant.x_eq),
+        control_violation=solver.control_violation, state_violation=solver.state_violation, **problem.bounds)
 
 
 def cost_and_gradient(problem: Problem, v: np.ndarray) -> tuple[float, np.ndarray]:
@@ -232,7 +236,11 @@ class IlqrResult:
     elapsed_s : float
     status, message : str
         Every array is finite and no number is NaN whatever the status; only the cost of a run
-        without an iterate is +inf.
+        without an iterate is +inf. With bounds, "converged" also means every bound is met to
+        the tolerance (control bounds exactly, state bounds to `Settings.constraint_tol`).
+    control_violation, state_violation : float
+        The largest violation of the control bounds by u and of the state bounds by x (0 within
+        them, and without bounds).
     """
 
     x: np.ndarray
@@ -244,6 +252,8 @@ class IlqrResult:
     elapsed_s: float
     status: str
     message: str
+    control_violation: float = 0.0
+    state_violation: float = 0.0
 
     @property
     def converged(self) -> bool:
@@ -269,15 +279,19 @@ def ilqr(problem: Problem, u_init: np.ndarray | None = None, *, max_iter: int = 
     last accepted iterate and its cost), or the initial rollout overflowed (then x, u, K are
     zeros, cost is +inf and cost_history is empty); the message says which.
     max_iter must be in [1, MAX_ITERATIONS] and tol > 0.
+    The problem's bounds are honoured: control bounds by box-constrained DDP, state bounds by an
+    augmented Lagrangian with the problem's settings (constraint_tol, penalty, ...).
     """
     problem = _check_problem(problem)
     settings = _core.IlqrSettings()  # the other fields at the core's defaults; IlqrSolver checks them all
     settings.max_iter = _as_int("max_iter", max_iter)
     settings.tol = _as_real("tol", tol)
     settings.second_order = _check_bool("second_order", second_order)
+    settings.constraints = problem.settings.constraints_to_core()
     solver = _core.IlqrSolver(model=problem.plant(), x0=problem.x0, N=problem.N, Q=problem.Q, R=problem.R,
-                              S=problem.S, settings=settings)
+                              S=problem.S, settings=settings, **problem.bounds)
     solver.solve(u_init)
     return IlqrResult(x=solver.x, u=solver.u, K=solver.K, cost=solver.cost,
                       cost_history=np.asarray(solver.cost_history), iterations=solver.iterations,
-                      elapsed_s=solver.elapsed_s, status=solver.status, message=solver.message)
+                      elapsed_s=solver.elapsed_s, status=solver.status, message=solver.message,
+                      control_violation=solver.control_violation, state_violation=solver.state_violation)

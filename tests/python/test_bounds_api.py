@@ -1,0 +1,100 @@
+"""The bounds as problem fields: validation naming the bound, TOML and result files, the command line.
+
+Whether the solvers honour the bounds is checked in tests/cpp/test_bounds_*.cpp (KKT conditions by
+finite differences) and against CasADi + IPOPT in test_nlp_reference.py.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import sasc
+from sasc.cli import main
+
+
+def test_no_bounds_by_default():
+    p = sasc.Problem.paper()
+    assert p.bounds == {"u_min": None, "u_max": None, "x_min": None, "x_max": None}
+    assert not p.has_bounds
+
+
+def test_a_number_bounds_every_input_and_infinite_entries_are_no_bound():
+    p = sasc.Problem.paper().replace(u_max=5.0, u_min=-5, x_min=[-np.inf, -np.inf, -1.5, -np.inf])
+    np.testing.assert_array_equal(p.u_max, [5.0])
+    np.testing.assert_array_equal(p.u_min, [-5.0])
+    assert p.x_min.dtype == float and p.x_min[2] == -1.5 and math.isinf(p.x_min[0])
+    assert p.has_bounds
+    assert not sasc.Problem.paper().replace(u_max=np.inf).has_bounds
+
+
+@pytest.mark.parametrize("changes, match", [
+    (dict(u_min=5.0, u_max=5.0), "u_min < u_max"),
+    (dict(u_min=6.0, u_max=5.0), "u_min < u_max"),
+    (dict(u_max=np.nan), "u_max must not contain NaN"),
+    (dict(x_max=[1.0, 2.0]), r"x_max must be a number or have shape \(4,\)"),
+    (dict(x_min=[-np.inf, -np.inf, -0.5, -np.inf]), "x0: entry 2 .* outside the state bounds"),
+    (dict(u_max=-np.inf), "u_max > -inf"),
+])
+def test_bad_bounds_are_refused_naming_the_bound(changes, match):
+    with pytest.raises(ValueError, match=match):
+        sasc.Problem.paper().replace(**changes)
+
+
+@pytest.mark.parametrize("value", [True, "5", [1 + 2j]])
+def test_bounds_that_are_not_real_numbers_are_refused(value):
+    with pytest.raises(TypeError, match="u_max"):
+        sasc.Problem.paper().replace(u_max=value)
+
+
+def test_bounds_survive_toml_with_infinite_entries(tmp_path):
+    p = sasc.Problem.paper().replace(u_max=4.0, u_min=-4.0, x_max=[np.inf, np.inf, 0.05, np.inf])
+    p.to_toml(tmp_path / "p.toml")
+    text = (tmp_path / "p.toml").read_text()
+    assert "x_max = [inf, inf, 0.05, inf]" in text
+    q = sasc.Problem.from_toml(tmp_path / "p.toml")
+    assert q == p
+    assert q.x_min is None
+
+
+def test_the_double_pendulum_takes_bounds_of_its_own_sizes():
+    p = sasc.Problem.double_pendulum().replace(u_max=20.0, x_min=np.full(6, -np.inf))
+    assert p.u_max.shape == (1,) and p.x_min.shape == (6,)
+    with pytest.raises(ValueError, match=r"shape \(6,\)"):
+        sasc.Problem.double_pendulum().replace(x_max=np.ones(4))
+
+
+def test_a_result_keeps_the_bounds_and_reports_violations(tmp_path):
+    p = sasc.Problem.paper().replace(u_max=50.0, u_min=-50.0, max_iter=3)
+    r = sasc.solve(p)
+    np.testing.assert_array_equal(r.u_max, [50.0])
+    assert r.x_min is None
+    assert r.control_violation >= 0.0 and r.state_violation == 0.0
+    assert "bounds: force in [-50, 50]" in r.table()
+    r.save(tmp_path / "r.npz")
+    back = sasc.Result.load(tmp_path / "r.npz")
+    np.testing.assert_array_equal(back.u_max, [50.0])
+    assert back.x_max is None and back.control_violation == r.control_violation
+
+
+def test_an_unbounded_result_file_has_no_bound_arrays(tmp_path):
+    r = sasc.solve(sasc.Problem.paper(), max_iter=2)
+    r.save(tmp_path / "r.npz")
+    with np.load(tmp_path / "r.npz") as z:
+        assert not {"u_min", "u_max", "x_min", "x_max"} & set(z.files)
+    assert sasc.Result.load(tmp_path / "r.npz").u_min is None
+
+
+def test_the_command_line_takes_bounds(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["run", "--no-figures", "--out", str(out), "--u-max", "30", "--u-min=-30",
+                 "--x-max=inf,inf,0.5,inf"]) in (0, 3)
+    q = sasc.Problem.from_toml(out / "problem.toml")
+    np.testing.assert_array_equal(q.u_max, [30.0])
+    assert q.x_max[2] == 0.5
+    assert "bounds:" in capsys.readouterr().out
+
+
+def test_the_command_line_refuses_a_bad_bound(tmp_path, capsys):
+    assert main(["run", "--no-figures", "--out", str(tmp_path), "--u-max", "-30", "--u-min=30"]) == 2
+    assert "u_min < u_max" in capsys.readouterr().err
