@@ -98,3 +98,15 @@ def test_the_command_line_takes_bounds(tmp_path, capsys):
 def test_the_command_line_refuses_a_bad_bound(tmp_path, capsys):
     assert main(["run", "--no-figures", "--out", str(tmp_path), "--u-max", "-30", "--u-min=30"]) == 2
     assert "u_min < u_max" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("changes, match", [
+    (dict(constraint_tol=0.0), "constraint_tol"),
+    (dict(penalty=-1.0), "penalty"),
+    (dict(penalty_growth=1.0), "penalty_growth .* must be > 1"),
+    (dict(penalty=10.0, penalty_max=1.0), "penalty_max .* must be >= penalty"),
+    (dict(max_outer=0), "max_outer must be >= 1"),
+])
+def test_bad_constraint_settings_are_refused_naming_the_field(changes, match):
+    with pytest.raises(ValueError, match=match):
+        sasc.Settings(**changes)

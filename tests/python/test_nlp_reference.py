@@ -2,12 +2,10 @@
 solvers checked against it.
 
 The reference is independent of the C++ core: its models are written again symbolically and
-differentiated by CasADi, and IPOPT solves the multiple-shooting NLP with tolerances 1e-12. Only
-the tests in the last section need the bounds on `sasc.Problem` (u_min, u_max, x_min, x_max); they
-skip until those fields exist.
+differentiated by CasADi, and IPOPT solves the multiple-shooting NLP with tolerances 1e-12. casadi
+is in the test extra (pyproject.toml), so CI runs all of this; without it the module skips.
 """
 
-import dataclasses
 import pathlib
 import sys
 
@@ -162,15 +160,11 @@ def test_bounds_default_to_the_problems_fields(paper):
 
 # --- sasc's bounded solvers against the reference -------------------------------------------------
 
-HAS_BOUNDS = "u_min" in {f.name for f in dataclasses.fields(sasc.Problem)}
-needs_bounds = pytest.mark.skipif(not HAS_BOUNDS, reason="sasc.Problem has no u_min/u_max/x_min/x_max fields yet")
-
-
 def control_tolerance(paper, bounds, ref):
     """How far a solver's controls may be from the NLP's, from its stopping rules.
 
     The bounded solvers accept a state-bound violation up to the constraint tolerance
-    (`Settings.constraint_tol` when it exists, else the core's ConstraintSettings.tol, 1e-7): their
+    (`Settings.constraint_tol`): their
     optimum is the NLP's with the state bound moved by up to that much. The NLP's controls move with
     the bound by s = max_k |du(k)/db| (measured here by moving the bound 1e-5; 180-250 N/m on the
     paper's problem), so that accounts for s * tol, counted ten times for the inner iteration's own
@@ -181,11 +175,10 @@ def control_tolerance(paper, bounds, ref):
         return 1e-6
     moved = {**bounds, "x_min": bounds["x_min"] - 1e-5 * np.isfinite(bounds["x_min"])}
     s = np.abs(nlp.solve_nlp(paper, **moved)["u"] - ref["u"]).max() / 1e-5
-    tol = getattr(paper.settings, "constraint_tol", sasc._core.ConstraintSettings().tol)
+    tol = paper.settings.constraint_tol
     return 1e-6 + 10 * s * tol
 
 
-@needs_bounds
 @pytest.mark.parametrize("case", CASES)
 def test_ilqr_reaches_the_nlps_optimum(paper, references, case):
     problem = paper.replace(**CASES[case])
@@ -197,7 +190,6 @@ def test_ilqr_reaches_the_nlps_optimum(paper, references, case):
     np.testing.assert_allclose(il.u, ref["u"], rtol=0, atol=control_tolerance(paper, CASES[case], ref))
 
 
-@needs_bounds
 @pytest.mark.parametrize("case", CASES)
 def test_noise_free_sasc_reaches_the_nlps_optimum(paper, references, case):
     problem = paper.replace(**CASES[case])

@@ -25,7 +25,9 @@ SETTINGS_IN_CORE = {
     "gain": ("a2", "schedule"), "estimator_gain": ("a1", "schedule"), "a1": ("a1", "a"), "a2": ("a2", "a"),
     "spall_A": ("a2", "A"), "spall_alpha": ("a2", "alpha"), "anderson_depth": ("anderson_depth",),
     "eps": ("eps",), "max_iter": ("max_iter",), "estimator": ("estimator",),
-    "initial_estimate": ("initial_estimate",),
+    "initial_estimate": ("initial_estimate",), "constraint_tol": ("constraints", "tol"),
+    "penalty": ("constraints", "penalty"), "penalty_growth": ("constraints", "penalty_growth"),
+    "penalty_max": ("constraints", "penalty_max"), "max_outer": ("constraints", "max_outer"),
 }
 
 
@@ -59,7 +61,8 @@ def test_the_default_settings_are_the_default_struct():
 def test_to_core_carries_every_field():
     s = sasc.Settings(variant="open_loop", step_rule="adam", estimator_step="gradient", gain="spall",
                       estimator_gain="spall", a1=0.25, a2=0.125, spall_A=3.0, spall_alpha=0.75, anderson_depth=2,
-                      eps=1e-6, max_iter=77, estimator="ekf", initial_estimate="measured")
+                      eps=1e-6, max_iter=77, estimator="ekf", initial_estimate="measured", constraint_tol=1e-5,
+                      penalty=3.0, penalty_growth=4.0, penalty_max=1e6, max_outer=9)
     core = s.to_core()
     for name, path in SETTINGS_IN_CORE.items():
         assert core_value(core, path) == getattr(s, name), name
