@@ -5,6 +5,44 @@
 /// the control (46), iterated until the state estimate and the control stop moving. The boundary
 /// condition xhat(0) = x0bar of eq. (40) holds by default (InitialEstimate::kPrior); an extended
 /// Kalman filter can take the place of the SA estimator (StateEstimator::kEkf).
+///
+/// Bounds (bounds.hpp). Without finite bounds none of the code below runs and every result is
+/// bit-identical to the unbounded solver's.
+///
+/// Control bounds, u_min <= u(k) <= u_max on the applied control, by projection:
+/// - forward: u(k) = clamp(w(k)), w(k) = v(k) - K (xhat(k) - x_eq). SascPass::at_bound marks the
+///   entries with w at or beyond a bound (+1 upper, -1 lower), within t = eps (1 + ||K||_inf): the
+///   move of w between two passes, K (xhat_new - xhat_old), is below that once the dx test holds.
+/// - backward: at a marked entry the feedback is cut (du/dxhat = 0): the costate (38) runs on
+///   A - B D K with D = diag(unmarked); grad keeps dH/du(k) = 2R (u - u_eq) + B'p(k+1) for every
+///   entry, the multiplier's sign at a marked one.
+/// - step: v(k) <- Pi_k(v(k) - step(k)), Pi_k the projection onto [u_min + K e(k), u_max + K e(k)],
+///   e(k) = xhat(k) - x_eq of the pass just computed, so that w stays within the bounds and leaves
+///   one as soon as its gradient points inward. With nu > 1 and the Newton rule, a projected Newton
+///   step (Bertsekas 1982): entries at a bound whose gradient points outward are held, the others
+///   take the Newton step of the reduced 2R + B'PB. Anderson mixes the projected map's residuals
+///   and its result is projected again. dv (convergence test and history) is the projected step.
+/// - first-order conditions at a fixed point: every unmarked entry has grad = 0; a marked entry at
+///   u_max has grad <= 0, at u_min grad >= 0. Since the unmarked entries' D grad vanish at every k,
+///   the closed-loop costate p = Q xbar + (A - B D K)'p(k+1) - K'D grad(k) obeys the open-loop
+///   recursion p = Q xbar + A'p(k+1): grad(k) is then the open-loop dJ/du(k) (u(j), j != k, held),
+///   and these are the KKT conditions of min J over the box. IterationRecord::grad_norm is the
+///   projected-gradient norm max |u - clamp(u - grad)|.
+///
+/// State bounds, x_min <= xbar(k) <= x_max for k = 1..N on the state sweep, by an augmented
+/// Lagrangian (ConstraintSettings): the inner iteration runs on J + sum psi(c, lambda, rho),
+/// psi = (max(0, lambda + rho c)^2 - lambda^2) / (2 rho), c = xbar - x_max and x_min - xbar, whose
+/// gradient max(0, lambda + rho c) dc/dx joins Q (xbar - x_eq) in the costate (SascPass::
+/// penalty_grad). Each time the inner iteration passes the eps test, the state violation is
+/// measured: <= constraints.tol stops (kConverged); otherwise lambda <- max(0, lambda + rho c),
+/// rho <- min(penalty_growth rho, penalty_max) unless the violation shrank fourfold since the last
+/// update, and the inner iteration goes on (Anderson restarted: the objective changed). After
+/// max_outer updates, or at max_iter, kMaxIterations says which bound is left violated by how
+/// much. iterations() counts every inner iteration. The Newton curvature 2R + B'PB gains the
+/// penalty's Gauss-Newton curvature B'P_pen(k+1)B, P_pen(k) = rho Act(k) + (A - B D K)'P_pen(k+1)
+/// (A - B D K) with Act(k) the active penalty terms (the exact curvature of the penalty in v(k)
+/// with the other v held); without it a step for a large rho is rho-fold too long. pass().cost is
+/// J of eq. (33) without the penalty; kConverged means stationary and every bound within tolerance.
 
 #include <Eigen/Cholesky>
 #include <cmath>
@@ -36,6 +74,8 @@ struct IterationRecord {
   double a1, a2;     ///< gains used
   double mse;        ///< mean squared error of y_hat against the measured y
   int mixing;        ///< Anderson: earlier iterates mixed into the step taken (0: the plain step of eq. 46)
+  int outer = 0;           ///< state bounds: the augmented Lagrangian's outer iteration (1-based; 0 without)
+  double violation = 0.0;  ///< the largest bound violation of the pass (control and state; 0 without bounds)
 };
 
 /// The buffers of one forward/backward pass, sized once. Controls, control parameters and the
@@ -50,6 +90,13 @@ struct SascPass {
   Trajectory<State> Q_xbar;  ///< Q (xbar(k) - x_eq), shared by the cost (42) and the costate (38)
   Eigen::VectorXd v;  ///< the control parameters this pass was computed with
   Eigen::VectorXd u, grad;
+  /// Control bounds: +1 where w = v - K (xhat - x_eq) is at or above u_max, -1 at or below u_min,
+  /// 0 inside (flat like u); the feedback of the marked entries is cut in the costate.
+  Eigen::Matrix<signed char, Eigen::Dynamic, 1> at_bound;
+  /// State bounds: the augmented Lagrangian's gradient in xbar(k), added to the costate (zero at k = 0).
+  Trajectory<State> penalty_grad;
+  /// State bounds, Newton rule: the penalty's curvature P_pen(k) of the Newton step (k = 1..N).
+  Trajectory<MatXX> penalty_curvature;
   /// J of eq. (33) for this pass; +inf for the initial iterate, for which no pass was run.
   double cost = std::numeric_limits<double>::infinity();
   void resize(int N, int nx, int nu, int ny);
@@ -80,6 +127,7 @@ class SascSolver {
   /// diverge completes and adds one record to history(), so history().size() == iterations(),
   /// or iterations() - 1 when the status is kDiverged (kInterrupted: the iterations completed
   /// before the check, == iterations()).
+  /// With bounds: see the file comment (projection; the augmented Lagrangian's outer loop).
   SascStatus solve(const Eigen::VectorXd* v_init = nullptr);
 
   /// Moves the initial mean x0bar (eq. 24) without allocating, for a receding-horizon controller
@@ -90,7 +138,9 @@ class SascSolver {
   /// Noise-free cost J(v) and its costate gradient dJ/dv for a given control parameter sequence
   /// (N nu entries), with the estimator at its fixed point (xhat = x); for checking the sweep
   /// against differences. Throws std::invalid_argument when v has the wrong size, is not finite,
-  /// or the rollout under it overflows (J is then not defined in double precision).
+  /// or the rollout under it overflows (J is then not defined in double precision). With control
+  /// bounds u is clamped and grad is dH/du of the clamped rollout; the state bounds' penalty is
+  /// not included (J alone).
   double cost_and_gradient(const Eigen::VectorXd& v, Eigen::VectorXd& grad);
 
   const SascPass<Model>& pass() const noexcept { return last(); }
@@ -128,9 +178,18 @@ class SascSolver {
  private:
   /// xhat_prev == nullptr: each SA estimate is the exact minimiser of J_sse (used by cost_and_gradient).
   void forward(const Trajectory<State>* xhat_prev, int iter, double a1, SascPass<Model>& out);
-  void backward(SascPass<Model>& out) const;
+  void backward(SascPass<Model>& out);
   /// Writes the step of eq. (46) into step_ (v_ is not changed); returns max_k |step|.
   double control_step(const SascPass<Model>& pass, int iter, double a2);
+  /// Control bounds: replaces step_ by v_ - Pi(v_ - step_), Pi the projection onto the box of `pass`
+  /// (file comment); returns max |step|.
+  double project_step(const SascPass<Model>& pass);
+  /// Control bounds: u = clamp(w) for entry j, with `flag` set as SascPass::at_bound.
+  double clamp_control(double w, int j, signed char& flag) const noexcept;
+  /// State bounds: the violation of pass.x_bar, and in the out-arguments where the worst is.
+  double worst_state_violation(const SascPass<Model>& pass, int& k, int& i, bool& upper) const noexcept;
+  /// State bounds: lambda <- max(0, lambda + rho c) at pass.x_bar.
+  void update_multipliers(const SascPass<Model>& pass) noexcept;
   bool anderson_active() const noexcept;
   static double measured_mse(const SascPass<Model>& pass) noexcept;
   /// Empty when every entry is finite and within `limit`, otherwise what went wrong.
@@ -158,6 +217,14 @@ class SascSolver {
   Eigen::VectorXd v_, step_, adam_m_, adam_s_;
   AndersonAccelerator anderson_;
   std::vector<IterationRecord> history_;
+  bool control_bounded_ = false, state_bounded_ = false;
+  bool penalty_on_ = false;   ///< the augmented Lagrangian's terms are in the pass (solve() with state bounds)
+  double active_tol_ = 0.0;   ///< t of the file comment
+  Trajectory<State> lambda_upper_, lambda_lower_;  ///< multipliers of xbar <= x_max and x_min <= xbar, k = 0..N
+  double rho_ = 1.0;
+  int outer_ = 0;
+  MatUX K_cut_;    ///< D K: the feedback of the unmarked entries (nu > 1)
+  Control shift_;  ///< K (xhat(k) - x_eq), workspace of the projection
   int iterations_ = 0;
   double elapsed_s_ = 0.0;
   double cost_mean_ = std::numeric_limits<double>::infinity(), cost_std_ = std::numeric_limits<double>::infinity();

@@ -29,6 +29,9 @@ void SascPass<Model>::resize(int N, int nx, int nu, int ny) {
   v = Eigen::VectorXd::Zero(Eigen::Index(N) * nu);
   u = Eigen::VectorXd::Zero(Eigen::Index(N) * nu);
   grad = Eigen::VectorXd::Zero(Eigen::Index(N) * nu);
+  at_bound = Eigen::Matrix<signed char, Eigen::Dynamic, 1>::Zero(Eigen::Index(N) * nu);
+  penalty_grad.assign(N + 1, State::Zero(nx));
+  penalty_curvature.assign(N + 1, MatXX::Zero(nx, nx));
   cost = std::numeric_limits<double>::infinity();
 }
 
@@ -44,6 +47,9 @@ void SascPass<Model>::reset(const State& x0bar, const Eigen::VectorXd& v0) {
   v = v0;
   u = v0;
   grad.setZero();
+  at_bound.setZero();
+  for (auto& g : penalty_grad) g.setZero();
+  for (auto& c : penalty_curvature) c.setZero();
   cost = std::numeric_limits<double>::infinity();  // no pass was run: there is no cost to report
 }
 
@@ -101,6 +107,20 @@ SascSolver<Model>::SascSolver(const SascProblem<Model>& problem, const SascSetti
   anderson_.resize(n, settings_.anderson_depth);
   history_.reserve(settings_.max_iter);
   message_.reserve(kMessageCapacity);
+  control_bounded_ = problem_.bounds.has_control_bounds();
+  state_bounded_ = problem_.bounds.has_state_bounds();
+  active_tol_ = settings_.eps * (1.0 + (nu > 0 && nx > 0 ? K_.cwiseAbs().rowwise().sum().maxCoeff() : 0.0));
+  lambda_upper_.assign(N + 1, State::Zero(nx));
+  lambda_lower_.assign(N + 1, State::Zero(nx));
+  K_cut_ = K_;
+  shift_ = Control::Zero(nu);
+}
+
+template <class Model>
+double SascSolver<Model>::clamp_control(double w, int j, signed char& flag) const noexcept {
+  const double lo = problem_.bounds.u_min(j), hi = problem_.bounds.u_max(j);
+  flag = w >= hi - active_tol_ ? 1 : (w <= lo + active_tol_ ? -1 : 0);
+  return std::min(std::max(w, lo), hi);
 }
 
 template <class Model>
@@ -142,14 +162,24 @@ void SascSolver<Model>::forward(const Trajectory<State>* xhat_prev, int iter, do
     }
     out.y_hat[k] = model.output(out.x_hat[k]);  // eq. (32)
     out.Q_xbar[k].noalias() = Q * (prediction - x_eq);
+    if (penalty_on_ && k > 0) {
+      // d psi / d xbar = max(0, lambda + rho c) dc/dx for c = xbar - x_max (+1) and x_min - xbar (-1).
+      const Bounds<Model>& b = problem_.bounds;
+      for (int i = 0; i < model.nx(); ++i)
+        out.penalty_grad[k](i) = std::max(0.0, lambda_upper_[k](i) + rho_ * (prediction(i) - b.x_max(i))) -
+                                 std::max(0.0, lambda_lower_[k](i) + rho_ * (b.x_min(i) - prediction(i)));
+    }
     if (k == N) break;
     // u = v - K (xhat - x_eq); v starts at u_eq, so the equilibrium force needs no term of its own.
     if constexpr (Model::kNu == 1) {
       u(0) = v_(k) - K_.row(0).dot(out.x_hat[k] - x_eq);
+      if (control_bounded_) u(0) = clamp_control(u(0), 0, out.at_bound(k));
       out.u(k) = u(0);
     } else {
       u = v_.segment(Eigen::Index(k) * nu, nu);
       u.noalias() -= K_ * (out.x_hat[k] - x_eq);
+      if (control_bounded_)
+        for (int j = 0; j < nu; ++j) u(j) = clamp_control(u(j), j, out.at_bound(Eigen::Index(k) * nu + j));
       out.u.segment(Eigen::Index(k) * nu, nu) = u;
     }
     // The plant (eq. 21) and the prediction with its Jacobians (eq. 37) share u: one paired evaluation.
@@ -161,10 +191,11 @@ void SascSolver<Model>::forward(const Trajectory<State>* xhat_prev, int iter, do
 }
 
 template <class Model>
-void SascSolver<Model>::backward(SascPass<Model>& out) const {
+void SascSolver<Model>::backward(SascPass<Model>& out) {
   const int N = problem_.N, nu = problem_.model.nu();
   const Control& u_eq = cost_.u_eq;
   out.p[N].noalias() = problem_.S * (out.x_bar[N] - cost_.x_eq);  // eq. (40)
+  if (penalty_on_) out.p[N] += out.penalty_grad[N];
   using RowMajorXX = Eigen::Matrix<double, Model::kNx, Model::kNx, Eigen::RowMajor>;
   if constexpr (Model::kNu == 1) {
     const double r2 = R2_(0, 0);
@@ -173,6 +204,13 @@ void SascSolver<Model>::backward(SascPass<Model>& out) const {
       const double du = out.u(k) - u_eq(0);
       // Stationary condition (45); with u = v - K xhat the same expression is dJ/dv.
       out.grad(k) = r2 * du + out.B[k].col(0).dot(out.p[k + 1]);
+      if (control_bounded_ && out.at_bound(k) != 0) {
+        // At a bound u does not follow xhat: the costate (38) of the open loop.
+        out.p[k] = out.Q_xbar[k];
+        out.p[k].noalias() += out.A[k].transpose() * out.p[k + 1];
+        if (penalty_on_) out.p[k] += out.penalty_grad[k];
+        continue;
+      }
       // Costate (38) on the closed loop: Q xbar + (A - BK)' p(k+1), with dL/dx gaining -2R u K'.
       // Equal to Q xbar + A' p(k+1) - grad(k) K', but with only one product on the chain from
       // p(k+1) to p(k); A - BK does not depend on p and overlaps with the previous step.
@@ -182,14 +220,56 @@ void SascSolver<Model>::backward(SascPass<Model>& out) const {
       const RowMajorXX A_cl = out.A[k] - out.B[k] * K_;
       out.p[k] = out.Q_xbar[k] - (r2 * du) * Kt;
       out.p[k].noalias() += A_cl.transpose() * out.p[k + 1];
+      if (penalty_on_) out.p[k] += out.penalty_grad[k];
     }
   } else {
     for (int k = N - 1; k >= 0; --k) {
       const Control r2du = R2_ * (out.u.segment(Eigen::Index(k) * nu, nu) - u_eq);
       out.grad.segment(Eigen::Index(k) * nu, nu) = r2du + out.B[k].transpose() * out.p[k + 1];  // eq. (45)
-      const RowMajorXX A_cl = out.A[k] - out.B[k] * K_;
-      out.p[k] = out.Q_xbar[k] - K_.transpose() * r2du;  // eq. (38) on the closed loop
+      if (control_bounded_) {
+        // The feedback of the entries at a bound is cut: D K.
+        for (int j = 0; j < nu; ++j) {
+          if (out.at_bound(Eigen::Index(k) * nu + j) != 0)
+            K_cut_.row(j).setZero();
+          else
+            K_cut_.row(j) = K_.row(j);
+        }
+      }
+      const MatUX& K = control_bounded_ ? K_cut_ : K_;
+      const RowMajorXX A_cl = out.A[k] - out.B[k] * K;
+      out.p[k] = out.Q_xbar[k] - K.transpose() * r2du;  // eq. (38) on the closed loop
       out.p[k].noalias() += A_cl.transpose() * out.p[k + 1];
+      if (penalty_on_) out.p[k] += out.penalty_grad[k];
+    }
+  }
+  if ((penalty_on_ || control_bounded_) && settings_.step_rule == StepRule::kNewton) {
+    // The Gauss-Newton curvature of J (and the penalty) in v(k) (file comment): Q (+ rho on the
+    // active terms) carried back through the closed loop with the marked entries' feedback cut.
+    const Bounds<Model>& b = problem_.bounds;
+    const int nx = problem_.model.nx();
+    for (int k = N; k >= 1; --k) {
+      MatXX& C = out.penalty_curvature[k];
+      if (k == N) {
+        C = problem_.S;
+      } else {
+        if (control_bounded_)
+          for (int j = 0; j < nu; ++j) {
+            if (out.at_bound(Eigen::Index(k) * nu + j) != 0)
+              K_cut_.row(j).setZero();
+            else
+              K_cut_.row(j) = K_.row(j);
+          }
+        const MatUX& K = control_bounded_ ? K_cut_ : K_;
+        const MatXX A_cl = out.A[k] - out.B[k] * K;
+        C = problem_.Q;
+        C.noalias() += K.transpose() * R2_ * K;
+        C.noalias() += A_cl.transpose() * out.penalty_curvature[k + 1] * A_cl;
+      }
+      for (int i = 0; i < nx && penalty_on_; ++i) {
+        const double xi = out.x_bar[k](i);
+        if (lambda_upper_[k](i) + rho_ * (xi - b.x_max(i)) > 0.0 || lambda_lower_[k](i) + rho_ * (b.x_min(i) - xi) > 0.0)
+          C(i, i) += rho_;
+      }
     }
   }
 }
@@ -204,7 +284,9 @@ double SascSolver<Model>::control_step(const SascPass<Model>& pass, int iter, do
       const double g = pass.grad(k);
       double d = g;
       if (settings_.step_rule == StepRule::kNewton) {
-        d = g / (R2_(0, 0) + pass.B[k].col(0).dot(P * pass.B[k].col(0)));
+        const MatXX& Pk = penalty_on_ || control_bounded_ ? pass.penalty_curvature[k + 1] : P;
+        const double h = R2_(0, 0) + pass.B[k].col(0).dot(Pk * pass.B[k].col(0));
+        d = g / h;
       } else if (settings_.step_rule == StepRule::kAdam) {
         d = adam_direction(g, adam_m_(k), adam_s_(k), iter + 1, settings_.adam);
       }
@@ -216,7 +298,21 @@ double SascSolver<Model>::control_step(const SascPass<Model>& pass, int iter, do
       if (settings_.step_rule == StepRule::kNewton) {
         // The curvature of the cost-to-go in u(k): 2R + B'PB, a small positive definite matrix.
         MatUU H = R2_;
-        H.noalias() += pass.B[k].transpose() * P * pass.B[k];
+        const MatXX& Pk = penalty_on_ || control_bounded_ ? pass.penalty_curvature[k + 1] : P;
+        H.noalias() += pass.B[k].transpose() * Pk * pass.B[k];
+        if (control_bounded_) {
+          // Projected Newton (Bertsekas 1982): an entry at a bound whose gradient points outward is
+          // held (zero step); the others take the Newton step of the reduced curvature.
+          for (int j = 0; j < nu; ++j) {
+            const signed char at = pass.at_bound(o + j);
+            if ((at > 0 && d(j) < 0.0) || (at < 0 && d(j) > 0.0)) {
+              H.row(j).setZero();
+              H.col(j).setZero();
+              H(j, j) = 1.0;
+              d(j) = 0.0;
+            }
+          }
+        }
         d = H.ldlt().solve(d);
       } else if (settings_.step_rule == StepRule::kAdam) {
         for (int j = 0; j < nu; ++j)
@@ -227,6 +323,58 @@ double SascSolver<Model>::control_step(const SascPass<Model>& pass, int iter, do
     }
   }
   return dv;
+}
+
+template <class Model>
+double SascSolver<Model>::project_step(const SascPass<Model>& pass) {
+  const int nu = problem_.model.nu();
+  const Bounds<Model>& b = problem_.bounds;
+  double dv = 0.0;
+  for (int k = 0; k < problem_.N; ++k) {
+    shift_.noalias() = K_ * (pass.x_hat[k] - cost_.x_eq);
+    for (int j = 0; j < nu; ++j) {
+      const Eigen::Index o = Eigen::Index(k) * nu + j;
+      // Only a step that leaves the box is changed, so that bounds never reached change no bit.
+      const double lo = b.u_min(j) + shift_(j), hi = b.u_max(j) + shift_(j), next = v_(o) - step_(o);
+      // Beyond the box already and pushed further out: held (u stays at the bound); otherwise
+      // onto the box, at once (no dead zone when the gradient turns inward).
+      if (next > hi) step_(o) = v_(o) > hi && next >= v_(o) ? 0.0 : v_(o) - hi;
+      if (next < lo) step_(o) = v_(o) < lo && next <= v_(o) ? 0.0 : v_(o) - lo;
+      dv = std::max(dv, std::abs(step_(o)));
+    }
+  }
+  return dv;
+}
+
+template <class Model>
+double SascSolver<Model>::worst_state_violation(const SascPass<Model>& pass, int& k_worst, int& i_worst,
+                                                bool& upper) const noexcept {
+  const Bounds<Model>& b = problem_.bounds;
+  double worst = 0.0;
+  k_worst = i_worst = 0;
+  upper = true;
+  for (int k = 1; k <= problem_.N; ++k)
+    for (int i = 0; i < problem_.model.nx(); ++i) {
+      const double above = pass.x_bar[k](i) - b.x_max(i), below = b.x_min(i) - pass.x_bar[k](i);
+      if (above > worst || below > worst) {
+        upper = above > below;
+        worst = std::max(above, below);
+        k_worst = k;
+        i_worst = i;
+      }
+    }
+  return worst;
+}
+
+template <class Model>
+void SascSolver<Model>::update_multipliers(const SascPass<Model>& pass) noexcept {
+  const Bounds<Model>& b = problem_.bounds;
+  for (int k = 1; k <= problem_.N; ++k)
+    for (int i = 0; i < problem_.model.nx(); ++i) {
+      const double xi = pass.x_bar[k](i);
+      lambda_upper_[k](i) = std::max(0.0, lambda_upper_[k](i) + rho_ * (xi - b.x_max(i)));
+      lambda_lower_[k](i) = std::max(0.0, lambda_lower_[k](i) + rho_ * (b.x_min(i) - xi));
+    }
 }
 
 template <class Model>
@@ -296,6 +444,15 @@ SascStatus SascSolver<Model>::solve(const Eigen::VectorXd* v_init) {
   status_ = SascStatus::kMaxIterations;
   message_.clear();
   iterations_ = 0;
+  penalty_on_ = state_bounded_;
+  if (state_bounded_) {
+    for (auto& l : lambda_upper_) l.setZero();
+    for (auto& l : lambda_lower_) l.setZero();
+    rho_ = settings_.constraints.penalty;
+    outer_ = 1;
+  }
+  double last_update_violation = std::numeric_limits<double>::infinity();
+  bool outer_exhausted = false;
   const char* no_iterate = "; no finite iterate to report: the result is the initial iterate (x_hat = x0, u = u_eq, the rest zeros) and the cost is inf";
   for (int i = 0; i < settings_.max_iter; ++i) {
     if (settings_.interrupt && settings_.interrupt()) {
@@ -317,12 +474,29 @@ SascStatus SascSolver<Model>::solve(const Eigen::VectorXd* v_init) {
     double dx = 0.0;
     for (int k = 0; k <= N; ++k) dx = std::max(dx, (work().x_hat[k] - last().x_hat[k]).cwiseAbs().maxCoeff());
     const double du = i == 0 ? std::numeric_limits<double>::infinity() : (work().u - last().u).cwiseAbs().maxCoeff();
-    const double grad_norm = work().grad.cwiseAbs().maxCoeff();
+    double grad_norm = 0.0;
+    if (control_bounded_) {
+      // The projected gradient: zero exactly at a point satisfying the first-order conditions.
+      const Bounds<Model>& b = problem_.bounds;
+      for (Eigen::Index o = 0; o < work().u.size(); ++o) {
+        const int j = int(o % nu);
+        const double u = work().u(o), g = work().grad(o), next = u - g;
+        grad_norm = std::max(grad_norm, next > b.u_max(j)   ? std::abs(u - b.u_max(j))
+                                        : next < b.u_min(j) ? std::abs(u - b.u_min(j))
+                                                            : std::abs(g));
+      }
+    } else {
+      grad_norm = work().grad.cwiseAbs().maxCoeff();
+    }
     // dv: the larger of the plain step (46) and the step taken, so that a short accelerated step
-    // alone never counts as convergence.
+    // alone never counts as convergence. With control bounds both are the projected steps.
     double dv = control_step(work(), i, a2);
+    if (control_bounded_) dv = project_step(work());
     anderson_.clear_used();
-    if (anderson_active()) dv = std::max(dv, anderson_.mix(v_, step_));
+    if (anderson_active()) {
+      const double mixed = anderson_.mix(v_, step_);
+      dv = std::max(dv, control_bounded_ ? project_step(work()) : mixed);
+    }
     // The step must leave v finite and within `explode`; otherwise this pass is not accepted.
     const auto v_problem = [&] {
       return first_divergence(
@@ -335,6 +509,7 @@ SascStatus SascSolver<Model>::solve(const Eigen::VectorXd* v_init) {
       // An extrapolation too far: forget the history and take the plain step instead.
       anderson_.restart();
       dv = control_step(work(), i, a2);
+      if (control_bounded_) dv = project_step(work());
       bad_v = v_problem();
     }
     if (!bad_v.empty()) {
@@ -345,16 +520,52 @@ SascStatus SascSolver<Model>::solve(const Eigen::VectorXd* v_init) {
     v_ -= step_;  // eq. (46)
     last_ = 1 - last_;
     history_.push_back(IterationRecord{last().cost, grad_norm, dx, du, dv, a1, a2, measured_mse(last()), anderson_.used()});
+    if (control_bounded_ || state_bounded_) {
+      history_.back().outer = state_bounded_ ? outer_ : 0;
+      history_.back().violation = std::max(control_violation(), state_violation());
+    }
     if (settings_.noise != NoiseMode::kFresh && dx < settings_.eps && du < settings_.eps && dv < settings_.eps) {
-      status_ = SascStatus::kConverged;
-      break;
+      if (!state_bounded_) {
+        status_ = SascStatus::kConverged;
+        break;
+      }
+      // The augmented Lagrangian's outer step: stop when the state bounds hold, else update.
+      int kw, iw;
+      bool upper;
+      const double violation = worst_state_violation(last(), kw, iw, upper);
+      if (violation <= settings_.constraints.tol) {
+        status_ = SascStatus::kConverged;
+        break;
+      }
+      if (outer_ >= settings_.constraints.max_outer) {
+        outer_exhausted = true;
+        break;
+      }
+      update_multipliers(last());
+      if (violation > 0.25 * last_update_violation)
+        rho_ = std::min(settings_.constraints.penalty_growth * rho_, settings_.constraints.penalty_max);
+      last_update_violation = violation;
+      ++outer_;
+      anderson_.reset();  // the objective changed: earlier iterates are of another map
     }
   }
-  if (status_ == SascStatus::kMaxIterations) {
+  int kw = 0, iw = 0;
+  bool upper = true;
+  const double state_left = state_bounded_ && !history_.empty() ? worst_state_violation(last(), kw, iw, upper) : 0.0;
+  if (status_ == SascStatus::kMaxIterations && state_left > settings_.constraints.tol) {
+    write_message(message_, "stopped at %s = %d with the state bound %s[%d] = %.6g violated by %.3g at k = %d (tol %.3g)",
+                  outer_exhausted ? "max_outer" : "max_iter",
+                  outer_exhausted ? settings_.constraints.max_outer : settings_.max_iter, upper ? "x_max" : "x_min", iw,
+                  upper ? problem_.bounds.x_max(iw) : problem_.bounds.x_min(iw), state_left, kw,
+                  settings_.constraints.tol);
+  } else if (status_ == SascStatus::kMaxIterations) {
     if (settings_.noise == NoiseMode::kFresh)
       write_message(message_, "ran %d iterations on fresh noise (no fixed point to converge to)", iterations_);
     else
       write_message(message_, "stopped at max_iter = %d before the tolerance eps was met", settings_.max_iter);
+  } else if (status_ == SascStatus::kConverged && state_bounded_) {
+    write_message(message_, "converged in %d iterations (%d outer), state bounds within %.3g", iterations_, outer_,
+                  state_left);
   } else if (status_ == SascStatus::kConverged) {
     write_message(message_, "converged in %d iterations", iterations_);
   }
@@ -385,6 +596,7 @@ double SascSolver<Model>::cost_and_gradient(const Eigen::VectorXd& v, Eigen::Vec
         ", got " + std::to_string(v.size()) + " entries");
   }
   require_finite("v", v);
+  penalty_on_ = false;  // J alone
   v_ = v;
   set_noise(true, nullptr);
   forward(nullptr, 0, 1.0, work());
