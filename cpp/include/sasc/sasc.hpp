@@ -18,7 +18,9 @@
 ///   entry, the multiplier's sign at a marked one.
 /// - step: v(k) <- Pi_k(v(k) - step(k)), Pi_k the projection onto [u_min + K e(k), u_max + K e(k)],
 ///   e(k) = xhat(k) - x_eq of the pass just computed, so that w stays within the bounds and leaves
-///   one as soon as its gradient points inward. With nu > 1 and the Newton rule, a projected Newton
+///   one as soon as its gradient points inward; an entry already beyond the box whose step points
+///   further out is held instead (moving all of them onto the box at once, in the first passes
+///   where xhat is still far off, threw the cart-pole over). With nu > 1 and the Newton rule, a projected Newton
 ///   step (Bertsekas 1982): entries at a bound whose gradient points outward are held, the others
 ///   take the Newton step of the reduced 2R + B'PB. Anderson mixes the projected map's residuals
 ///   and its result is projected again. dv (convergence test and history) is the projected step.
@@ -38,10 +40,16 @@
 /// rho <- min(penalty_growth rho, penalty_max) unless the violation shrank fourfold since the last
 /// update, and the inner iteration goes on (Anderson restarted: the objective changed). After
 /// max_outer updates, or at max_iter, kMaxIterations says which bound is left violated by how
-/// much. iterations() counts every inner iteration. The Newton curvature 2R + B'PB gains the
-/// penalty's Gauss-Newton curvature B'P_pen(k+1)B, P_pen(k) = rho Act(k) + (A - B D K)'P_pen(k+1)
-/// (A - B D K) with Act(k) the active penalty terms (the exact curvature of the penalty in v(k)
-/// with the other v held); without it a step for a large rho is rho-fold too long. pass().cost is
+/// much. iterations() counts every inner iteration. Fresh noise has no inner convergence, so the
+/// multipliers stay at zero there (a plain quadratic penalty with rho = constraints.penalty).
+///
+/// Newton curvature with finite bounds (either kind): 2R + B'P(k+1)B with the trajectory's
+/// Gauss-Newton P(k) = Q + rho Act(k) + K'D 2R D K + (A - B D K)'P(k+1)(A - B D K), P(N) = S +
+/// rho Act(N), Act the active penalty terms (SascPass::penalty_curvature): the exact curvature of
+/// J + penalty in v(k) with the other v held. The DARE's P (used without bounds) ignores both the
+/// cut feedback and rho; with it a half-force limit diverged and a large rho gives rho-fold too
+/// long steps. Consequence: finite bounds that are never reached reach the same optimum but not
+/// bit-identically. pass().cost is
 /// J of eq. (33) without the penalty; kConverged means stationary and every bound within tolerance.
 
 #include <Eigen/Cholesky>
@@ -95,7 +103,7 @@ struct SascPass {
   Eigen::Matrix<signed char, Eigen::Dynamic, 1> at_bound;
   /// State bounds: the augmented Lagrangian's gradient in xbar(k), added to the costate (zero at k = 0).
   Trajectory<State> penalty_grad;
-  /// State bounds, Newton rule: the penalty's curvature P_pen(k) of the Newton step (k = 1..N).
+  /// Finite bounds, Newton rule: the Gauss-Newton P(k) of the Newton step (k = 1..N; file comment).
   Trajectory<MatXX> penalty_curvature;
   /// J of eq. (33) for this pass; +inf for the initial iterate, for which no pass was run.
   double cost = std::numeric_limits<double>::infinity();
