@@ -1,6 +1,9 @@
-// SASC with control bounds (projection) and state bounds (augmented Lagrangian), checked against
-// an independent open-loop rollout of CartPole::step written here: its cost, its central-difference
-// gradient dJ/du(k) and state sensitivities dx(j)/du(k), and the KKT conditions they give.
+// SASC with control and state bounds (the stabilized variant: both by the augmented Lagrangian),
+// checked against an independent open-loop rollout of CartPole::step written here: its cost, its
+// central-difference gradient dJ/du(k) and state sensitivities dx(j)/du(k), and the KKT conditions
+// they give (N = 30, where central differences of the unstable open loop are accurate). On the
+// paper's N = 100 the open-loop gradient comes from an unbounded open-loop solver's costate sweep
+// (checked against the differences at N = 30), and only the few active state terms are differenced.
 #include <gtest/gtest.h>
 
 #include <Eigen/SVD>
@@ -8,6 +11,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "sasc/paper.hpp"
@@ -126,24 +130,26 @@ Kkt kkt(const Problem& p, const Eigen::VectorXd& u, double control_active_tol, d
   return out;
 }
 
-/// The checks every bounded solve must pass, against the rollout of its own applied control.
-void expect_bounded_optimum(const Problem& p, const Solver& solver, double state_tol) {
+/// The checks every bounded solve must pass, against the rollout of its own applied control. Both
+/// kinds of bound hold to the augmented Lagrangian's tolerance `tol` (not exactly).
+void expect_bounded_optimum(const Problem& p, const Solver& solver, double tol) {
+  const double state_tol = tol;
   const Eigen::VectorXd& u = solver.pass().u;
   const Rollout r = rollout(p, u);
   const Bounds<CartPole>& b = p.bounds;
-  // Every bound holds: the control exactly (clamped), the rollout's states within the tolerance.
-  EXPECT_LE(u.maxCoeff(), b.u_max(0));
-  EXPECT_GE(u.minCoeff(), b.u_min(0));
+  EXPECT_LE(u.maxCoeff(), b.u_max(0) + tol);
+  EXPECT_GE(u.minCoeff(), b.u_min(0) - tol);
   double worst = 0.0;
   for (int j = 0; j <= p.N; ++j)
     worst = std::max({worst, (r.x[j] - b.x_max).maxCoeff(), (b.x_min - r.x[j]).maxCoeff()});
   EXPECT_LE(worst, state_tol);
   EXPECT_LE(solver.state_violation(), state_tol);
-  EXPECT_EQ(solver.control_violation(), 0.0);
+  EXPECT_LE(solver.control_violation(), tol);
+  EXPECT_NEAR(solver.control_violation(), b.control_violation(u), 0.0);
   // The reported cost is the rollout's J (noise-free, the estimate is the state).
   EXPECT_NEAR(solver.pass().cost, r.cost, 1e-7 * r.cost);
   // Stationarity with nonnegative multipliers on the active bounds.
-  const Kkt c = kkt(p, u, 1e-9, 10 * state_tol);
+  const Kkt c = kkt(p, u, 10 * tol, 10 * state_tol);
   EXPECT_LT(c.residual, 1e-5 * std::max(1.0, c.scale)) << "active controls " << c.active_controls << ", states "
                                                        << c.active_states;
   EXPECT_GT(c.most_negative, -1e-3) << "a multiplier of the wrong sign";
@@ -159,27 +165,25 @@ Eigen::VectorXd unconstrained_u(const Problem& p, const SascSettings& s) {
   return solver.pass().u;
 }
 
-// 0.8 of the unconstrained peak force: at 0.5 the stabilised iteration does not settle within
-// max_iter (the active set keeps changing; see the report), so the test takes a limit it meets.
 TEST(BoundsSascControl, ForceLimitBindsAndTheKktConditionsHold) {
-  for (Variant variant : {Variant::kStabilized}) {
+  for (double fraction : {0.8, 0.5}) {
     Problem p = short_problem();
     SascSettings s = noise_free();
-    s.variant = variant;
     const Eigen::VectorXd u_free = unconstrained_u(p, s);
-    const double limit = 0.8 * u_free.cwiseAbs().maxCoeff();
+    const double limit = fraction * u_free.cwiseAbs().maxCoeff();
     p.bounds.u_min(0) = -limit;
     p.bounds.u_max(0) = limit;
     Solver solver(p, s);
     ASSERT_EQ(solver.solve(), SascStatus::kConverged) << solver.message();
-    expect_bounded_optimum(p, solver, 1e-12);
-    const Kkt c = kkt(p, solver.pass().u, 1e-9, 0.0);
+    expect_bounded_optimum(p, solver, s.constraints.tol);
+    const Kkt c = kkt(p, solver.pass().u, 10 * s.constraints.tol, 0.0);
     EXPECT_GT(c.active_controls, 0) << "the limit does not bind";
-    // At the fixed point the closed-loop costate's dH/du is the open-loop dJ/du(k) (sasc.hpp).
-    EXPECT_LT((solver.pass().grad - c.dJdu).cwiseAbs().maxCoeff(), 1e-5 * std::max(1.0, c.scale));
-    // The projected gradient of the history vanishes at the end.
+    // At the inner fixed point the augmented Lagrangian's gradient dJ/du + mu vanishes in the open
+    // loop (sasc.hpp): the penalty's mu(k) is the multiplier, minus the differences' dJ/du(k).
+    EXPECT_LT((solver.pass().control_penalty_grad + c.dJdu).cwiseAbs().maxCoeff(), 1e-5 * std::max(1.0, c.scale));
     EXPECT_LT(solver.history().back().grad_norm, 1e-6);
-    EXPECT_EQ(solver.history().back().violation, 0.0);
+    EXPECT_LE(solver.history().back().violation, s.constraints.tol);
+    EXPECT_GT(solver.history().back().outer, 1);
   }
 }
 
@@ -218,6 +222,137 @@ TEST(BoundsSascState, ForceAndSpeedLimitsTogether) {
   const Kkt c = kkt(p, solver.pass().u, 1e-9, 1e-6);
   EXPECT_GT(c.active_states, 0);
   EXPECT_GT(c.active_controls, 0);
+}
+
+/// The closed loop of the stabilized variant, noise-free: u(k) = v(k) - K (x(k) - x_eq), with J
+/// written out as in rollout(). Stable, so central differences in v are accurate also at N = 100,
+/// where those of the open loop in u are not (perturbations grow about 1e12-fold over 100 steps).
+struct ClosedRollout {
+  Rollout r;
+  Eigen::VectorXd u;
+};
+ClosedRollout closed_rollout(const Problem& p, const Solver::MatUX& K, const Eigen::VectorXd& v) {
+  ClosedRollout c;
+  c.u.resize(p.N);
+  State x = p.x0bar;
+  for (int k = 0; k < p.N; ++k) {
+    c.u(k) = v(k) - K.row(0).dot(x - p.model.x_eq());
+    x = p.model.step(x, c.u(k));
+  }
+  c.r = rollout(p, c.u);
+  return c;
+}
+
+/// The first-order conditions on the paper's N = 100 in the solver's own coordinates v, with its
+/// multiplier estimates mu(k) (control_penalty_grad) and nu(j) (penalty_grad) held: the central
+/// differences of L(v) = J + sum_k mu(k) u(k) + sum_j nu(j)' x(j) over the closed-loop rollout vanish;
+/// the solver's costate gradient of J alone (cost_and_gradient) matches the differences of J; each
+/// multiplier is nonzero only at its bound (within 10 tol) and has that bound's sign. Returns the
+/// active control and state counts.
+std::pair<int, int> expect_paper_kkt(const Problem& p, Solver& solver, double tol) {
+  const SascPass<CartPole> pass = solver.pass();
+  const Eigen::VectorXd v = pass.v;
+  const Solver::MatUX K = solver.K();
+  const auto lagrangian = [&](const Eigen::VectorXd& vv, double& J) {
+    const ClosedRollout c = closed_rollout(p, K, vv);
+    J = c.r.cost;
+    double sum = J + pass.control_penalty_grad.dot(c.u);
+    for (int j = 1; j <= p.N; ++j) sum += pass.penalty_grad[j].dot(c.r.x[j]);
+    return sum;
+  };
+  Eigen::VectorXd dL(p.N), dJ(p.N);
+  const double h = 1e-6;
+  for (int k = 0; k < p.N; ++k) {
+    Eigen::VectorXd vp = v, vm = v;
+    vp(k) += h;
+    vm(k) -= h;
+    double Jp, Jm;
+    dL(k) = (lagrangian(vp, Jp) - lagrangian(vm, Jm)) / (2 * h);
+    dJ(k) = (Jp - Jm) / (2 * h);
+  }
+  const double scale = std::max(1.0, dJ.cwiseAbs().maxCoeff());
+  EXPECT_LT(dL.cwiseAbs().maxCoeff(), 1e-5 * scale);
+  Eigen::VectorXd grad;
+  solver.cost_and_gradient(v, grad);  // J alone, u unclamped
+  EXPECT_LT((grad - dJ).cwiseAbs().maxCoeff(), 1e-5 * scale);
+  const Bounds<CartPole>& b = p.bounds;
+  const Eigen::VectorXd& u = pass.u;
+  int controls = 0, states = 0;
+  for (int k = 0; k < p.N; ++k) {
+    const double mu = pass.control_penalty_grad(k);
+    if (mu > 0.0) EXPECT_GE(u(k), b.u_max(0) - 10 * tol) << "k = " << k;
+    if (mu < 0.0) EXPECT_LE(u(k), b.u_min(0) + 10 * tol) << "k = " << k;
+    controls += mu != 0.0;
+  }
+  const Rollout r = rollout(p, u);
+  for (int j = 1; j <= p.N; ++j)
+    for (int i = 0; i < kNx; ++i) {
+      const double nu = pass.penalty_grad[j](i);
+      if (nu > 0.0) EXPECT_GE(r.x[j](i), b.x_max(i) - 10 * tol) << "j = " << j << ", i = " << i;
+      if (nu < 0.0) EXPECT_LE(r.x[j](i), b.x_min(i) + 10 * tol) << "j = " << j << ", i = " << i;
+      states += nu != 0.0;
+    }
+  return {controls, states};
+}
+
+/// The paper's problem (N = 100) with a 6 N force limit (about half the unbounded peak), the track
+/// end x_cart >= -1.1 m (the unbounded cart backs to about -1.14), and both: converged, the cost the
+/// rollout's, every bound within constraints.tol, and the KKT conditions with the solver's multipliers.
+TEST(BoundsSascPaper, ForceLimitTrackEndAndBothConvergeToKktPoints) {
+  const SascSettings s = noise_free();
+  double cost[3] = {0.0, 0.0, 0.0};
+  for (int c = 0; c < 3; ++c) {
+    Problem p = paper_problem();
+    if (c != 1) {
+      p.bounds.u_min(0) = -6.0;
+      p.bounds.u_max(0) = 6.0;
+    }
+    if (c != 0) p.bounds.x_min(2) = -1.1;
+    Solver solver(p, s);
+    ASSERT_EQ(solver.solve(), SascStatus::kConverged) << "case " << c << ": " << solver.message();
+    const Rollout r = rollout(p, solver.pass().u);
+    EXPECT_NEAR(solver.pass().cost, r.cost, 1e-9 * r.cost);
+    EXPECT_LE(solver.control_violation(), s.constraints.tol);
+    EXPECT_LE(solver.state_violation(), s.constraints.tol);
+    double rollout_violation = 0.0;
+    for (const State& x : r.x)
+      rollout_violation = std::max({rollout_violation, (x - p.bounds.x_max).maxCoeff(), (p.bounds.x_min - x).maxCoeff()});
+    EXPECT_LE(rollout_violation, s.constraints.tol);
+    const auto [controls, states] = expect_paper_kkt(p, solver, s.constraints.tol);
+    EXPECT_EQ(controls > 0, c != 1) << "case " << c;
+    EXPECT_EQ(states > 0, c != 0) << "case " << c;
+    EXPECT_GT(solver.history().back().outer, 1);
+    cost[c] = solver.pass().cost;
+  }
+  // Both bounds: a smaller feasible set than either alone.
+  EXPECT_GT(cost[2], std::max(cost[0], cost[1]));
+}
+
+TEST(BoundsSascPaper, CommonNoiseConvergesWithinTheBounds) {
+  SascSettings s;
+  s.noise = NoiseMode::kCommon;
+  Problem p = paper_problem();
+  p.bounds.u_min(0) = -6.0;
+  p.bounds.u_max(0) = 6.0;
+  p.bounds.x_min(2) = -1.1;
+  Solver solver(p, s);
+  ASSERT_EQ(solver.solve(), SascStatus::kConverged) << solver.message();
+  EXPECT_LE(solver.control_violation(), s.constraints.tol);
+  EXPECT_LE(solver.state_violation(), s.constraints.tol);
+  EXPECT_NE(solver.message().find("converged"), std::string::npos);
+}
+
+TEST(BoundsSascControl, UnreachableToleranceIsReportedWithTheControlBoundLeftViolated) {
+  Problem p = paper_problem();
+  p.bounds.u_max(0) = 6.0;
+  p.bounds.u_min(0) = -6.0;
+  SascSettings s = noise_free();
+  s.constraints.max_outer = 1;  // the plain penalty rho = 1 leaves the force limit violated
+  Solver solver(p, s);
+  ASSERT_EQ(solver.solve(), SascStatus::kMaxIterations) << solver.message();
+  EXPECT_GT(solver.control_violation(), s.constraints.tol);
+  EXPECT_NE(solver.message().find("control bound u_"), std::string::npos) << solver.message();
+  EXPECT_NE(solver.message().find("max_outer"), std::string::npos) << solver.message();
 }
 
 TEST(BoundsSasc, InfiniteBoundsAreBitIdenticalToNoBounds) {

@@ -9,39 +9,49 @@
 /// Bounds (bounds.hpp). Without finite bounds none of the code below runs and every result is
 /// bit-identical to the unbounded solver's.
 ///
-/// Control bounds, u_min <= u(k) <= u_max on the applied control, by projection:
+/// Control bounds, u_min <= u(k) <= u_max on the applied control. Stabilized variant: by the same
+/// augmented Lagrangian as the state bounds. The applied u = v - K (xhat - x_eq) is not clamped;
+/// psi(c, lambda_u, rho_u) on c = u - u_max and u_min - u joins the cost, and its gradient
+/// mu(k) = max(0, lambda + rho (u - u_max)) - max(0, lambda + rho (u_min - u)) (SascPass::
+/// control_penalty_grad) enters where 2R (u - u_eq) enters: in dH/du (grad) and, through the
+/// feedback, in the costate (p(k) gets -K' mu(k)); the Newton curvature gets rho_u on the active
+/// entries (SascPass::at_bound marks them). The inner problems are smooth, so the closed loop does
+/// not switch. Projection (below, kept for the open loop) was measured on the paper's problem
+/// (N = 100, noise none, |u| <= 6 N): it did not converge in 1000 iterations (entries flipping on and
+/// off the bound under the feedback); the augmented Lagrangian converges in about 150. The bounds
+/// then hold to constraints.tol, not exactly (control_violation() says by how much). At an inner
+/// fixed point grad = dJ/dv + (mu, nu terms) = 0 in the closed-loop coordinates v; the open-loop
+/// dJ/du(k) follows by the open-loop costate recursion but is ill-conditioned at N = 100 (the
+/// unstable open loop amplifies the last grad's 1e-11 about 1e12-fold), which is why the v-coordinates
+/// are the ones to check.
+/// Open loop (K = 0): by projection:
 /// - forward: u(k) = clamp(w(k)), w(k) = v(k) - K (xhat(k) - x_eq). SascPass::at_bound marks the
-///   entries with w at or beyond a bound (+1 upper, -1 lower), within t = eps (1 + ||K||_inf): the
-///   move of w between two passes, K (xhat_new - xhat_old), is below that once the dx test holds.
-/// - backward: at a marked entry the feedback is cut (du/dxhat = 0): the costate (38) runs on
-///   A - B D K with D = diag(unmarked); grad keeps dH/du(k) = 2R (u - u_eq) + B'p(k+1) for every
-///   entry, the multiplier's sign at a marked one.
-/// - step: v(k) <- Pi_k(v(k) - step(k)), Pi_k the projection onto [u_min + K e(k), u_max + K e(k)],
-///   e(k) = xhat(k) - x_eq of the pass just computed, so that w stays within the bounds and leaves
-///   one as soon as its gradient points inward; an entry already beyond the box whose step points
-///   further out is held instead (moving all of them onto the box at once, in the first passes
-///   where xhat is still far off, threw the cart-pole over). With nu > 1 and the Newton rule, a projected Newton
-///   step (Bertsekas 1982): entries at a bound whose gradient points outward are held, the others
-///   take the Newton step of the reduced 2R + B'PB. Anderson mixes the projected map's residuals
-///   and its result is projected again. dv (convergence test and history) is the projected step.
-/// - first-order conditions at a fixed point: every unmarked entry has grad = 0; a marked entry at
-///   u_max has grad <= 0, at u_min grad >= 0. Since the unmarked entries' D grad vanish at every k,
-///   the closed-loop costate p = Q xbar + (A - B D K)'p(k+1) - K'D grad(k) obeys the open-loop
-///   recursion p = Q xbar + A'p(k+1): grad(k) is then the open-loop dJ/du(k) (u(j), j != k, held),
-///   and these are the KKT conditions of min J over the box. IterationRecord::grad_norm is the
+///   entries with w at or beyond a bound (+1 upper, -1 lower), within t = eps (1 + ||K||_inf).
+/// - backward: at a marked entry the feedback is cut (du/dxhat = 0; a no-op for K = 0).
+/// - step: v(k) <- Pi_k(v(k) - step(k)), Pi_k the projection onto [u_min + K e(k), u_max + K e(k)];
+///   an entry already beyond the box whose step points further out is held instead. With nu > 1
+///   and the Newton rule, a projected Newton step (Bertsekas 1982): entries at a bound whose
+///   gradient points outward are held, the others take the Newton step of the reduced 2R + B'PB.
+///   Anderson mixes the projected map's residuals and its result is projected again. dv
+///   (convergence test and history) is the projected step.
+/// - at a fixed point: every unmarked entry has grad = 0; a marked entry at u_max has grad <= 0, at
+///   u_min grad >= 0: the KKT conditions of min J over the box. IterationRecord::grad_norm is the
 ///   projected-gradient norm max |u - clamp(u - grad)|.
 ///
 /// State bounds, x_min <= xbar(k) <= x_max for k = 1..N on the state sweep, by an augmented
-/// Lagrangian (ConstraintSettings): the inner iteration runs on J + sum psi(c, lambda, rho),
+/// Lagrangian (ConstraintSettings; its outer loop also carries the control bounds' multipliers): the inner iteration runs on J + sum psi(c, lambda, rho),
 /// psi = (max(0, lambda + rho c)^2 - lambda^2) / (2 rho), c = xbar - x_max and x_min - xbar, whose
 /// gradient max(0, lambda + rho c) dc/dx joins Q (xbar - x_eq) in the costate (SascPass::
 /// penalty_grad). Each time the inner iteration passes the eps test, the state violation is
 /// measured: <= constraints.tol stops (kConverged); otherwise lambda <- max(0, lambda + rho c),
 /// rho <- min(penalty_growth rho, penalty_max) unless the violation shrank fourfold since the last
-/// update, and the inner iteration goes on (Anderson restarted: the objective changed). After
+/// update. The control bounds' rho_u grows the same way on the control violation alone: the two
+/// need penalties of different size (on the paper's problem with both bounds a shared rho grew to
+/// 1e6 for the track and the inner iteration then went chaotic; separate, it converges in ~320), and the inner iteration goes on (Anderson restarted: the objective changed). After
 /// max_outer updates, or at max_iter, kMaxIterations says which bound is left violated by how
 /// much. iterations() counts every inner iteration. Fresh noise has no inner convergence, so the
-/// multipliers stay at zero there (a plain quadratic penalty with rho = constraints.penalty).
+/// multipliers stay at zero there (a plain quadratic penalty with rho = constraints.penalty, on the
+/// controls too: their bounds are then not met).
 ///
 /// Newton curvature with finite bounds (either kind): 2R + B'P(k+1)B with the trajectory's
 /// Gauss-Newton P(k) = Q + rho Act(k) + K'D 2R D K + (A - B D K)'P(k+1)(A - B D K), P(N) = S +
@@ -103,6 +113,9 @@ struct SascPass {
   Eigen::Matrix<signed char, Eigen::Dynamic, 1> at_bound;
   /// State bounds: the augmented Lagrangian's gradient in xbar(k), added to the costate (zero at k = 0).
   Trajectory<State> penalty_grad;
+  /// Control bounds, stabilized variant: the augmented Lagrangian's gradient mu(k) in u(k) (flat
+  /// like u), added to dH/du and, through the feedback, to the costate.
+  Eigen::VectorXd control_penalty_grad;
   /// Finite bounds, Newton rule: the Gauss-Newton P(k) of the Newton step (k = 1..N; file comment).
   Trajectory<MatXX> penalty_curvature;
   /// J of eq. (33) for this pass; +inf for the initial iterate, for which no pass was run.
@@ -135,7 +148,7 @@ class SascSolver {
   /// diverge completes and adds one record to history(), so history().size() == iterations(),
   /// or iterations() - 1 when the status is kDiverged (kInterrupted: the iterations completed
   /// before the check, == iterations()).
-  /// With bounds: see the file comment (projection; the augmented Lagrangian's outer loop).
+  /// With bounds: see the file comment (the augmented Lagrangian's outer loop; projection in the open loop).
   SascStatus solve(const Eigen::VectorXd* v_init = nullptr);
 
   /// Moves the initial mean x0bar (eq. 24) without allocating, for a receding-horizon controller
@@ -147,8 +160,8 @@ class SascSolver {
   /// (N nu entries), with the estimator at its fixed point (xhat = x); for checking the sweep
   /// against differences. Throws std::invalid_argument when v has the wrong size, is not finite,
   /// or the rollout under it overflows (J is then not defined in double precision). With control
-  /// bounds u is clamped and grad is dH/du of the clamped rollout; the state bounds' penalty is
-  /// not included (J alone).
+  /// bounds, open loop: u is clamped and grad is dH/du of the clamped rollout; stabilized: u is
+  /// not clamped and grad is dJ/dv. No penalty is included (J alone).
   double cost_and_gradient(const Eigen::VectorXd& v, Eigen::VectorXd& grad);
 
   const SascPass<Model>& pass() const noexcept { return last(); }
@@ -196,7 +209,12 @@ class SascSolver {
   double clamp_control(double w, int j, signed char& flag) const noexcept;
   /// State bounds: the violation of pass.x_bar, and in the out-arguments where the worst is.
   double worst_state_violation(const SascPass<Model>& pass, int& k, int& i, bool& upper) const noexcept;
-  /// State bounds: lambda <- max(0, lambda + rho c) at pass.x_bar.
+  /// Control bounds, stabilized variant: mu of entry (k, j) at the unclamped u = w, with `flag` set
+  /// as SascPass::at_bound for the active penalty terms (+1 upper, -1 lower).
+  double control_penalty(double w, Eigen::Index o, int j, signed char& flag) const noexcept;
+  /// Control bounds: the violation of pass.u, and in the out-arguments where the worst is.
+  double worst_control_violation(const SascPass<Model>& pass, int& k, int& j, bool& upper) const noexcept;
+  /// Every augmented Lagrangian multiplier: lambda <- max(0, lambda + rho c) at pass.x_bar and pass.u.
   void update_multipliers(const SascPass<Model>& pass) noexcept;
   bool anderson_active() const noexcept;
   static double measured_mse(const SascPass<Model>& pass) noexcept;
@@ -226,10 +244,15 @@ class SascSolver {
   AndersonAccelerator anderson_;
   std::vector<IterationRecord> history_;
   bool control_bounded_ = false, state_bounded_ = false;
+  bool control_al_ = false;   ///< control bounds by the augmented Lagrangian (stabilized variant)
+  bool projected_ = false;    ///< control bounds by projection (open loop)
   bool penalty_on_ = false;   ///< the augmented Lagrangian's terms are in the pass (solve() with state bounds)
+  bool control_penalty_on_ = false;  ///< the same for the control bounds (solve() with control_al_)
   double active_tol_ = 0.0;   ///< t of the file comment
   Trajectory<State> lambda_upper_, lambda_lower_;  ///< multipliers of xbar <= x_max and x_min <= xbar, k = 0..N
-  double rho_ = 1.0;
+  Eigen::VectorXd lambda_u_upper_, lambda_u_lower_;  ///< multipliers of u <= u_max and u_min <= u (flat like u)
+  double rho_ = 1.0;    ///< the state bounds' penalty
+  double rho_u_ = 1.0;  ///< the control bounds' penalty
   int outer_ = 0;
   MatUX K_cut_;    ///< D K: the feedback of the unmarked entries (nu > 1)
   Control shift_;  ///< K (xhat(k) - x_eq), workspace of the projection

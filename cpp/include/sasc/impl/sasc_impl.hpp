@@ -31,6 +31,7 @@ void SascPass<Model>::resize(int N, int nx, int nu, int ny) {
   grad = Eigen::VectorXd::Zero(Eigen::Index(N) * nu);
   at_bound = Eigen::Matrix<signed char, Eigen::Dynamic, 1>::Zero(Eigen::Index(N) * nu);
   penalty_grad.assign(N + 1, State::Zero(nx));
+  control_penalty_grad = Eigen::VectorXd::Zero(Eigen::Index(N) * nu);
   penalty_curvature.assign(N + 1, MatXX::Zero(nx, nx));
   cost = std::numeric_limits<double>::infinity();
 }
@@ -49,6 +50,7 @@ void SascPass<Model>::reset(const State& x0bar, const Eigen::VectorXd& v0) {
   grad.setZero();
   at_bound.setZero();
   for (auto& g : penalty_grad) g.setZero();
+  control_penalty_grad.setZero();
   for (auto& c : penalty_curvature) c.setZero();
   cost = std::numeric_limits<double>::infinity();  // no pass was run: there is no cost to report
 }
@@ -109,9 +111,13 @@ SascSolver<Model>::SascSolver(const SascProblem<Model>& problem, const SascSetti
   message_.reserve(kMessageCapacity);
   control_bounded_ = problem_.bounds.has_control_bounds();
   state_bounded_ = problem_.bounds.has_state_bounds();
+  control_al_ = control_bounded_ && settings_.variant == Variant::kStabilized;
+  projected_ = control_bounded_ && !control_al_;
   active_tol_ = settings_.eps * (1.0 + (nu > 0 && nx > 0 ? K_.cwiseAbs().rowwise().sum().maxCoeff() : 0.0));
   lambda_upper_.assign(N + 1, State::Zero(nx));
   lambda_lower_.assign(N + 1, State::Zero(nx));
+  lambda_u_upper_ = Eigen::VectorXd::Zero(n);
+  lambda_u_lower_ = Eigen::VectorXd::Zero(n);
   K_cut_ = K_;
   shift_ = Control::Zero(nu);
 }
@@ -121,6 +127,14 @@ double SascSolver<Model>::clamp_control(double w, int j, signed char& flag) cons
   const double lo = problem_.bounds.u_min(j), hi = problem_.bounds.u_max(j);
   flag = w >= hi - active_tol_ ? 1 : (w <= lo + active_tol_ ? -1 : 0);
   return std::min(std::max(w, lo), hi);
+}
+
+template <class Model>
+double SascSolver<Model>::control_penalty(double w, Eigen::Index o, int j, signed char& flag) const noexcept {
+  const double up = lambda_u_upper_(o) + rho_u_ * (w - problem_.bounds.u_max(j));
+  const double lo = lambda_u_lower_(o) + rho_u_ * (problem_.bounds.u_min(j) - w);
+  flag = up > 0.0 ? 1 : (lo > 0.0 ? -1 : 0);
+  return std::max(0.0, up) - std::max(0.0, lo);
 }
 
 template <class Model>
@@ -173,13 +187,19 @@ void SascSolver<Model>::forward(const Trajectory<State>* xhat_prev, int iter, do
     // u = v - K (xhat - x_eq); v starts at u_eq, so the equilibrium force needs no term of its own.
     if constexpr (Model::kNu == 1) {
       u(0) = v_(k) - K_.row(0).dot(out.x_hat[k] - x_eq);
-      if (control_bounded_) u(0) = clamp_control(u(0), 0, out.at_bound(k));
+      if (projected_) u(0) = clamp_control(u(0), 0, out.at_bound(k));
+      if (control_penalty_on_) out.control_penalty_grad(k) = control_penalty(u(0), k, 0, out.at_bound(k));
       out.u(k) = u(0);
     } else {
       u = v_.segment(Eigen::Index(k) * nu, nu);
       u.noalias() -= K_ * (out.x_hat[k] - x_eq);
-      if (control_bounded_)
+      if (projected_)
         for (int j = 0; j < nu; ++j) u(j) = clamp_control(u(j), j, out.at_bound(Eigen::Index(k) * nu + j));
+      if (control_penalty_on_)
+        for (int j = 0; j < nu; ++j) {
+          const Eigen::Index o = Eigen::Index(k) * nu + j;
+          out.control_penalty_grad(o) = control_penalty(u(j), o, j, out.at_bound(o));
+        }
       out.u.segment(Eigen::Index(k) * nu, nu) = u;
     }
     // The plant (eq. 21) and the prediction with its Jacobians (eq. 37) share u: one paired evaluation.
@@ -201,10 +221,13 @@ void SascSolver<Model>::backward(SascPass<Model>& out) {
     const double r2 = R2_(0, 0);
     const State Kt = K_.transpose();
     for (int k = N - 1; k >= 0; --k) {
-      const double du = out.u(k) - u_eq(0);
+      // dL/du: the control cost's 2R (u - u_eq), with control bounds by the augmented Lagrangian
+      // also its penalty's mu(k); both reach the costate through u = v - K xhat.
+      const double du = control_penalty_on_ ? r2 * (out.u(k) - u_eq(0)) + out.control_penalty_grad(k)
+                                            : r2 * (out.u(k) - u_eq(0));
       // Stationary condition (45); with u = v - K xhat the same expression is dJ/dv.
-      out.grad(k) = r2 * du + out.B[k].col(0).dot(out.p[k + 1]);
-      if (control_bounded_ && out.at_bound(k) != 0) {
+      out.grad(k) = du + out.B[k].col(0).dot(out.p[k + 1]);
+      if (projected_ && out.at_bound(k) != 0) {
         // At a bound u does not follow xhat: the costate (38) of the open loop.
         out.p[k] = out.Q_xbar[k];
         out.p[k].noalias() += out.A[k].transpose() * out.p[k + 1];
@@ -218,15 +241,16 @@ void SascSolver<Model>::backward(SascPass<Model>& out) {
       // as dot products the entries of p(k) were written one by one and read back as packets one
       // step later, which stalled store forwarding (perf annotate: 40% of the sweep).
       const RowMajorXX A_cl = out.A[k] - out.B[k] * K_;
-      out.p[k] = out.Q_xbar[k] - (r2 * du) * Kt;
+      out.p[k] = out.Q_xbar[k] - du * Kt;
       out.p[k].noalias() += A_cl.transpose() * out.p[k + 1];
       if (penalty_on_) out.p[k] += out.penalty_grad[k];
     }
   } else {
     for (int k = N - 1; k >= 0; --k) {
-      const Control r2du = R2_ * (out.u.segment(Eigen::Index(k) * nu, nu) - u_eq);
+      Control r2du = R2_ * (out.u.segment(Eigen::Index(k) * nu, nu) - u_eq);
+      if (control_penalty_on_) r2du += out.control_penalty_grad.segment(Eigen::Index(k) * nu, nu);
       out.grad.segment(Eigen::Index(k) * nu, nu) = r2du + out.B[k].transpose() * out.p[k + 1];  // eq. (45)
-      if (control_bounded_) {
+      if (projected_) {
         // The feedback of the entries at a bound is cut: D K.
         for (int j = 0; j < nu; ++j) {
           if (out.at_bound(Eigen::Index(k) * nu + j) != 0)
@@ -235,7 +259,7 @@ void SascSolver<Model>::backward(SascPass<Model>& out) {
             K_cut_.row(j) = K_.row(j);
         }
       }
-      const MatUX& K = control_bounded_ ? K_cut_ : K_;
+      const MatUX& K = projected_ ? K_cut_ : K_;
       const RowMajorXX A_cl = out.A[k] - out.B[k] * K;
       out.p[k] = out.Q_xbar[k] - K.transpose() * r2du;  // eq. (38) on the closed loop
       out.p[k].noalias() += A_cl.transpose() * out.p[k + 1];
@@ -252,17 +276,25 @@ void SascSolver<Model>::backward(SascPass<Model>& out) {
       if (k == N) {
         C = problem_.S;
       } else {
-        if (control_bounded_)
+        if (projected_)
           for (int j = 0; j < nu; ++j) {
             if (out.at_bound(Eigen::Index(k) * nu + j) != 0)
               K_cut_.row(j).setZero();
             else
               K_cut_.row(j) = K_.row(j);
           }
-        const MatUX& K = control_bounded_ ? K_cut_ : K_;
+        const MatUX& K = projected_ ? K_cut_ : K_;
         const MatXX A_cl = out.A[k] - out.B[k] * K;
         C = problem_.Q;
-        C.noalias() += K.transpose() * R2_ * K;
+        if (control_penalty_on_) {
+          // u = v - K xhat: the control penalty's curvature rho on the active entries, through K.
+          MatUU Ru = R2_;
+          for (int j = 0; j < nu; ++j)
+            if (out.at_bound(Eigen::Index(k) * nu + j) != 0) Ru(j, j) += rho_u_;
+          C.noalias() += K.transpose() * Ru * K;
+        } else {
+          C.noalias() += K.transpose() * R2_ * K;
+        }
         C.noalias() += A_cl.transpose() * out.penalty_curvature[k + 1] * A_cl;
       }
       for (int i = 0; i < nx && penalty_on_; ++i) {
@@ -285,7 +317,8 @@ double SascSolver<Model>::control_step(const SascPass<Model>& pass, int iter, do
       double d = g;
       if (settings_.step_rule == StepRule::kNewton) {
         const MatXX& Pk = penalty_on_ || control_bounded_ ? pass.penalty_curvature[k + 1] : P;
-        const double h = R2_(0, 0) + pass.B[k].col(0).dot(Pk * pass.B[k].col(0));
+        double h = R2_(0, 0) + pass.B[k].col(0).dot(Pk * pass.B[k].col(0));
+        if (control_penalty_on_ && pass.at_bound(k) != 0) h += rho_u_;
         d = g / h;
       } else if (settings_.step_rule == StepRule::kAdam) {
         d = adam_direction(g, adam_m_(k), adam_s_(k), iter + 1, settings_.adam);
@@ -300,7 +333,10 @@ double SascSolver<Model>::control_step(const SascPass<Model>& pass, int iter, do
         MatUU H = R2_;
         const MatXX& Pk = penalty_on_ || control_bounded_ ? pass.penalty_curvature[k + 1] : P;
         H.noalias() += pass.B[k].transpose() * Pk * pass.B[k];
-        if (control_bounded_) {
+        if (control_penalty_on_)
+          for (int j = 0; j < nu; ++j)
+            if (pass.at_bound(o + j) != 0) H(j, j) += rho_u_;
+        if (projected_) {
           // Projected Newton (Bertsekas 1982): an entry at a bound whose gradient points outward is
           // held (zero step); the others take the Newton step of the reduced curvature.
           for (int j = 0; j < nu; ++j) {
@@ -367,8 +403,38 @@ double SascSolver<Model>::worst_state_violation(const SascPass<Model>& pass, int
 }
 
 template <class Model>
+double SascSolver<Model>::worst_control_violation(const SascPass<Model>& pass, int& k_worst, int& j_worst,
+                                                  bool& upper) const noexcept {
+  const Bounds<Model>& b = problem_.bounds;
+  const int nu = problem_.model.nu();
+  double worst = 0.0;
+  k_worst = j_worst = 0;
+  upper = true;
+  for (Eigen::Index o = 0; o < pass.u.size(); ++o) {
+    const int j = int(o % nu);
+    const double above = pass.u(o) - b.u_max(j), below = b.u_min(j) - pass.u(o);
+    if (above > worst || below > worst) {
+      upper = above > below;
+      worst = std::max(above, below);
+      k_worst = int(o / nu);
+      j_worst = j;
+    }
+  }
+  return worst;
+}
+
+template <class Model>
 void SascSolver<Model>::update_multipliers(const SascPass<Model>& pass) noexcept {
   const Bounds<Model>& b = problem_.bounds;
+  if (control_penalty_on_) {
+    const int nu = problem_.model.nu();
+    for (Eigen::Index o = 0; o < pass.u.size(); ++o) {
+      const int j = int(o % nu);
+      lambda_u_upper_(o) = std::max(0.0, lambda_u_upper_(o) + rho_u_ * (pass.u(o) - b.u_max(j)));
+      lambda_u_lower_(o) = std::max(0.0, lambda_u_lower_(o) + rho_u_ * (b.u_min(j) - pass.u(o)));
+    }
+  }
+  if (!penalty_on_) return;
   for (int k = 1; k <= problem_.N; ++k)
     for (int i = 0; i < problem_.model.nx(); ++i) {
       const double xi = pass.x_bar[k](i);
@@ -445,13 +511,20 @@ SascStatus SascSolver<Model>::solve(const Eigen::VectorXd* v_init) {
   message_.clear();
   iterations_ = 0;
   penalty_on_ = state_bounded_;
-  if (state_bounded_) {
+  control_penalty_on_ = control_al_;
+  const bool outer_loop = state_bounded_ || control_al_;
+  if (outer_loop) {
     for (auto& l : lambda_upper_) l.setZero();
     for (auto& l : lambda_lower_) l.setZero();
-    rho_ = settings_.constraints.penalty;
+    lambda_u_upper_.setZero();
+    lambda_u_lower_.setZero();
+    rho_ = rho_u_ = settings_.constraints.penalty;
     outer_ = 1;
   }
-  double last_update_violation = std::numeric_limits<double>::infinity();
+  // Each kind's violation at the last multiplier update: each rho grows on its own kind's progress,
+  // since the two need penalties of different size (cart position reacts weakly to the force).
+  double last_state_violation = std::numeric_limits<double>::infinity();
+  double last_control_violation = std::numeric_limits<double>::infinity();
   bool outer_exhausted = false;
   const char* no_iterate = "; no finite iterate to report: the result is the initial iterate (x_hat = x0, u = u_eq, the rest zeros) and the cost is inf";
   for (int i = 0; i < settings_.max_iter; ++i) {
@@ -475,7 +548,7 @@ SascStatus SascSolver<Model>::solve(const Eigen::VectorXd* v_init) {
     for (int k = 0; k <= N; ++k) dx = std::max(dx, (work().x_hat[k] - last().x_hat[k]).cwiseAbs().maxCoeff());
     const double du = i == 0 ? std::numeric_limits<double>::infinity() : (work().u - last().u).cwiseAbs().maxCoeff();
     double grad_norm = 0.0;
-    if (control_bounded_) {
+    if (projected_) {
       // The projected gradient: zero exactly at a point satisfying the first-order conditions.
       const Bounds<Model>& b = problem_.bounds;
       for (Eigen::Index o = 0; o < work().u.size(); ++o) {
@@ -491,11 +564,11 @@ SascStatus SascSolver<Model>::solve(const Eigen::VectorXd* v_init) {
     // dv: the larger of the plain step (46) and the step taken, so that a short accelerated step
     // alone never counts as convergence. With control bounds both are the projected steps.
     double dv = control_step(work(), i, a2);
-    if (control_bounded_) dv = project_step(work());
+    if (projected_) dv = project_step(work());
     anderson_.clear_used();
     if (anderson_active()) {
       const double mixed = anderson_.mix(v_, step_);
-      dv = std::max(dv, control_bounded_ ? project_step(work()) : mixed);
+      dv = std::max(dv, projected_ ? project_step(work()) : mixed);
     }
     // The step must leave v finite and within `explode`; otherwise this pass is not accepted.
     const auto v_problem = [&] {
@@ -509,7 +582,7 @@ SascStatus SascSolver<Model>::solve(const Eigen::VectorXd* v_init) {
       // An extrapolation too far: forget the history and take the plain step instead.
       anderson_.restart();
       dv = control_step(work(), i, a2);
-      if (control_bounded_) dv = project_step(work());
+      if (projected_) dv = project_step(work());
       bad_v = v_problem();
     }
     if (!bad_v.empty()) {
@@ -521,18 +594,20 @@ SascStatus SascSolver<Model>::solve(const Eigen::VectorXd* v_init) {
     last_ = 1 - last_;
     history_.push_back(IterationRecord{last().cost, grad_norm, dx, du, dv, a1, a2, measured_mse(last()), anderson_.used()});
     if (control_bounded_ || state_bounded_) {
-      history_.back().outer = state_bounded_ ? outer_ : 0;
+      history_.back().outer = outer_loop ? outer_ : 0;
       history_.back().violation = std::max(control_violation(), state_violation());
     }
     if (settings_.noise != NoiseMode::kFresh && dx < settings_.eps && du < settings_.eps && dv < settings_.eps) {
-      if (!state_bounded_) {
+      if (!outer_loop) {
         status_ = SascStatus::kConverged;
         break;
       }
-      // The augmented Lagrangian's outer step: stop when the state bounds hold, else update.
+      // The augmented Lagrangian's outer step: stop when the bounds hold, else update.
       int kw, iw;
       bool upper;
-      const double violation = worst_state_violation(last(), kw, iw, upper);
+      const double state_violation = state_bounded_ ? worst_state_violation(last(), kw, iw, upper) : 0.0;
+      const double control_violation = control_al_ ? worst_control_violation(last(), kw, iw, upper) : 0.0;
+      const double violation = std::max(state_violation, control_violation);
       if (violation <= settings_.constraints.tol) {
         status_ = SascStatus::kConverged;
         break;
@@ -542,30 +617,43 @@ SascStatus SascSolver<Model>::solve(const Eigen::VectorXd* v_init) {
         break;
       }
       update_multipliers(last());
-      if (violation > 0.25 * last_update_violation)
-        rho_ = std::min(settings_.constraints.penalty_growth * rho_, settings_.constraints.penalty_max);
-      last_update_violation = violation;
+      const ConstraintSettings& cs = settings_.constraints;
+      if (state_violation > cs.tol && state_violation > 0.25 * last_state_violation)
+        rho_ = std::min(cs.penalty_growth * rho_, cs.penalty_max);
+      if (control_violation > cs.tol && control_violation > 0.25 * last_control_violation)
+        rho_u_ = std::min(cs.penalty_growth * rho_u_, cs.penalty_max);
+      last_state_violation = state_violation;
+      last_control_violation = control_violation;
       ++outer_;
       anderson_.reset();  // the objective changed: earlier iterates are of another map
     }
   }
-  int kw = 0, iw = 0;
-  bool upper = true;
+  int kw = 0, iw = 0, kc = 0, jc = 0;
+  bool upper = true, upper_c = true;
   const double state_left = state_bounded_ && !history_.empty() ? worst_state_violation(last(), kw, iw, upper) : 0.0;
-  if (status_ == SascStatus::kMaxIterations && state_left > settings_.constraints.tol) {
-    write_message(message_, "stopped at %s = %d with the state bound %s[%d] = %.6g violated by %.3g at k = %d (tol %.3g)",
+  const double control_left =
+      control_al_ && !history_.empty() ? worst_control_violation(last(), kc, jc, upper_c) : 0.0;
+  if (status_ == SascStatus::kMaxIterations && std::max(state_left, control_left) > settings_.constraints.tol) {
+    // The bound left violated the most (relative to nothing: both in their own units).
+    const bool state_worse = state_left >= control_left;
+    const int k_at = state_worse ? kw : kc, entry = state_worse ? iw : jc;
+    const bool up = state_worse ? upper : upper_c;
+    const double bound = state_worse ? (up ? problem_.bounds.x_max(entry) : problem_.bounds.x_min(entry))
+                                     : (up ? problem_.bounds.u_max(entry) : problem_.bounds.u_min(entry));
+    write_message(message_, "stopped at %s = %d with the %s bound %s[%d] = %.6g violated by %.3g at k = %d (tol %.3g)",
                   outer_exhausted ? "max_outer" : "max_iter",
-                  outer_exhausted ? settings_.constraints.max_outer : settings_.max_iter, upper ? "x_max" : "x_min", iw,
-                  upper ? problem_.bounds.x_max(iw) : problem_.bounds.x_min(iw), state_left, kw,
-                  settings_.constraints.tol);
+                  outer_exhausted ? settings_.constraints.max_outer : settings_.max_iter,
+                  state_worse ? "state" : "control",
+                  state_worse ? (up ? "x_max" : "x_min") : (up ? "u_max" : "u_min"), entry, bound,
+                  std::max(state_left, control_left), k_at, settings_.constraints.tol);
   } else if (status_ == SascStatus::kMaxIterations) {
     if (settings_.noise == NoiseMode::kFresh)
       write_message(message_, "ran %d iterations on fresh noise (no fixed point to converge to)", iterations_);
     else
       write_message(message_, "stopped at max_iter = %d before the tolerance eps was met", settings_.max_iter);
-  } else if (status_ == SascStatus::kConverged && state_bounded_) {
-    write_message(message_, "converged in %d iterations (%d outer), state bounds within %.3g", iterations_, outer_,
-                  state_left);
+  } else if (status_ == SascStatus::kConverged && outer_loop) {
+    write_message(message_, "converged in %d iterations (%d outer), state bounds within %.3g, control bounds within %.3g",
+                  iterations_, outer_, state_left, control_left);
   } else if (status_ == SascStatus::kConverged) {
     write_message(message_, "converged in %d iterations", iterations_);
   }
@@ -596,7 +684,7 @@ double SascSolver<Model>::cost_and_gradient(const Eigen::VectorXd& v, Eigen::Vec
         ", got " + std::to_string(v.size()) + " entries");
   }
   require_finite("v", v);
-  penalty_on_ = false;  // J alone
+  penalty_on_ = control_penalty_on_ = false;  // J alone
   v_ = v;
   set_noise(true, nullptr);
   forward(nullptr, 0, 1.0, work());
