@@ -14,7 +14,10 @@
 
 #include "sasc/ilqr.hpp"
 #include "sasc/lqr.hpp"
+#include "sasc/estimator.hpp"
 #include "sasc/monte_carlo.hpp"
+#include "sasc/mpc.hpp"
+#include "sasc/noise.hpp"
 #include "sasc/paper.hpp"
 #include "sasc/sasc.hpp"
 #include "sasc/trig.hpp"
@@ -71,6 +74,29 @@ SascSettings paper_settings(NoiseMode noise) {
   SascSettings s;
   s.noise = noise;
   return s;
+}
+
+/// The estimates xhat(0..N-1) of one noisy closed-loop episode of the paper's problem (noise of
+/// Table 2, seed 1) under `mpc` with the SA estimator at its fixed point, as the Monte Carlo loop
+/// runs it: the states the MPC benchmark re-solves from.
+Trajectory<State> noisy_episode_estimates(const SascProblem<CartPole>& p, MpcController<CartPole> mpc) {
+  const NoiseModel<CartPole> noise(p.noise, kNx, kNy);
+  const Estimator<CartPole> sa(p.model, p.noise.M0, p.noise.R_eta, p.N, StepRule::kNewton);
+  Rng rng(1);
+  State x = p.x0bar;
+  State xhat = sa.map_estimate(p.x0bar, p.model.output(x) + noise.sample_eta(rng));
+  Trajectory<State> out;
+  for (int k = 0; k < p.N; ++k) {
+    out.push_back(xhat);
+    const Control u = mpc(k, xhat);
+    const State prediction = p.model.step(xhat, u);
+    State Gw;
+    Output eta;
+    noise.sample_Gw_eta(rng, Gw, eta);
+    x = p.model.step(x, u) + Gw;
+    xhat = sa.map_estimate(prediction, p.model.output(x) + eta);
+  }
+  return out;
 }
 
 }  // namespace
@@ -261,6 +287,59 @@ int main(int argc, char** argv) {
       std::snprintf(extra, sizeof extra, "episodes=%ld episodes_per_s=%.0f", s.episodes, s.episodes / st.median);
       report(name, "ms", 1e3, st, std::max(3, repeats / 4), 1, extra);
     }
+  }
+  for (MpcSolver solver : {MpcSolver::kDdp, MpcSolver::kSasc}) {
+    // One warm-started MPC step (H = 30) along the estimates of a noisy episode: per repeat, reset,
+    // one cold step at k = 0 (not timed), then steps 1..N-1 timed together; per-step times.
+    const std::string name = std::string("mpc_step_") + kMpcSolverNames[static_cast<int>(solver)] + "_H30";
+    if (!wanted(name)) continue;
+    const SascProblem<CartPole> pq = paper_problem();
+    MpcSettings ms;
+    ms.solver = solver;
+    MpcController<CartPole> mpc(pq, ms);
+    const Trajectory<State> xhat = noisy_episode_estimates(pq, mpc);
+    const int steps = pq.N - 1;
+    std::vector<double> t;
+    long iterations = 0, solves = 0, fallbacks = 0;
+    for (int r = 0; r <= repeats; ++r) {  // r = 0: warm-up
+      mpc.reset();
+      g_sink = g_sink + mpc(0, xhat[0])(0);
+      const PolicyCounters before = mpc.counters();
+      const auto t0 = std::chrono::steady_clock::now();
+      for (int k = 1; k <= steps; ++k) g_sink = g_sink + mpc(k, xhat[k])(0);
+      const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      if (r == 0) continue;
+      t.push_back(dt / steps);
+      iterations += mpc.counters().iterations - before.iterations;
+      solves += mpc.counters().solves - before.solves;
+      fallbacks += mpc.counters().fallbacks - before.fallbacks;
+    }
+    std::sort(t.begin(), t.end());
+    char extra[128];
+    std::snprintf(extra, sizeof extra, "iterations_per_step=%.2f fallbacks=%ld", double(iterations) / solves, fallbacks);
+    report(name, "us", 1e6, {t[t.size() / 2], t.front(), t.back()}, repeats, steps, extra);
+  }
+  for (MpcSolver solver : {MpcSolver::kSasc, MpcSolver::kDdp}) {
+    // Monte Carlo of MPC episodes (N = 100, H = 30, noise of Table 2, SA estimator), one thread.
+    const std::string name = std::string("monte_carlo_mpc_") + kMpcSolverNames[static_cast<int>(solver)] + "_1thread";
+    if (!wanted(name)) continue;
+    const SascProblem<CartPole> pq = paper_problem();
+    MpcSettings ms;
+    ms.solver = solver;
+    const MpcController<CartPole> mpc(pq, ms);
+    MonteCarloSettings s;
+    s.episodes = 200;
+    s.threads = 1;
+    MonteCarloResult<CartPole> r;
+    const int reps = std::max(3, repeats / 4);
+    const Stats st = time_it(reps, 1, [&] {
+      r = run_monte_carlo(pq, mpc, s);
+      g_sink = g_sink + r.cost(0);
+    });
+    char extra[160];
+    std::snprintf(extra, sizeof extra, "episodes=%ld episodes_per_s=%.0f iterations_per_step=%.2f fallbacks=%ld",
+                  s.episodes, s.episodes / st.median, double(r.policy.iterations) / r.policy.solves, r.policy.fallbacks);
+    report(name, "ms", 1e3, st, reps, 1, extra);
   }
   return 0;
 }

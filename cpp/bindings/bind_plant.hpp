@@ -16,6 +16,7 @@
 #include "sasc/ilqr.hpp"
 #include "sasc/lqr.hpp"
 #include "sasc/monte_carlo.hpp"
+#include "sasc/mpc.hpp"
 #include "sasc/sasc.hpp"
 #include "sasc/validate.hpp"
 
@@ -29,6 +30,13 @@ py::array_t<double> outputs_of(const Model& model, const Trajectory<typename Mod
   Trajectory<typename Model::Output> y(x.size());
   for (std::size_t k = 0; k < x.size(); ++k) y[k] = model.output(x[k]);
   return trajectory_to_array(y, model.ny());
+}
+
+/// The per-episode state violations, zeros when the run kept none (no state bounds).
+template <class Model>
+py::array_t<double> state_violation_array(const MonteCarloResult<Model>& r, long episodes) {
+  if (r.state_violation.size() == episodes) return to_array(r.state_violation);
+  return to_array(Eigen::VectorXd::Zero(episodes));
 }
 
 template <class Model>
@@ -382,6 +390,7 @@ void bind_plant(py::module_& m, const std::string& suffix) {
         d["sum_u"] = controls_to_array(r.sum_u, nu);
         d["sum_u2"] = controls_to_array(r.sum_u2, nu);
         d["finite_count"] = r.finite_count;
+        d["state_violation"] = state_violation_array(r, s.episodes);
         return d;
       },
       py::kw_only(), py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"), py::arg("x0"),
@@ -391,6 +400,103 @@ void bind_plant(py::module_& m, const std::string& suffix) {
       py::arg("x_max") = py::none(),
       "Run the episodes in the core with the GIL released; `progress(done)` is called about every 50 ms "
       "(main thread only) and Ctrl-C raises KeyboardInterrupt within about 0.1 s.");
+
+  m.def(
+      "monte_carlo_mpc",
+      [](const Model& model, const py::object& G, const py::object& Q_w, const py::object& R_eta, const py::object& M0,
+         const py::object& x0, int N, const py::object& Q, const py::object& R, const py::object& S,
+         const MpcSettings& mpc, const MonteCarloSettings& settings, const py::object& progress,
+         const py::object& u_min, const py::object& u_max, const py::object& x_min, const py::object& x_max) {
+        if (N < 1) throw std::invalid_argument("N must be >= 1, got " + std::to_string(N));
+        const int nx = model.nx(), nu = model.nu();
+        SascProblem<Model> p = read_problem(model, x0, N, Q, R, S, G, Q_w, R_eta, M0);
+        read_bounds(p, u_min, u_max, x_min, x_max);
+        const MpcController<Model> controller(p, mpc);
+        MonteCarloSettings s = settings;
+        s.interrupt = python_interrupt();
+        if (!progress.is_none() && in_main_thread())
+          s.progress = [&progress](long done) {
+            py::gil_scoped_acquire gil;
+            progress(done);
+          };
+        MonteCarloResult<Model> r;
+        {
+          ReleasedGil released;
+          r = run_monte_carlo(p, controller, s);
+        }
+        if (r.interrupted) raise_interrupt();
+        py::dict d;
+        d["cost"] = to_array(r.cost);
+        d["est_rmse"] = to_array(r.est_rmse);
+        py::array_t<bool> fell(s.episodes), finite(s.episodes);
+        std::copy(r.fell.begin(), r.fell.end(), fell.mutable_data());
+        std::copy(r.finite.begin(), r.finite.end(), finite.mutable_data());
+        d["fell"] = fell;
+        d["finite"] = finite;
+        d["sum_x"] = trajectory_to_array(r.sum_x, nx);
+        d["sum_x2"] = trajectory_to_array(r.sum_x2, nx);
+        d["sum_u"] = controls_to_array(r.sum_u, nu);
+        d["sum_u2"] = controls_to_array(r.sum_u2, nu);
+        d["finite_count"] = r.finite_count;
+        d["state_violation"] = state_violation_array(r, s.episodes);
+        d["mpc_solves"] = r.policy.solves;
+        d["mpc_iterations"] = r.policy.iterations;
+        d["mpc_fallbacks"] = r.policy.fallbacks;
+        d["mpc_seconds"] = r.policy.seconds;
+        return d;
+      },
+      py::kw_only(), py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"), py::arg("x0"),
+      py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg_v("mpc", MpcSettings{}, "MpcSettings()"),
+      py::arg_v("settings", MonteCarloSettings{}, "MonteCarloSettings()"), py::arg("progress") = py::none(),
+      py::arg("u_min") = py::none(), py::arg("u_max") = py::none(), py::arg("x_min") = py::none(),
+      py::arg("x_max") = py::none(),
+      "monte_carlo with an MPC controller (one copy per worker thread, reset at each episode) in the loop; the "
+      "same dict plus mpc_solves, mpc_iterations, mpc_fallbacks (summed over the episodes) and mpc_seconds (the "
+      "workers' summed wall time inside the controller). The plant saturates at the control bounds.");
+
+  using Mpc = MpcController<Model>;
+  py::class_<Mpc>(m, ("MpcController" + suffix).c_str(),
+                  ("Receding-horizon controller for the " + suffix + " model (one step at a time).").c_str())
+      .def("reset", &Mpc::reset, "Forget the warm start (the next step solves cold).")
+      .def(
+          "step",
+          [](Mpc& c, int k, const py::object& xhat) {
+            const State x = read_vector<State>(xhat, "xhat", c.problem().model.nx());
+            Control u;
+            {
+              ReleasedGil released;
+              u = c(k, x);
+            }
+            return to_array(Eigen::VectorXd(u));
+          },
+          py::arg("k"), py::arg("xhat"), "The control (nu,) to apply at step k for the estimate xhat (nx,).")
+      .def_property_readonly("solves", [](const Mpc& c) { return c.counters().solves; })
+      .def_property_readonly("iterations", [](const Mpc& c) { return c.counters().iterations; })
+      .def_property_readonly("fallbacks", [](const Mpc& c) { return c.counters().fallbacks; })
+      .def_property_readonly("seconds", [](const Mpc& c) { return c.counters().seconds; })
+      .def_property_readonly("last_status", [](const Mpc& c) { return std::string(status_name(c.last_status())); })
+      .def_property_readonly("last_fallback", &Mpc::last_fallback)
+      .def_property_readonly("S", [](const Mpc& c) { return matrix_to_array(c.problem().S); },
+                             "The inner problem's terminal weight, the DARE solution P.");
+
+  m.def(
+      "MpcController",
+      [](const Model& model, const py::object& G, const py::object& Q_w, const py::object& R_eta, const py::object& M0,
+         const py::object& x0, int N, const py::object& Q, const py::object& R, const py::object& S,
+         const MpcSettings& mpc, const py::object& u_min, const py::object& u_max, const py::object& x_min,
+         const py::object& x_max) {
+        SascProblem<Model> p = read_problem(model, x0, N, Q, R, S, G, Q_w, R_eta, M0);
+        read_bounds(p, u_min, u_max, x_min, x_max);
+        return Mpc(p, mpc);
+      },
+      py::kw_only(), py::arg("model"), py::arg("G") = py::none(), py::arg("Q_w") = py::none(),
+      py::arg("R_eta") = py::none(), py::arg("M0") = py::none(), py::arg("x0"), py::arg("N"), py::arg("Q"),
+      py::arg("R"), py::arg("S") = py::none(), py::arg_v("mpc", MpcSettings{}, "MpcSettings()"),
+      py::arg("u_min") = py::none(), py::arg("u_max") = py::none(), py::arg("x_min") = py::none(),
+      py::arg("x_max") = py::none(),
+      "A receding-horizon controller: x0 (the first initial state, checked against the bounds), N (checked, not "
+      "used: the horizon is mpc.horizon), Q, R, the bounds; S is not used (the inner terminal weight is the DARE "
+      "solution); the noise arrays only matter for an inner SASC with noise other than \"none\".");
 }
 
 }  // namespace sasc::bind

@@ -139,6 +139,8 @@ void bind_settings(py::module_& m) {
   m.attr("MAX_LINE_SEARCH_STEPS") = kMaxLineSearchSteps;
   m.attr("MAX_EPISODES") = kMaxEpisodes;
   m.attr("MAX_THREADS") = kMaxThreads;
+  m.attr("MPC_SOLVERS") = names_tuple(kMpcSolverNames);
+  m.attr("MAX_HORIZON") = kMaxHorizon;
 
   Struct<GainSequence>(m, "GainSequence",
                        "a_i = a (constant) or a / (i + 1 + A)^alpha (Spall 2003, the paper's reference [10]).")
@@ -235,6 +237,19 @@ void bind_settings(py::module_& m) {
               "\"ekf\".")
       .done();
 
+  Struct<MpcSettings>(m, "MpcSettings",
+                      "Receding-horizon control: at every step the problem of `horizon` steps from the current "
+                      "estimate (Q, R, the DARE solution P as terminal weight, the bounds) is solved and its first "
+                      "control applied. The inner defaults suit re-solving every step.")
+      .integer("horizon", &MpcSettings::horizon, kMpcHorizonRange, "H, the inner problem's steps, 1 <= horizon <= MAX_HORIZON.")
+      .choice("solver", &MpcSettings::solver, kMpcSolverNames, "The inner solver: \"sasc\" or \"ddp\" (iLQR/DDP).")
+      .field("warm_start", &MpcSettings::warm_start,
+             "Start each solve from the previous solution shifted by one step (False: cold).")
+      .field("sasc", &MpcSettings::sasc,
+             "The inner SASC's settings (defaults: noise \"none\", eps 1e-6, max_iter 50).")
+      .field("ddp", &MpcSettings::ddp, "The inner iLQR's settings (defaults: tol 1e-6, max_iter 20).")
+      .done();
+
   const char* validate_doc =
       "The one check of the settings: ValueError naming the field (by its sasc.Settings name first where that "
       "differs, e.g. \"spall_A (a1.A)\").";
@@ -242,6 +257,7 @@ void bind_settings(py::module_& m) {
   m.def("validate", py::overload_cast<const SascSettings&>(&validate), py::arg("settings"), validate_doc);
   m.def("validate", py::overload_cast<const IlqrSettings&>(&validate), py::arg("settings"), validate_doc);
   m.def("validate", py::overload_cast<const MonteCarloSettings&>(&validate), py::arg("settings"), validate_doc);
+  m.def("validate", py::overload_cast<const MpcSettings&>(&validate), py::arg("settings"), validate_doc);
 
   m.def(
       "require_choice",

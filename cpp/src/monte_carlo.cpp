@@ -49,8 +49,8 @@ double available_memory_bytes() {
 
 }  // namespace detail
 
-double monte_carlo_memory_bytes(int N, long episodes, int threads, int nx, int nu) noexcept {
-  const double per_episode = 2 * sizeof(double) + 2 * sizeof(std::uint8_t);
+double monte_carlo_memory_bytes(int N, long episodes, int threads, int nx, int nu, bool state_bounds) noexcept {
+  const double per_episode = (state_bounds ? 3 : 2) * sizeof(double) + 2 * sizeof(std::uint8_t);
   const double chunk_sums = 2.0 * (N + 1) * nx * sizeof(double) + 2.0 * N * nu * sizeof(double);
   const double workspace = (N + 1.0) * nx * sizeof(double) + double(N) * nu * sizeof(double);
   const long window = 2L * std::max(1, threads);

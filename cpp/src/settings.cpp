@@ -23,6 +23,10 @@ InitialEstimate parse_initial_estimate(const std::string& name, const std::strin
   return parse_choice<InitialEstimate>(what, kInitialEstimateNames, name);
 }
 
+MpcSolver parse_mpc_solver(const std::string& name, const std::string& what) {
+  return parse_choice<MpcSolver>(what, kMpcSolverNames, name);
+}
+
 const char* status_name(SascStatus s) {
   switch (s) {
     case SascStatus::kConverged: return "converged";
@@ -80,6 +84,21 @@ void validate(const MonteCarloSettings& s) {
   require_positive("fall_limit", s.fall_limit);
   require_positive("explode", s.explode);
   require_enum("estimator", kStateEstimatorNames, s.estimator);
+}
+
+void validate(const MpcSettings& s) {
+  kMpcHorizonRange.require(s.horizon);
+  require_enum("solver", kMpcSolverNames, s.solver);
+  // Only the chosen solver's settings are used, and only they are checked; the message names the
+  // nested struct so that "eps" says which one.
+  try {
+    if (s.solver == MpcSolver::kSasc)
+      validate(s.sasc);
+    else
+      validate(s.ddp);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string(s.solver == MpcSolver::kSasc ? "sasc." : "ddp.") + e.what());
+  }
 }
 
 }  // namespace sasc

@@ -13,6 +13,7 @@
 
 #include "sasc/ilqr.hpp"
 #include "sasc/monte_carlo.hpp"
+#include "sasc/mpc.hpp"
 #include "sasc/paper.hpp"
 #include "sasc/sasc.hpp"
 
@@ -110,6 +111,51 @@ TEST(NoAllocation, MonteCarloEpisodesDoNotAllocate) {
     run_monte_carlo(p, pol, many);
     EXPECT_EQ(n_few, g_allocations.load() - before_many);
   }
+}
+
+TEST(NoAllocation, OneMpcStepDoesNotAllocate) {
+  // Warm-started steps (the usual case) and a cold one after reset(), with and without bounds
+  // (the clamp and the projection of the estimate), SASC and DDP inside.
+  for (bool bounded : {false, true}) {
+    SascProblem<CartPole> p = paper_problem();
+    if (bounded) {
+      p.bounds.u_min(0) = -5.0;
+      p.bounds.u_max(0) = 5.0;
+      p.bounds.x_min(2) = -1.5;
+    }
+    for (MpcSolver solver : {MpcSolver::kSasc, MpcSolver::kDdp}) {
+      MpcSettings s;
+      s.solver = solver;
+      MpcController<CartPole> mpc(p, s);
+      State x = p.x0bar;
+      x = p.model.step(x, mpc(0, x));  // the first (cold) call
+      long n = 0;
+      for (int k = 1; k < 6; ++k) n += allocations_during([&] { x = p.model.step(x, mpc(k, x)); });
+      mpc.reset();
+      n += allocations_during([&] { x = p.model.step(x, mpc(6, x)); });
+      EXPECT_EQ(n, 0) << kMpcSolverNames[int(solver)] << (bounded ? ", bounded" : "");
+      EXPECT_EQ(mpc.counters().fallbacks, 0);
+    }
+  }
+}
+
+TEST(NoAllocation, MonteCarloMpcEpisodesDoNotAllocate) {
+  // As for the affine policy: 2 and 20 episodes in one chunk allocate the same (the thread's copy
+  // of the controller is made once).
+  const SascProblem<CartPole> p = paper_problem();
+  MpcSettings mpc;
+  mpc.solver = MpcSolver::kDdp;
+  mpc.horizon = 10;
+  const MpcController<CartPole> controller(p, mpc);
+  MonteCarloSettings few, many;
+  few.episodes = 2;
+  many.episodes = 20;
+  const long before_few = g_allocations.load();
+  run_monte_carlo(p, controller, few);
+  const long n_few = g_allocations.load() - before_few;
+  const long before_many = g_allocations.load();
+  run_monte_carlo(p, controller, many);
+  EXPECT_EQ(n_few, g_allocations.load() - before_many);
 }
 
 }  // namespace

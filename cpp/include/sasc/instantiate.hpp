@@ -8,6 +8,7 @@
 #include "sasc/impl/ilqr_impl.hpp"
 #include "sasc/impl/lqr_impl.hpp"
 #include "sasc/impl/monte_carlo_impl.hpp"
+#include "sasc/impl/mpc_impl.hpp"
 #include "sasc/impl/noise_impl.hpp"
 #include "sasc/impl/problem_impl.hpp"
 #include "sasc/impl/sasc_impl.hpp"
@@ -37,5 +38,9 @@
   template class SascSolver<Model>;                                                                            \
   template class IlqrSolver<Model>;                                                                            \
   template MonteCarloResult<Model> run_monte_carlo<Model>(const SascProblem<Model>&, const AffinePolicy<Model>&, \
+                                                          const MonteCarloSettings&);                          \
+  template class MpcController<Model>;                                                                         \
+  template MonteCarloResult<Model> run_monte_carlo<Model>(const SascProblem<Model>&,                           \
+                                                          const MpcController<Model>&,                         \
                                                           const MonteCarloSettings&);                          \
   }

@@ -4,6 +4,12 @@
 /// every solver's result: LQR (u_ff = u_eq, K = -K_lqr, x_ref = x_eq), SASC stabilized (u_ff = v + u_eq,
 /// K = -K_lqr, x_ref = x_eq), SASC open loop (u_ff = u, K = 0) and iLQR (u_ff = u_nom, K = K(k),
 /// x_ref = x_nom).
+///
+/// The Monte Carlo runner (monte_carlo.hpp) takes any policy of this shape: copyable (each worker
+/// thread copies the prototype once), `void reset()` (called at the start of every episode),
+/// `Control operator()(int k, const State& xhat)` and `void validate(int N, int nx, int nu) const`;
+/// a policy that solves something per step (MpcController, mpc.hpp) also gives `PolicyCounters
+/// counters() const`, which the runner sums over its threads.
 
 #include <Eigen/Core>
 #include <stdexcept>
@@ -15,6 +21,21 @@
 
 namespace sasc {
 
+/// What a policy that optimises at every step did, summed over the steps since it was built.
+struct PolicyCounters {
+  long solves = 0;      ///< inner solves started
+  long iterations = 0;  ///< inner iterations, summed over the solves
+  long fallbacks = 0;   ///< steps whose control came from the fallback law (the inner solve failed)
+  double seconds = 0.0;  ///< wall time inside the policy's calls
+  PolicyCounters& operator+=(const PolicyCounters& o) noexcept {
+    solves += o.solves;
+    iterations += o.iterations;
+    fallbacks += o.fallbacks;
+    seconds += o.seconds;
+    return *this;
+  }
+};
+
 template <class Model>
 struct AffinePolicy {
   SASC_MODEL_TYPES(Model);
@@ -23,6 +44,8 @@ struct AffinePolicy {
   Trajectory<State> x_ref;  ///< reference states, N entries
 
   int horizon() const noexcept { return static_cast<int>(K.size()); }
+  /// Nothing to forget between episodes.
+  void reset() noexcept {}
   Control operator()(int k, const State& xhat) const {
     const Eigen::Index nu = K[k].rows();
     if constexpr (Model::kNu == 1) {

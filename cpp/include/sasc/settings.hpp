@@ -158,11 +158,57 @@ struct MonteCarloSettings {
   std::function<void(long)> progress;
 };
 
+/// The optimiser a receding-horizon controller (mpc.hpp) re-solves with at every step. Names in
+/// enumerator order: kMpcSolverNames.
+enum class MpcSolver {
+  kSasc,  ///< SASC (sasc.hpp) on the noise-free horizon problem: the SA estimator runs inside it
+  kDdp,   ///< iLQR/DDP (ilqr.hpp); second order when ddp.second_order
+};
+inline constexpr const char* kMpcSolverNames[] = {"sasc", "ddp"};
+MpcSolver parse_mpc_solver(const std::string& name, const std::string& what = "solver");
+inline constexpr IntRange kMpcHorizonRange{"horizon", 1, kMaxHorizon};
+
+namespace detail {
+/// SASC re-solved every step: noise none (the inner problem is the deterministic one from the
+/// current estimate, so the SA estimator inside converges to the inner model's state), eps 1e-6
+/// (the applied controls then agree with the converged ones to about 1e-6 N, far below the effect
+/// of the plant noise of Table 2), max_iter 50 (a warm start converges in a few; a cap keeps one
+/// bad step from taking the time of a full solve).
+inline SascSettings mpc_sasc_defaults() {
+  SascSettings s;
+  s.noise = NoiseMode::kNone;
+  s.eps = 1e-6;
+  s.max_iter = 50;
+  return s;
+}
+/// iLQR re-solved every step: tol 1e-6 on the feedforward step and max_iter 20 (from a shifted
+/// warm start it converges in one to three iterations).
+inline IlqrSettings mpc_ddp_defaults() {
+  IlqrSettings s;
+  s.tol = 1e-6;
+  s.max_iter = 20;
+  return s;
+}
+}  // namespace detail
+
+/// Receding-horizon control (MpcController, mpc.hpp): at every step the problem of `horizon` steps
+/// from the current estimate, with the cost's Q, R and the DARE solution P as terminal weight, is
+/// solved (warm-started from the previous solution shifted by one step) and its first control applied.
+struct MpcSettings {
+  int horizon = 30;                    ///< H, the inner problem's steps, 1 <= horizon <= kMaxHorizon
+  MpcSolver solver = MpcSolver::kSasc;  ///< "sasc" or "ddp"
+  bool warm_start = true;  ///< start each solve from the previous one shifted by a step (false: cold, from u_eq / LQR)
+  SascSettings sasc = detail::mpc_sasc_defaults();  ///< the inner SASC's settings (solver "sasc")
+  IlqrSettings ddp = detail::mpc_ddp_defaults();    ///< the inner iLQR's settings (solver "ddp")
+};
+
 /// The one check of each settings struct (not of the callbacks): throws std::invalid_argument
 /// naming the field, by its Python Settings name first where that differs.
 void validate(const ConstraintSettings& s);
 void validate(const SascSettings& s);
 void validate(const IlqrSettings& s);
 void validate(const MonteCarloSettings& s);
+/// horizon, solver and the settings of the chosen inner solver (named "sasc.<field>" / "ddp.<field>").
+void validate(const MpcSettings& s);
 
 }  // namespace sasc

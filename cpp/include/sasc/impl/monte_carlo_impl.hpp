@@ -14,6 +14,8 @@
 #include <string>
 #include <system_error>
 #include <thread>
+#include <type_traits>
+#include <utility>
 
 #include "sasc/monte_carlo.hpp"
 #include "sasc/validate.hpp"
@@ -170,21 +172,39 @@ class WorkerPool {
   std::size_t finished_ = 0;
 };
 
+template <class P, class = void>
+struct HasCounters : std::false_type {};
+template <class P>
+struct HasCounters<P, std::void_t<decltype(std::declval<const P&>().counters())>> : std::true_type {};
+
+/// The policy's counters, zeros for one without (AffinePolicy).
+template <class Policy>
+PolicyCounters counters_of(const Policy& policy) {
+  if constexpr (HasCounters<Policy>::value) {
+    return policy.counters();
+  } else {
+    return {};
+  }
+}
+
 template <class Model>
 struct Runner {
   SASC_MODEL_TYPES(Model);
   const Model& model;
   const SascProblem<Model>& problem;
   const QuadraticCost<Model>& cost_fn;
-  const AffinePolicy<Model>& policy;
   const MonteCarloSettings& settings;
   const NoiseModel<Model>& noise;
   const Estimator<Model>& sa;
+  const bool clamp_u;  ///< the plant saturates: controls are clamped into problem.bounds' control bounds
 
-  /// One episode; returns false if it went non-finite. Fills ws.x, ws.u; writes cost, rmse, fell.
-  /// Returns false early, with nothing written, when `stop` is set (checked every kStopCheckSteps).
-  bool episode(long index, Workspace<Model>& ws, Ekf<Model>& ekf, double& cost, double& rmse, bool& fell,
-               const std::atomic<bool>& stop) const {
+  /// One episode under the thread's own `policy` (reset here); returns false if it went non-finite.
+  /// Fills ws.x, ws.u (the applied, clamped controls); writes cost, rmse, fell. Returns false early,
+  /// with nothing written, when `stop` is set (checked every kStopCheckSteps).
+  template <class Policy>
+  bool episode(long index, Policy& policy, Workspace<Model>& ws, Ekf<Model>& ekf, double& cost, double& rmse,
+               bool& fell, const std::atomic<bool>& stop) const {
+    policy.reset();
     const int N = problem.N, nx = model.nx(), nu = model.nu(), ny = model.ny();
     Rng rng(episode_seed(settings.seed, index));
     State x = settings.random_x0 ? noise.sample_x0(problem.x0bar, rng) : problem.x0bar;
@@ -201,7 +221,8 @@ struct Runner {
      if (k0 > 0 && stop.load(std::memory_order_relaxed)) return false;
      const int k_end = std::min(N, k0 + kStopCheckSteps);
      for (int k = k0; k < k_end; ++k) {
-      const Control u = policy(k, xhat);
+      Control u = policy(k, xhat);
+      if (clamp_u) u = problem.bounds.clamp(u);  // the actuator saturates ("LQR clipped" for an affine policy)
       ws.x[k] = x;
       if constexpr (Model::kNu == 1) {
         ws.u(k) = u(0);
@@ -244,8 +265,8 @@ struct Runner {
 
 }  // namespace detail
 
-template <class Model>
-MonteCarloResult<Model> run_monte_carlo(const SascProblem<Model>& problem, const AffinePolicy<Model>& policy,
+template <class Model, class Policy>
+MonteCarloResult<Model> run_monte_carlo(const SascProblem<Model>& problem, const Policy& policy,
                                         const MonteCarloSettings& settings) {
   SASC_MODEL_TYPES(Model);
   const Model& model = problem.model;
@@ -255,12 +276,16 @@ MonteCarloResult<Model> run_monte_carlo(const SascProblem<Model>& problem, const
   if (problem.S_from_dare)
     throw std::invalid_argument("S: the Monte Carlo runner needs the terminal weight itself (S_from_dare is not supported)");
   validate_problem(problem);
+  Bounds<Model> bounds = problem.bounds;
+  bounds.resize(nx, nu);  // a run-time model's empty bounds: none
+  const bool clamp_u = bounds.has_control_bounds(), state_bounds = bounds.has_state_bounds();
   policy.validate(N, nx, nu);
   const long n = settings.episodes;
   const long chunks = (n + detail::kChunk - 1) / detail::kChunk;
   const int threads = static_cast<int>(std::min<long>(settings.threads, chunks));
   // The caller keeps a copy of the per-episode results too: count them twice.
-  const double need = monte_carlo_memory_bytes(N, n, threads, nx, nu) + n * (2 * sizeof(double) + 2);
+  const double need = monte_carlo_memory_bytes(N, n, threads, nx, nu, state_bounds) +
+                      n * ((state_bounds ? 3 : 2) * sizeof(double) + 2);
   const double avail = detail::available_memory_bytes();
   if (need > avail)
     throw std::invalid_argument("episodes, N: a run of " + std::to_string(n) + " episodes of N = " + std::to_string(N) +
@@ -278,17 +303,39 @@ MonteCarloResult<Model> run_monte_carlo(const SascProblem<Model>& problem, const
   out.est_rmse = Eigen::VectorXd::Zero(n);
   out.fell.assign(n, 0);
   out.finite.assign(n, 0);
+  if (state_bounds) out.state_violation = Eigen::VectorXd::Zero(n);
   detail::OrderedSums<Model> sums(N, nx, nu, 2L * threads);
-  const detail::Runner<Model> runner{model, problem, cost_fn, policy, settings, noise, sa};
+  SascProblem<Model> bounded = problem;  // the runner reads the resized bounds
+  bounded.bounds = bounds;
+  const detail::Runner<Model> runner{model, bounded, cost_fn, settings, noise, sa, clamp_u};
   std::atomic<long> next_chunk{0}, episodes_done{0};
   std::atomic<bool> stop{false};
   std::mutex error_mutex;
   std::exception_ptr error;
+  std::mutex counters_mutex;
+  PolicyCounters counters;  // integer sums: exact in any order
 
   const auto work = [&]() {
     try {
       detail::Workspace<Model> ws(N, nx, nu);
       Ekf<Model> ekf = ekf_prototype;
+      Policy own = policy;  // the thread's copy: a policy may keep state (a warm start, counters)
+      const PolicyCounters before = detail::counters_of(own);
+      struct AddCounters {  // on every way out, so that an early return still counts what it ran
+        const Policy& own;
+        const PolicyCounters& before;
+        std::mutex& mutex;
+        PolicyCounters& total;
+        ~AddCounters() {
+          PolicyCounters c = detail::counters_of(own);
+          c.solves -= before.solves;
+          c.iterations -= before.iterations;
+          c.fallbacks -= before.fallbacks;
+          c.seconds -= before.seconds;
+          std::lock_guard<std::mutex> lock(mutex);
+          total += c;
+        }
+      } add_counters{own, before, counters_mutex, counters};
       for (long c = next_chunk++; c < chunks && !stop.load(); c = next_chunk++) {
         auto* s = sums.acquire(c, stop);
         if (s == nullptr) return;
@@ -296,12 +343,14 @@ MonteCarloResult<Model> run_monte_carlo(const SascProblem<Model>& problem, const
         for (long i = c * detail::kChunk; i < last; ++i) {
           double cost = 0.0, rmse = 0.0;
           bool fell = false;
-          const bool ok = runner.episode(settings.first_episode + i, ws, ekf, cost, rmse, fell, stop);
+          const bool ok = runner.episode(settings.first_episode + i, own, ws, ekf, cost, rmse, fell, stop);
           if (stop.load(std::memory_order_relaxed)) return;  // the run is abandoned: its numbers are not used
           out.finite[i] = ok;
           out.fell[i] = fell;
           out.cost(i) = ok ? cost : std::numeric_limits<double>::infinity();
           out.est_rmse(i) = ok ? rmse : std::numeric_limits<double>::infinity();
+          if (state_bounds)  // of the true states x(0..N); an episode that went non-finite: +inf
+            out.state_violation(i) = ok ? bounds.state_violation(ws.x) : std::numeric_limits<double>::infinity();
           if (!ok) continue;
           ++s->finite;
           for (int k = 0; k <= N; ++k) {
@@ -352,6 +401,7 @@ MonteCarloResult<Model> run_monte_carlo(const SascProblem<Model>& problem, const
   out.sum_u = std::move(total.u);
   out.sum_u2 = std::move(total.u2);
   out.finite_count = total.finite;
+  out.policy = counters;
   return out;
 }
 
