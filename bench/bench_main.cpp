@@ -88,7 +88,7 @@ Trajectory<State> noisy_episode_estimates(const SascProblem<CartPole>& p, MpcCon
   Trajectory<State> out;
   for (int k = 0; k < p.N; ++k) {
     out.push_back(xhat);
-    const Control u = mpc(k, xhat);
+    const CartPole::Control u = mpc(k, xhat);
     const State prediction = p.model.step(xhat, u);
     State Gw;
     Output eta;

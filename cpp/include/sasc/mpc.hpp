@@ -71,6 +71,8 @@ class MpcController {
 
  private:
   Control fallback(const State& x0) const;
+  /// DDP's warm start: the previous solution's affine policy, shifted by one step, rolled out from x0.
+  void shift_ddp_policy(const State& x0);
 
   SascProblem<Model> inner_;
   MpcSettings settings_;

@@ -1,6 +1,7 @@
 #pragma once
 // Definitions of mpc.hpp's templates; included by instantiate.hpp only.
 
+#include <algorithm>
 #include <chrono>
 #include <stdexcept>
 #include <string>
@@ -12,6 +13,9 @@
 namespace sasc {
 
 namespace detail {
+/// A closed-loop warm start with a control beyond this magnitude is not used (an overflowing rollout).
+constexpr double kWarmStartLimit = 1e10;
+
 template <class Model>
 SascProblem<Model> mpc_inner_problem(const SascProblem<Model>& problem, const MpcSettings& settings) {
   validate(settings);  // first: the horizon is checked with its own name before the problem's N
@@ -78,6 +82,7 @@ typename Model::Control MpcController<Model>::operator()(int /*k: the horizon re
       u = sasc_->pass().u.head(nu);  // u(0) = v(0) - K (xhat(0) - x_eq), xhat(0) = x0 (eq. 40)
       solution = &sasc_->v();
     } else {
+      if (init) shift_ddp_policy(x0);  // from the previous solution, which the solver still holds
       ddp_->set_initial_state(x0);
       last_status_ = ddp_->solve(init);
       counters_.iterations += ddp_->iterations();
@@ -88,8 +93,10 @@ typename Model::Control MpcController<Model>::operator()(int /*k: the horizon re
     failed = last_status_ == SascStatus::kDiverged || !u.allFinite();
     if (failed) {
       u = fallback(x0);
-    } else if (settings_.warm_start) {
-      // Shifted by one step, the last entry repeated: the next problem starts one step later.
+    } else if (settings_.warm_start && sasc_) {
+      // Shifted by one step, the last entry repeated: the next problem starts one step later. (With
+      // the stabilised variant v is the feedforward of u = v - K xhat: the shifted v is already a
+      // closed-loop start from wherever the next estimate lands.)
       warm_.head(tail) = solution->tail(tail);
       warm_.tail(nu) = solution->tail(nu);
     }
@@ -104,6 +111,36 @@ typename Model::Control MpcController<Model>::operator()(int /*k: the horizon re
   if (control_bounds_) u = inner_.bounds.clamp(u);
   counters_.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return u;
+}
+
+template <class Model>
+void MpcController<Model>::shift_ddp_policy(const State& x0) {
+  // iLQR's solution is an affine policy u(k) + K(k) (x - x(k)) about its trajectory: rolled out one
+  // step later from the new x0 it starts the next solve where the previous optimum's feedback would
+  // take it, not where the open-loop shifted controls would (which the noise has moved off the
+  // optimum: eight times the iterations, bench/README.md). The last entry repeats the last gain's
+  // law about the last state; the controls are clamped into the control bounds. Should that rollout
+  // leave the finite numbers (an estimate far off the previous trajectory), the open-loop shift
+  // (last entry repeated) is the start instead: it is finite, the previous solution's.
+  const Model& model = inner_.model;
+  const int H = inner_.N, nu = model.nu();
+  const Eigen::VectorXd& u = ddp_->u();
+  const Trajectory<State>& xs = ddp_->x();
+  const Trajectory<MatUX>& K = ddp_->K();
+  State x = x0;
+  for (int j = 0; j < H; ++j) {
+    const int k = std::min(j + 1, H - 1);
+    Control uj = u.segment(Eigen::Index(k) * nu, nu);
+    uj.noalias() += K[k] * (x - xs[std::min(j + 1, H)]);
+    if (control_bounds_) uj = inner_.bounds.clamp(uj);
+    warm_.segment(Eigen::Index(j) * nu, nu) = uj;
+    if (j + 1 < H) x = model.step(x, uj);
+  }
+  if (!warm_.allFinite() || !(warm_.cwiseAbs().maxCoeff() <= detail::kWarmStartLimit)) {
+    const Eigen::Index tail = warm_.size() - nu;
+    warm_.head(tail) = u.tail(tail);
+    warm_.tail(nu) = u.tail(nu);
+  }
 }
 
 template <class Model>
