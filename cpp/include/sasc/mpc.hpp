@@ -22,9 +22,12 @@ namespace sasc {
 /// Each call: x0 = xhat projected into the state bounds [x_min, x_max] (the inner solvers refuse
 /// an initial state outside them; an estimate a little outside a bound is the nearest feasible
 /// state); the inner solver's initial state is set to x0 and the problem solved, warm-started
-/// (settings.warm_start) from the previous step's solution shifted by one step with its last entry
-/// repeated, else cold (SASC from v = u_eq, iLQR from the LQR rollout). The control returned is the
-/// solution's first, clamped into the control bounds.
+/// (settings.warm_start) from the previous step's solution shifted by one step, else cold (SASC
+/// from v = u_eq, iLQR from the LQR rollout). SASC's shift is of v, last entry repeated (with the
+/// stabilised variant v is the feedforward of u = v - K xhat, so the start is closed-loop already);
+/// iLQR's is of its affine policy u(k) + K(k) (x - x(k)), rolled out from x0 (the open-loop shifted
+/// controls took eight times the iterations from a noisy estimate; bench/README.md). The control
+/// returned is the solution's first, clamped into the control bounds.
 ///
 /// Fallback: when the inner solve diverges (status kDiverged), its first control is not finite or
 /// xhat itself is not finite, the control is the equilibrium LQR law u = u_eq - K (x0 - x_eq) (K the

@@ -6,7 +6,8 @@
 /// x_ref = x_nom).
 ///
 /// The Monte Carlo runner (monte_carlo.hpp) takes any policy of this shape: copyable (each worker
-/// thread copies the prototype once), `void reset()` (called at the start of every episode),
+/// thread copies the prototype once; a type that declares `static constexpr bool kStateless = true`
+/// is shared instead), `void reset()` (called at the start of every episode),
 /// `Control operator()(int k, const State& xhat)` and `void validate(int N, int nx, int nu) const`;
 /// a policy that solves something per step (MpcController, mpc.hpp) also gives `PolicyCounters
 /// counters() const`, which the runner sums over its threads.
@@ -44,8 +45,10 @@ struct AffinePolicy {
   Trajectory<State> x_ref;  ///< reference states, N entries
 
   int horizon() const noexcept { return static_cast<int>(K.size()); }
+  /// No state: the Monte Carlo threads share one policy instead of copying it.
+  static constexpr bool kStateless = true;
   /// Nothing to forget between episodes.
-  void reset() noexcept {}
+  void reset() const noexcept {}
   Control operator()(int k, const State& xhat) const {
     const Eigen::Index nu = K[k].rows();
     if constexpr (Model::kNu == 1) {

@@ -187,6 +187,25 @@ PolicyCounters counters_of(const Policy& policy) {
   }
 }
 
+template <class P, class = void>
+struct IsStateless : std::false_type {};
+template <class P>
+struct IsStateless<P, std::enable_if_t<P::kStateless>> : std::true_type {};
+
+/// A worker thread's policy: a copy of the prototype, or the prototype itself for a policy that
+/// keeps no state (AffinePolicy: its N gains are not duplicated per thread, and the run's memory stays
+/// what monte_carlo_memory_bytes counts).
+template <class Policy, bool kShared = IsStateless<Policy>::value>
+struct ThreadPolicy {
+  Policy own;
+  explicit ThreadPolicy(const Policy& prototype) : own(prototype) {}
+};
+template <class Policy>
+struct ThreadPolicy<Policy, true> {
+  const Policy& own;
+  explicit ThreadPolicy(const Policy& prototype) : own(prototype) {}
+};
+
 template <class Model>
 struct Runner {
   SASC_MODEL_TYPES(Model);
@@ -319,7 +338,8 @@ MonteCarloResult<Model> run_monte_carlo(const SascProblem<Model>& problem, const
     try {
       detail::Workspace<Model> ws(N, nx, nu);
       Ekf<Model> ekf = ekf_prototype;
-      Policy own = policy;  // the thread's copy: a policy may keep state (a warm start, counters)
+      detail::ThreadPolicy<Policy> thread_policy(policy);  // a policy may keep state (a warm start, counters)
+      auto& own = thread_policy.own;
       const PolicyCounters before = detail::counters_of(own);
       struct AddCounters {  // on every way out, so that an early return still counts what it ran
         const Policy& own;
