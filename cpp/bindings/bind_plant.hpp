@@ -36,7 +36,7 @@ py::array_t<double> outputs_of(const Model& model, const Trajectory<typename Mod
 template <class Model>
 py::array_t<double> state_violation_array(const MonteCarloResult<Model>& r, long episodes) {
   if (r.state_violation.size() == episodes) return to_array(r.state_violation);
-  return to_array(Eigen::VectorXd::Zero(episodes));
+  return to_array(Eigen::VectorXd(Eigen::VectorXd::Zero(episodes)));
 }
 
 template <class Model>
