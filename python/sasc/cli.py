@@ -57,6 +57,39 @@ def _flush_stdout() -> None:
         _drop_stdout()
 
 
+def _bound(text: str) -> float | list[float]:
+    """A bound on the command line: a number ("5", "-inf") or one per entry, comma-separated
+    ("inf,inf,1.2,inf"); the Problem checks the sizes and the order."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number or comma-separated numbers (inf for none), got {text!r}")
+    return values[0] if len(values) == 1 else values
+
+
+def _add_bound_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("bounds", "override the configuration's bounds (numbers, or one per entry, "
+                                                "comma-separated; inf for none)")
+    group.add_argument("--u-min", type=_bound, metavar="U", help="lower bound on the applied control")
+    group.add_argument("--u-max", type=_bound, metavar="U", help="upper bound on the applied control")
+    group.add_argument("--x-min", type=_bound, metavar="X", help="lower bounds on the states, e.g. --x-min=-inf,-inf,-1.2,-inf (with =: the value starts with -)")
+    group.add_argument("--x-max", type=_bound, metavar="X", help="upper bounds on the states")
+
+
+def _add_mpc_arguments(parser: argparse.ArgumentParser, what: str) -> None:
+    from .mpc import _DEFAULTS as mpc_defaults
+
+    parser.add_argument("--mpc", action="store_true", help=what)
+    parser.add_argument("--horizon", type=int, default=mpc_defaults.horizon,
+                        help=f"MPC: the steps of each re-solved problem (default {mpc_defaults.horizon})")
+
+
+def _with_bounds(problem: Problem, args: argparse.Namespace) -> Problem:
+    changes = {name: getattr(args, name) for name in ("u_min", "u_max", "x_min", "x_max")
+               if getattr(args, name, None) is not None}
+    return problem.replace(**changes) if changes else problem
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sasc", description=__doc__)
     parser.add_argument("--version", action="version", version=f"sasc {__version__}")
@@ -75,6 +108,9 @@ def _parser() -> argparse.ArgumentParser:
                      help=f"noise of the real system: {', '.join(NOISE_MODES)} (default {_SASC_DEFAULTS.noise})")
     run.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
     run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    _add_bound_arguments(run)
+    _add_mpc_arguments(run, "also run one closed-loop episode of receding-horizon control (sasc.mpc) beside the "
+                            "open-loop SASC force sequence, on the same noise, and draw it (mpc_closed_loop.png)")
     cmp = sub.add_parser("compare", help="SASC beside LQR and iLQR: noise-free and expected cost, fall rate, ...")
     cmp.add_argument("--config", metavar="FILE", help="problem as TOML; default: the paper")
     cmp.add_argument("--episodes", type=int, default=_MC_DEFAULTS.episodes,
@@ -83,6 +119,11 @@ def _parser() -> argparse.ArgumentParser:
     cmp.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
     cmp.add_argument("--random-x0", action="store_true", help="draw x(0) from N(x0_bar, M0) (eq. 24)")
     cmp.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
+    _add_bound_arguments(cmp)
+    _add_mpc_arguments(cmp, "add rows for receding-horizon control with SASC and with DDP inside (sasc.mpc)")
+    cmp.add_argument("--scenario", choices=("paper", "force_limit", "noisy", "all"),
+                     help="instead of --config: one of the MPC comparison's settings (sasc.compare.scenarios: the "
+                          "paper, a 6 N force limit, ten times the process noise with a random x0), or all three")
     rep = sub.add_parser("reproduce", help="Table 3 and Figures 2-5 under each reading of the paper's open choices")
     rep.add_argument("--out", metavar="DIR", required=True, help="folder for report.md and the data")
     rep.add_argument("--seeds", type=int, default=100, help="noise seeds 0..N-1 per hypothesis (default 100)")
@@ -121,6 +162,7 @@ def run(args: argparse.Namespace) -> int:
     problem = Problem.from_toml(args.config) if args.config else PRESETS[args.preset]()
     if args.variant:
         problem = problem.replace(variant=args.variant)
+    problem = _with_bounds(problem, args)
     result = solve(problem, rng=args.seed, noise=args.noise)
     _say(result.table())
     os.makedirs(args.out, exist_ok=True)
@@ -131,24 +173,71 @@ def run(args: argparse.Namespace) -> int:
         from .plot import save_figures
 
         written += save_figures(result, args.out, problem=problem)
+    if args.mpc:
+        written += _run_mpc_episode(problem, result, args)
     _say("wrote " + ", ".join(written))
     return 0 if result.status != "diverged" else 3
+
+
+def _run_mpc_episode(problem: Problem, result: Any, args: argparse.Namespace) -> list[str]:
+    """One episode of the real system (seed args.seed) under MPC and under the open-loop SASC force
+    sequence, the SA estimator in the loop: their realised costs, and the figure."""
+    from .monte_carlo import monte_carlo
+    from .mpc import mpc
+
+    noisy = args.noise != "none"
+    controller = mpc(problem, horizon=args.horizon)
+    episodes = {}
+    for policy in (controller, result.policy()):
+        name = policy.name
+        episodes[name] = monte_carlo(problem, policy, 1, args.seed, threads=1, noise=noisy, progress=False)
+    _say(f"one closed-loop episode, seed {args.seed}, noise {'on' if noisy else 'off'}, SA estimator in the loop:")
+    for name, mc in episodes.items():
+        extra = ""
+        if mc.mpc_solves:
+            extra = (f", {1e6 * mc.mpc_seconds / mc.mpc_solves:.1f} us per control step (tau = "
+                     f"{problem.sampling_time * 1e6:.0f} us), {mc.mpc_iterations / mc.mpc_solves:.1f} inner "
+                     f"iterations per step, {mc.mpc_fallbacks} fallbacks")
+        _say(f"  {name}: cost {mc.cost[0]:.4f}, fell {'yes' if mc.fell[0] else 'no'}, largest state-bound violation "
+             f"{mc.state_violation[0]:.3g}{extra}")
+    if args.no_figures:
+        return []
+    from ._io import atomic_write
+    from .plot import figure_closed_loop
+
+    fig = figure_closed_loop(episodes, problem.sampling_time, problem.plant().name, bounds=problem.bounds)
+    path = os.path.join(args.out, "mpc_closed_loop.png")
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
+    return [path]
 
 
 def compare_command(args: argparse.Namespace) -> int:
     from .compare import compare
     from .plot import save_comparison_figures
 
-    problem = Problem.from_toml(args.config) if args.config else Problem.paper()
-    comparison = compare(problem, episodes=args.episodes, rng=args.seed, threads=args.threads,
-                         random_x0=args.random_x0)
-    table = comparison.table()
-    _say(table)
-    os.makedirs(args.out, exist_ok=True)
     from ._io import atomic_write_text
+    from .compare import scenarios
 
-    atomic_write_text(os.path.join(args.out, "compare.txt"), table + "\n")
-    written = [os.path.join(args.out, "compare.txt")] + save_comparison_figures(comparison, args.out, problem.tau)
+    if args.scenario and args.config:
+        raise ValueError("--scenario and --config: give one of them")
+    base = _with_bounds(Problem.from_toml(args.config) if args.config else Problem.paper(), args)
+    if args.scenario:
+        chosen = scenarios(base)
+        runs = chosen if args.scenario == "all" else {args.scenario: chosen[args.scenario]}
+    else:
+        runs = {"": (base, args.random_x0)}
+    os.makedirs(args.out, exist_ok=True)
+    written, tables = [], []
+    for name, (problem, random_x0) in runs.items():
+        comparison = compare(problem, episodes=args.episodes, rng=args.seed, threads=args.threads,
+                             random_x0=random_x0 or args.random_x0, with_mpc=args.mpc, horizon=args.horizon)
+        table = comparison.table()
+        tables.append((f"## scenario: {name}\n\n" if name else "") + table)
+        _say(tables[-1])
+        folder = os.path.join(args.out, name) if name else args.out
+        written += save_comparison_figures(comparison, folder, problem.sampling_time)
+    atomic_write_text(os.path.join(args.out, "compare.txt"), "\n\n".join(tables) + "\n")
+    written.insert(0, os.path.join(args.out, "compare.txt"))
     _say("wrote " + ", ".join(written))
     return 0
 

@@ -2,9 +2,11 @@
 /// \file bounds.hpp
 /// Box bounds of a problem: on the applied control, u_min <= u(k) <= u_max (an actuator that
 /// saturates), and on the state, x_min <= x(k) <= x_max (a track that ends). Infinite entries are
-/// no bound; a default-constructed Bounds bounds nothing. The solvers honour the control bounds by
-/// projection and the state bounds by an augmented Lagrangian outer loop (settings.hpp,
-/// ConstraintSettings); every result reports the largest violation of each.
+/// no bound; a default-constructed Bounds bounds nothing. iLQR/DDP meets the control bounds exactly
+/// (box-constrained DDP); SASC's stabilised variant meets them to ConstraintSettings::tol by an
+/// augmented Lagrangian (its open-loop variant by projection); both meet the state bounds by an
+/// augmented Lagrangian outer loop (settings.hpp, ConstraintSettings). Every result reports the
+/// largest violation of each; the Monte Carlo plant saturates at the control bounds.
 
 #include <Eigen/Core>
 #include <algorithm>

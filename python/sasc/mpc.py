@@ -1,0 +1,94 @@
+"""Receding-horizon control (MPC) with the estimator in the loop: at every step the finite-horizon
+problem of length `horizon` is solved again from the current state estimate (SASC or DDP inside,
+warm-started from the previous solution shifted by one step) and its first control applied. It runs
+inside the C++ Monte Carlo runner like every other policy (`sasc.monte_carlo`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from . import _core
+from .problem import MAX_HORIZON, Problem, _as_int, _as_real, _check_bool, _check_choice
+
+#: The solvers MPC can re-solve with, as the core names them.
+MPC_SOLVERS = tuple(_core.MPC_SOLVERS)
+#: The core's defaults (horizon, solver, warm start and the inner solvers' settings).
+_DEFAULTS = _core.MpcSettings()
+
+
+@dataclass(frozen=True)
+class MpcPolicy:
+    """Receding-horizon control: u(k) = the first control of the horizon-`horizon` problem solved
+    from xhat(k), within the control bounds.
+
+    Attributes
+    ----------
+    horizon : int
+        H, the steps of each re-solved problem (its terminal weight is the problem's S, the Riccati
+        solution P by default, the cost-to-go of the LQR beyond the horizon).
+    solver : {"sasc", "ddp"}
+        SASC (noise-free inner problem, the stabilised variant) or iLQR/DDP inside.
+    warm_start : bool
+        Start each solve from the previous solution shifted by one step (else from scratch).
+    max_iter, eps : int, float
+        The inner solver's iteration cap and tolerance (eps is SASC's eps or iLQR's tol).
+    name : str
+    """
+
+    horizon: int = _DEFAULTS.horizon
+    solver: str = _DEFAULTS.solver
+    warm_start: bool = _DEFAULTS.warm_start
+    max_iter: int | None = None
+    eps: float | None = None
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "horizon", _as_int("horizon", self.horizon))
+        _check_choice("solver", self.solver, MPC_SOLVERS)
+        object.__setattr__(self, "warm_start", _check_bool("warm_start", self.warm_start))
+        if self.max_iter is not None:
+            object.__setattr__(self, "max_iter", _as_int("max_iter", self.max_iter))
+        if self.eps is not None:
+            object.__setattr__(self, "eps", _as_real("eps", self.eps))
+        if not self.name:
+            object.__setattr__(self, "name", f"MPC ({'SASC' if self.solver == 'sasc' else 'DDP'} inside, H = "
+                                             f"{self.horizon})")
+        _core.validate(self.to_core(None))
+
+    def to_core(self, problem: Problem | None) -> Any:
+        """The core's MpcSettings (the inner solvers' constraint settings are the problem's)."""
+        s = _core.MpcSettings()
+        s.horizon = self.horizon
+        s.solver = self.solver
+        s.warm_start = self.warm_start
+        sasc, ddp = s.sasc, s.ddp
+        if problem is not None:
+            sasc.constraints = problem.settings.constraints_to_core()
+            ddp.constraints = problem.settings.constraints_to_core()
+        if self.max_iter is not None:
+            sasc.max_iter = self.max_iter
+            ddp.max_iter = self.max_iter
+        if self.eps is not None:
+            sasc.eps = self.eps
+            ddp.tol = self.eps
+        s.sasc, s.ddp = sasc, ddp
+        return s
+
+
+def mpc(problem: Problem, horizon: int = _DEFAULTS.horizon, solver: str = _DEFAULTS.solver, *,
+        warm_start: bool = _DEFAULTS.warm_start, max_iter: int | None = None, eps: float | None = None) -> MpcPolicy:
+    """A receding-horizon controller for `problem`: pass it to `sasc.monte_carlo` (or `sasc.compare`).
+
+    At each step k it takes the estimate xhat(k) of the estimator in the loop (the SA estimator or
+    the EKF), solves the problem of `horizon` steps from it (xhat projected into the state bounds)
+    with SASC or DDP, warm-started from the previous solution shifted by one step, and applies the
+    first control within the control bounds. 1 <= horizon <= the problem's N is not required: the
+    inner problem has its own horizon and the problem's terminal weight.
+    """
+    if not isinstance(problem, Problem):
+        raise TypeError(f"problem must be a sasc.Problem, got {type(problem).__name__}")
+    policy = MpcPolicy(horizon=horizon, solver=solver, warm_start=warm_start, max_iter=max_iter, eps=eps)
+    if policy.horizon > MAX_HORIZON:
+        raise ValueError(f"horizon must be <= {MAX_HORIZON}, got {policy.horizon}")
+    return policy
