@@ -4,6 +4,32 @@
 /// cost as SASC, with Levenberg regularisation and a backtracking line search. With
 /// `second_order` it is DDP proper: the backward pass adds the dynamics' curvature weighted by the
 /// value gradient, and converges quadratically instead of linearly near the optimum.
+///
+/// Bounds (problem.bounds, bounds.hpp). Control bounds: box-DDP (Tassa, Mansard & Todorov 2014,
+/// crocoddyl's BoxDDP). The backward pass solves at each k the box QP min 0.5 du'(Q_uu + mu) du +
+/// Q_u'du subject to u_min - u(k) <= du <= u_max - u(k) (a clamp for one input, box_qp.hpp's
+/// projected Newton for several); the feedforward is its solution, the feedback acts on its free
+/// inputs only (clamped rows zero, free rows -Q_uu,FF^-1 Q_ux,F), and V_x, V_xx are formed with
+/// those gains. The line search clamps u(k) + alpha kff + K (x - x(k)) into the box, and the
+/// starting controls (u_init or the LQR rollout's) are clamped too, so every iterate satisfies the
+/// control bounds exactly. At a fixed point (the step below tol) the first-order conditions hold
+/// for each entry of each u(k), with g = dJ/du(k) along the rollout: free (u_min < u < u_max) with
+/// g = 0, or at u = u_max with g <= 0, or at u = u_min with g >= 0.
+/// State bounds: an augmented Lagrangian outer loop (ALTRO, Howell et al. 2019; settings in
+/// IlqrSettings::constraints). Each inner iLQR minimises J + sum_{k=1..N} sum_i psi(c_i(x(k)),
+/// lambda_ki, rho) with psi(c) = (max(0, lambda + rho c)^2 - lambda^2) / (2 rho) for c = x - x_max
+/// and c = x_min - x (x(0) is given); the penalty's gradient and Gauss-Newton Hessian (rho on the
+/// active entries, lambda + rho c > 0) enter Q_x, Q_xx (at k = N: V_x, V_xx), and the line search
+/// compares the augmented cost. When an inner solve converges and the largest violation is above
+/// constraints.tol, lambda <- max(0, lambda + rho c) and, unless the violation shrank fourfold since
+/// the last update (since the start, the first time), rho <- min(penalty_growth rho, penalty_max);
+/// then the inner iteration continues from the current iterate. Converged: an inner solve
+/// converged with the violation <= constraints.tol. At most constraints.max_outer inner solves;
+/// running out of them, or of max_iter, is kMaxIterations with the violation left in the message.
+/// lambda and rho restart from 0 and constraints.penalty in every solve(). At the optimum x(k) is
+/// within tol of the bounds, and the KKT conditions hold with the multipliers lambda.
+/// With both bounds infinite (the default) none of this runs and the results are those of the
+/// unconstrained solver, bit for bit.
 
 #include <limits>
 #include <string>
@@ -43,6 +69,10 @@ class IlqrSolver {
   /// iteration that does not diverge completes and appends J to cost_history(), after the initial
   /// rollout's J: cost_history().size() == iterations() + 1, or iterations() when the status is
   /// kDiverged (kInterrupted: the completed iterations, iterations() + 1 or iterations()).
+  /// With state bounds the inner solves of the augmented Lagrangian share this count and this
+  /// history (a multiplier update is not an iteration); the history holds J without the penalty,
+  /// and the line search compares the augmented cost, so J need not fall between iterations.
+  /// With control bounds u_init is clamped into them before the first rollout.
   SascStatus solve(const Eigen::VectorXd* u_init = nullptr);
 
   /// Moves the initial state x0bar without allocating (a receding-horizon controller re-solves
@@ -58,8 +88,16 @@ class IlqrSolver {
   const Eigen::VectorXd& u() const noexcept { return u_; }
   /// Time-varying feedback gains (nu, nx): u = u(k) + K(k) (x - x(k)).
   const Trajectory<MatUX>& K() const noexcept { return Kfb_; }
-  /// J of the returned iterate; +inf when there is none (the initial rollout overflowed).
+  /// J of the returned iterate (without the state bounds' penalty); +inf when there is none (the
+  /// initial rollout overflowed).
   double cost() const noexcept { return cost_; }
+  /// State bounds: the inner solves of the last solve() (0 without finite state bounds), the
+  /// multipliers of the bounds x(k) <= x_max and x(k) >= x_min (N + 1 states each, entry 0 unused,
+  /// zero without a bound), and the penalty rho in use when it stopped.
+  int outer_iterations() const noexcept { return outer_; }
+  const Trajectory<State>& multipliers_upper() const noexcept { return lambda_hi_; }
+  const Trajectory<State>& multipliers_lower() const noexcept { return lambda_lo_; }
+  double penalty() const noexcept { return rho_; }
   /// Iterations started (see solve() for the counting rule).
   int iterations() const noexcept { return iterations_; }
   const std::vector<double>& cost_history() const noexcept { return history_; }
@@ -74,6 +112,15 @@ class IlqrSolver {
   /// Writes the gains into Kfb_new_, kff_; returns -1 on success, else the time step k at which
   /// Q_uu + mu was not positive definite and finite (N: the value function became non-finite).
   int backward(double mu);
+  /// sum_{k=1..N} sum_i psi of the state bounds at x (0 without them).
+  double state_penalty(const Trajectory<State>& x) const;
+  /// Adds the penalty's gradient at x(k) to gx and its Gauss-Newton Hessian to Hxx.
+  void add_state_penalty(int k, const State& x, State& gx, MatXX& Hxx) const;
+  /// The iterations of one inner solve from the current iterate, until the status leaves
+  /// kMaxIterations or iterations_ reaches max_iter (the while loop of solve()).
+  void iterate(double& mu);
+  /// lambda <- max(0, lambda + rho c) along x_.
+  void update_multipliers();
   Control control_at(const Eigen::VectorXd& u, int k) const {
     return Eigen::Map<const Control>(u.data() + Eigen::Index(k) * problem_.model.nu(), problem_.model.nu());
   }
@@ -91,6 +138,12 @@ class IlqrSolver {
   Eigen::VectorXd u_, u_new_, kff_;
   double dV1_ = 0.0, dV2_ = 0.0;
   double cost_ = std::numeric_limits<double>::infinity();
+  /// The cost the line search compares: cost_ plus the state bounds' penalty (== cost_ without them).
+  double merit_ = std::numeric_limits<double>::infinity();
+  bool control_bounded_ = false, state_bounded_ = false;  ///< some finite control / state bound
+  Trajectory<State> lambda_hi_, lambda_lo_;  ///< the state bounds' multipliers, k = 0..N (0 unused)
+  double rho_ = 1.0;
+  int outer_ = 0;
   int iterations_ = 0;
   double elapsed_s_ = 0.0;
   std::vector<double> history_;

@@ -7,6 +7,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "sasc/box_qp.hpp"
 #include "sasc/divergence.hpp"
 #include "sasc/ilqr.hpp"
 #include "sasc/lqr.hpp"
@@ -58,6 +59,11 @@ IlqrSolver<Model>::IlqrSolver(const SascProblem<Model>& problem, const IlqrSetti
   Kfb_.assign(N, MatUX::Zero(nu, nx));
   Kfb_new_.assign(N, MatUX::Zero(nu, nx));
   u_ = u_new_ = kff_ = Eigen::VectorXd::Zero(Eigen::Index(N) * nu);
+  control_bounded_ = problem_.bounds.has_control_bounds();
+  state_bounded_ = problem_.bounds.has_state_bounds();
+  lambda_hi_.assign(N + 1, State::Zero(nx));
+  lambda_lo_.assign(N + 1, State::Zero(nx));
+  rho_ = settings_.constraints.penalty;
   history_.reserve(settings_.max_iter + 1);
   message_.reserve(kMessageCapacity);
 }
@@ -83,6 +89,61 @@ double IlqrSolver<Model>::rollout(const Eigen::VectorXd& u, Trajectory<State>& x
 }
 
 template <class Model>
+double IlqrSolver<Model>::state_penalty(const Trajectory<State>& x) const {
+  const Bounds<Model>& b = problem_.bounds;
+  const double half_inv_rho = 0.5 / rho_;
+  double sum = 0.0;
+  for (int k = 1; k <= problem_.N; ++k) {
+    for (Eigen::Index i = 0; i < b.x_max.size(); ++i) {
+      if (std::isfinite(b.x_max(i))) {
+        const double lam = lambda_hi_[k](i), a = std::max(0.0, lam + rho_ * (x[k](i) - b.x_max(i)));
+        sum += (a * a - lam * lam) * half_inv_rho;
+      }
+      if (std::isfinite(b.x_min(i))) {
+        const double lam = lambda_lo_[k](i), a = std::max(0.0, lam + rho_ * (b.x_min(i) - x[k](i)));
+        sum += (a * a - lam * lam) * half_inv_rho;
+      }
+    }
+  }
+  return sum;
+}
+
+template <class Model>
+void IlqrSolver<Model>::add_state_penalty(int k, const State& x, State& gx, MatXX& Hxx) const {
+  const Bounds<Model>& b = problem_.bounds;
+  for (Eigen::Index i = 0; i < b.x_max.size(); ++i) {
+    // d psi / dc = max(0, lambda + rho c), d2 psi / dc2 = rho where that is positive; dc/dx_i = +-1.
+    if (std::isfinite(b.x_max(i))) {
+      const double a = lambda_hi_[k](i) + rho_ * (x(i) - b.x_max(i));
+      if (a > 0.0) {
+        gx(i) += a;
+        Hxx(i, i) += rho_;
+      }
+    }
+    if (std::isfinite(b.x_min(i))) {
+      const double a = lambda_lo_[k](i) + rho_ * (b.x_min(i) - x(i));
+      if (a > 0.0) {
+        gx(i) -= a;
+        Hxx(i, i) += rho_;
+      }
+    }
+  }
+}
+
+template <class Model>
+void IlqrSolver<Model>::update_multipliers() {
+  const Bounds<Model>& b = problem_.bounds;
+  for (int k = 1; k <= problem_.N; ++k) {
+    for (Eigen::Index i = 0; i < b.x_max.size(); ++i) {
+      if (std::isfinite(b.x_max(i)))
+        lambda_hi_[k](i) = std::max(0.0, lambda_hi_[k](i) + rho_ * (x_[k](i) - b.x_max(i)));
+      if (std::isfinite(b.x_min(i)))
+        lambda_lo_[k](i) = std::max(0.0, lambda_lo_[k](i) + rho_ * (b.x_min(i) - x_[k](i)));
+    }
+  }
+}
+
+template <class Model>
 void IlqrSolver<Model>::linearize() {
   State next = x_[0];
   for (int k = 0; k < problem_.N; ++k) {
@@ -99,6 +160,7 @@ int IlqrSolver<Model>::backward(double mu) {
   const MatUU R2 = 2.0 * problem_.R;
   State Vx = problem_.S * (x_[N] - objective_.x_eq);
   MatXX Vxx = problem_.S;
+  if (state_bounded_) add_state_penalty(N, x_[N], Vx, Vxx);
   dV1_ = dV2_ = 0.0;
   for (int k = N - 1; k >= 0; --k) {
     const MatXX& A = A_[k];
@@ -109,6 +171,7 @@ int IlqrSolver<Model>::backward(double mu) {
     MatXX Qxx = Q;
     Qxx.noalias() += A.transpose() * (Vxx * A);
     MatUX Qux = VB.transpose() * A;
+    if (state_bounded_ && k > 0) add_state_penalty(k, x_[k], Qx, Qxx);  // x(0) is given
     if constexpr (Model::kNu == 1) {
       const double Qu = R2(0, 0) * (u_(k) - objective_.u_eq(0)) + B.col(0).dot(Vx);
       MatUU Quu;
@@ -118,14 +181,24 @@ int IlqrSolver<Model>::backward(double mu) {
       const double quu = Quu(0, 0);
       const double Quu_reg = quu + mu;
       if (!(Quu_reg > 0.0) || !std::isfinite(Quu_reg)) return k;
-      const double kff = -Qu / Quu_reg;
-      const MatUX Kfb = -Qux / Quu_reg;
+      double kff = -Qu / Quu_reg;
+      MatUX Kfb = -Qux / Quu_reg;
+      bool clamped = false;
+      if (control_bounded_) {
+        // The one-input box QP: the clamp of the Newton step into the box; at a bound the gain is zero.
+        const double lo = problem_.bounds.u_min(0) - u_(k), hi = problem_.bounds.u_max(0) - u_(k);
+        clamped = kff < lo || kff > hi;
+        if (clamped) {
+          kff = kff < lo ? lo : hi;
+          Kfb.setZero();
+        }
+      }
       kff_(k) = kff;
       Kfb_new_[k] = Kfb;
       Vx = Qx + Kfb.transpose() * (quu * kff + Qu) + Qux.transpose() * kff;
       // Qxx + K'(Quu K + Qux) + Qux'K with K = -Qux / Quu_reg: one symmetric rank-one update.
       Vxx = Qxx;
-      Vxx.noalias() += (quu / (Quu_reg * Quu_reg) - 2.0 / Quu_reg) * (Qux.transpose() * Qux);
+      if (!clamped) Vxx.noalias() += (quu / (Quu_reg * Quu_reg) - 2.0 / Quu_reg) * (Qux.transpose() * Qux);
       Vxx = 0.5 * (Vxx + Vxx.transpose()).eval();
       dV1_ += kff * Qu;
       dV2_ += 0.5 * kff * kff * quu;
@@ -137,8 +210,21 @@ int IlqrSolver<Model>::backward(double mu) {
       const MatUU Quu_reg = Quu + mu * MatUU::Identity(nu, nu);
       const Eigen::LLT<MatUU> llt(Quu_reg);
       if (llt.info() != Eigen::Success || !Quu_reg.allFinite()) return k;
-      const Control kff = -llt.solve(Qu);
-      const MatUX Kfb = -llt.solve(Qux);
+      Control kff = sized<Control>(nu);
+      MatUX Kfb = sized<MatUX>(nu, Qux.cols());
+      if (control_bounded_) {
+        // The box QP from the last pass's step (zero in a new solve); gains on its free inputs only.
+        kff = kff_.segment(Eigen::Index(k) * nu, nu);
+        BoxQpFace<Control, MatUU> face;
+        if (!solve_box_qp<Control, MatUU>(Quu_reg, Qu, Control(problem_.bounds.u_min - control_at(u_, k)),
+                                          Control(problem_.bounds.u_max - control_at(u_, k)), kff, face))
+          return k;
+        Kfb = -face.llt.solve(Qux);
+        Kfb = face.free.asDiagonal() * Kfb;
+      } else {
+        kff = -llt.solve(Qu);
+        Kfb = -llt.solve(Qux);
+      }
       kff_.segment(Eigen::Index(k) * nu, nu) = kff;
       Kfb_new_[k] = Kfb;
       Vx = Qx + Kfb.transpose() * (Quu * kff + Qu) + Qux.transpose() * kff;
@@ -152,66 +238,9 @@ int IlqrSolver<Model>::backward(double mu) {
 }
 
 template <class Model>
-SascStatus IlqrSolver<Model>::solve(const Eigen::VectorXd* u_init) {
-  const auto t0 = std::chrono::steady_clock::now();
+void IlqrSolver<Model>::iterate(double& mu) {
   const Model& model = problem_.model;
   const int N = problem_.N, nu = model.nu();
-  history_.clear();
-  message_.clear();
-  status_ = SascStatus::kMaxIterations;
-  iterations_ = 0;
-  if (u_init) {
-    if (u_init->size() != Eigen::Index(N) * nu)
-      throw std::invalid_argument("u_init must have shape (" + std::to_string(N) +
-                                  (nu == 1 ? ",)" : ", " + std::to_string(nu) + ")") + ", got " +
-                                  (nu == 1 ? "(" + std::to_string(u_init->size()) + ",)"
-                                           : std::to_string(u_init->size()) + " entries"));
-    require_finite("u_init", *u_init);
-    u_ = *u_init;
-  } else {
-    if (!lqr_ok_)
-      throw std::invalid_argument(
-          "u_init: none given, and the equilibrium LQR policy that would start iLQR is not available (the Riccati "
-          "equation for this model and Q, R did not converge); pass u_init");
-    State x = problem_.x0bar;
-    for (int k = 0; k < N; ++k) {
-      Control uk = model.u_eq();
-      if constexpr (Model::kNu == 1) {
-        uk(0) = -K_lqr_.row(0).dot(x - objective_.x_eq) + objective_.u_eq(0);
-      } else {
-        uk.noalias() -= K_lqr_ * (x - objective_.x_eq);
-      }
-      u_.segment(Eigen::Index(k) * nu, nu) = uk;
-      x = model.step(x, uk);
-    }
-  }
-  for (auto& K : Kfb_) K.setZero();
-  cost_ = u_.allFinite() ? rollout(u_, x_) : NAN;
-  double mu = settings_.mu_init;
-  if (!std::isfinite(cost_)) {
-    // Find where, for the message, then report no iterate rather than a non-finite one.
-    std::string where = "the cost J overflows";
-    for (int k = 0; k <= N; ++k) {
-      if (k < N && !std::isfinite(u_(k))) {
-        where = "the control u is not finite at k = " + std::to_string(k);
-        break;
-      }
-      if (!x_[k].allFinite()) {
-        where = "the state x is not finite at k = " + std::to_string(k);
-        break;
-      }
-    }
-    status_ = SascStatus::kDiverged;
-    message_ = std::string("diverged before the first iteration: the initial rollout (") +
-               (u_init ? "from u_init" : "of the equilibrium LQR policy") + ") overflows: " + where +
-               "; no finite iterate to report: x, u and K are zeros and the cost is inf";
-    for (auto& x : x_) x.setZero();
-    u_.setZero();
-    cost_ = std::numeric_limits<double>::infinity();  // no iterate: no cost, rather than a zero
-  } else {
-    history_.push_back(cost_);
-    linearize();  // later linearisations come with the accepted line-search rollout
-  }
   // One iteration is the search for one accepted step: the backward pass and the line search,
   // repeated with a tenfold regularisation until a step lowers J, no step above tol is left, or
   // mu exceeds mu_max (diverged in this iteration, which then adds nothing to the history).
@@ -257,6 +286,7 @@ SascStatus IlqrSolver<Model>::solve(const Eigen::VectorXd* u_init) {
             uk = control_at(u_, k) + alpha * kff_.segment(Eigen::Index(k) * nu, nu);
             uk.noalias() += Kfb_[k] * (x_new_[k] - x_[k]);
           }
+          if (control_bounded_) uk = problem_.bounds.clamp(uk);
           u_new_.segment(Eigen::Index(k) * nu, nu) = uk;
           J += objective_.stage(x_new_[k], uk);
           // The Jacobians (and curvature) come with the rollout: if it is accepted they are the
@@ -265,15 +295,22 @@ SascStatus IlqrSolver<Model>::solve(const Eigen::VectorXd* u_init) {
           if (settings_.second_order) H_new_[k] = model_curvature(model, x_new_[k], uk);
         }
         J += objective_.terminal(x_new_[N]);
+        double merit = J;  // the augmented cost with state bounds
+        if (state_bounded_) merit += state_penalty(x_new_);
         const double expected = -(alpha * dV1_ + alpha * alpha * dV2_);
         // Late in the iteration the predicted decrease falls below what double precision resolves
         // in J (about 1e-13 of it here); such a step is accepted when J did not rise beyond that
         // level, instead of halving it twenty times and raising mu on rounding noise.
-        const double resolution = 1e-12 * std::abs(cost_);
-        const bool decreased = J <= cost_ && cost_ - J >= 1e-4 * expected;
-        const bool below_resolution = expected <= resolution && J <= cost_ + resolution;
-        if (std::isfinite(J) && (decreased || below_resolution)) {
+        const double resolution = 1e-12 * std::abs(merit_);
+        const bool decreased = merit <= merit_ && merit_ - merit >= 1e-4 * expected;
+        // With bounds, no rise at all: along a saturated optimum Gauss-Newton can overshoot a mode
+        // (measured: each full step 1.13 times the last on the force-limited cart-pole), and rises
+        // below the resolution, accepted, let that grow until max_iter.
+        const bool below_resolution =
+            expected <= resolution && merit <= merit_ + (control_bounded_ || state_bounded_ ? 0.0 : resolution);
+        if (std::isfinite(merit) && (decreased || below_resolution)) {
           cost_ = J;
+          merit_ = merit;
           accepted = true;
           break;
         }
@@ -303,8 +340,120 @@ SascStatus IlqrSolver<Model>::solve(const Eigen::VectorXd* u_init) {
     }
     if (completed) history_.push_back(cost_);  // J after this iteration
   }
-  if (status_ == SascStatus::kConverged)
+}
+
+template <class Model>
+SascStatus IlqrSolver<Model>::solve(const Eigen::VectorXd* u_init) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const Model& model = problem_.model;
+  const int N = problem_.N, nu = model.nu();
+  history_.clear();
+  message_.clear();
+  status_ = SascStatus::kMaxIterations;
+  iterations_ = 0;
+  if (u_init) {
+    if (u_init->size() != Eigen::Index(N) * nu)
+      throw std::invalid_argument("u_init must have shape (" + std::to_string(N) +
+                                  (nu == 1 ? ",)" : ", " + std::to_string(nu) + ")") + ", got " +
+                                  (nu == 1 ? "(" + std::to_string(u_init->size()) + ",)"
+                                           : std::to_string(u_init->size()) + " entries"));
+    require_finite("u_init", *u_init);
+    u_ = *u_init;
+    if (control_bounded_)
+      for (int k = 0; k < N; ++k) u_.segment(Eigen::Index(k) * nu, nu) = problem_.bounds.clamp(control_at(u_, k));
+  } else {
+    if (!lqr_ok_)
+      throw std::invalid_argument(
+          "u_init: none given, and the equilibrium LQR policy that would start iLQR is not available (the Riccati "
+          "equation for this model and Q, R did not converge); pass u_init");
+    State x = problem_.x0bar;
+    for (int k = 0; k < N; ++k) {
+      Control uk = model.u_eq();
+      if constexpr (Model::kNu == 1) {
+        uk(0) = -K_lqr_.row(0).dot(x - objective_.x_eq) + objective_.u_eq(0);
+      } else {
+        uk.noalias() -= K_lqr_ * (x - objective_.x_eq);
+      }
+      if (control_bounded_) uk = problem_.bounds.clamp(uk);  // the saturated LQR policy
+      u_.segment(Eigen::Index(k) * nu, nu) = uk;
+      x = model.step(x, uk);
+    }
+  }
+  for (auto& K : Kfb_) K.setZero();
+  if (control_bounded_) kff_.setZero();  // the box QPs' first warm start: the same in every solve
+  if (state_bounded_) {
+    for (auto& l : lambda_hi_) l.setZero();
+    for (auto& l : lambda_lo_) l.setZero();
+  }
+  rho_ = settings_.constraints.penalty;
+  outer_ = state_bounded_ ? 1 : 0;
+  cost_ = u_.allFinite() ? rollout(u_, x_) : NAN;
+  merit_ = cost_;
+  if (state_bounded_ && std::isfinite(cost_)) merit_ += state_penalty(x_);
+  double mu = settings_.mu_init;
+  if (!std::isfinite(cost_)) {
+    // Find where, for the message, then report no iterate rather than a non-finite one.
+    std::string where = "the cost J overflows";
+    for (int k = 0; k <= N; ++k) {
+      if (k < N && !std::isfinite(u_(k))) {
+        where = "the control u is not finite at k = " + std::to_string(k);
+        break;
+      }
+      if (!x_[k].allFinite()) {
+        where = "the state x is not finite at k = " + std::to_string(k);
+        break;
+      }
+    }
+    status_ = SascStatus::kDiverged;
+    message_ = std::string("diverged before the first iteration: the initial rollout (") +
+               (u_init ? "from u_init" : "of the equilibrium LQR policy") + ") overflows: " + where +
+               "; no finite iterate to report: x, u and K are zeros and the cost is inf";
+    for (auto& x : x_) x.setZero();
+    u_.setZero();
+    cost_ = merit_ = std::numeric_limits<double>::infinity();  // no iterate: no cost, rather than a zero
+  } else {
+    history_.push_back(cost_);
+    linearize();  // later linearisations come with the accepted line-search rollout
+  }
+  // The state bounds' outer loop: an inner solve, then a multiplier update while the violation is
+  // above tol. Without state bounds one pass, the unconstrained solve.
+  const ConstraintSettings& al = settings_.constraints;
+  double violation = state_bounded_ && !history_.empty() ? problem_.bounds.state_violation(x_) : 0.0;
+  double violation_ref = violation;  // at the last multiplier update (at the start, the first time)
+  bool out_of_outer = false;
+  for (;;) {
+    iterate(mu);
+    if (!state_bounded_ || status_ != SascStatus::kConverged) break;
+    violation = problem_.bounds.state_violation(x_);
+    if (violation <= al.tol) break;
+    status_ = SascStatus::kMaxIterations;  // the inner solve converged, the bounds are not met yet
+    if (outer_ >= al.max_outer) {
+      out_of_outer = true;
+      break;
+    }
+    if (iterations_ >= settings_.max_iter) break;
+    update_multipliers();
+    if (!(violation <= 0.25 * violation_ref)) rho_ = std::min(al.penalty_growth * rho_, al.penalty_max);
+    violation_ref = violation;
+    merit_ = cost_ + state_penalty(x_);  // the current iterate under the new lambda, rho
+    ++outer_;
+  }
+  if (state_bounded_ && !history_.empty()) violation = problem_.bounds.state_violation(x_);
+  if (status_ == SascStatus::kConverged && state_bounded_)
+    write_message(message_,
+                  "converged in %d iterations (%d augmented Lagrangian solves, state-bound violation %.3g <= "
+                  "constraint_tol %.3g)",
+                  iterations_, outer_, violation, al.tol);
+  else if (status_ == SascStatus::kConverged)
     write_message(message_, "converged in %d iterations", iterations_);
+  else if (status_ == SascStatus::kMaxIterations && out_of_outer)
+    write_message(message_,
+                  "stopped at max_outer = %d augmented Lagrangian solves in iteration %d: the state bounds are "
+                  "violated by %.3g > constraint_tol %.3g",
+                  al.max_outer, iterations_, violation, al.tol);
+  else if (status_ == SascStatus::kMaxIterations && state_bounded_)
+    write_message(message_, "stopped at max_iter = %d; the state bounds are violated by %.3g (constraint_tol %.3g)",
+                  settings_.max_iter, violation, al.tol);
   else if (status_ == SascStatus::kMaxIterations)
     write_message(message_, "stopped at max_iter = %d", settings_.max_iter);
   elapsed_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
