@@ -121,6 +121,8 @@ class IlqrSolver {
   void iterate(double& mu);
   /// lambda <- max(0, lambda + rho c) along x_.
   void update_multipliers();
+  /// u_, x_ of the law u = clamp(u_eq - K (x - x_eq)) (clamped with control bounds) from x0bar; returns its J.
+  double start_rollout(const MatUX& K);
   Control control_at(const Eigen::VectorXd& u, int k) const {
     return Eigen::Map<const Control>(u.data() + Eigen::Index(k) * problem_.model.nu(), problem_.model.nu());
   }
@@ -130,6 +132,9 @@ class IlqrSolver {
   QuadraticCost<Model> objective_;
   MatUX K_lqr_;
   bool lqr_ok_ = false;  ///< the DARE for K_lqr_ converged
+  /// With control bounds: the LQR gains of R, 10 R, ..., 10^(kStartLaws-1) R (those whose DARE converged).
+  static constexpr int kStartLaws = 4;
+  std::vector<MatUX> K_start_;
   Trajectory<State> x_, x_new_;
   Trajectory<MatXX> A_, A_new_;
   Trajectory<MatXU> B_, B_new_;

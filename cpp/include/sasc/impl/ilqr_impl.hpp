@@ -38,6 +38,17 @@ IlqrSolver<Model>::IlqrSolver(const SascProblem<Model>& problem, const IlqrSetti
     lqr_ok_ = lqr.converged && lqr.K.allFinite();
     if (lqr_ok_) K_lqr_ = lqr.K;
     if (lqr_ok_ && problem_.S_from_dare) problem_.S = lqr.P;
+    if (lqr_ok_ && problem_.bounds.has_control_bounds()) {
+      // Low-gain laws for the saturated start: the LQR of R, 10 R, 100 R, 1000 R (solve() rolls
+      // each out clamped and starts from the cheapest).
+      K_start_.push_back(K_lqr_);
+      double scale = 1.0;
+      for (int j = 1; j < kStartLaws; ++j) {
+        scale *= 10.0;
+        const LqrSolution<Model> low = solve_dare<Model>(A, B, problem_.Q, MatUU(2.0 * scale * problem_.R));
+        if (low.converged && low.K.allFinite()) K_start_.push_back(low.K);
+      }
+    }
   }
   if (problem_.S_from_dare && !lqr_ok_)
     throw std::invalid_argument(
@@ -343,6 +354,27 @@ void IlqrSolver<Model>::iterate(double& mu) {
 }
 
 template <class Model>
+double IlqrSolver<Model>::start_rollout(const MatUX& K) {
+  const Model& model = problem_.model;
+  const int N = problem_.N, nu = model.nu();
+  x_[0] = problem_.x0bar;
+  double J = 0.0;
+  for (int k = 0; k < N; ++k) {
+    Control uk = model.u_eq();
+    if constexpr (Model::kNu == 1) {
+      uk(0) = -K.row(0).dot(x_[k] - objective_.x_eq) + objective_.u_eq(0);
+    } else {
+      uk.noalias() -= K * (x_[k] - objective_.x_eq);
+    }
+    if (control_bounded_) uk = problem_.bounds.clamp(uk);  // the saturated LQR policy
+    u_.segment(Eigen::Index(k) * nu, nu) = uk;
+    J += objective_.stage(x_[k], uk);
+    x_[k + 1] = model.step(x_[k], uk);
+  }
+  return J + objective_.terminal(x_[N]);
+}
+
+template <class Model>
 SascStatus IlqrSolver<Model>::solve(const Eigen::VectorXd* u_init) {
   const auto t0 = std::chrono::steady_clock::now();
   const Model& model = problem_.model;
@@ -366,18 +398,19 @@ SascStatus IlqrSolver<Model>::solve(const Eigen::VectorXd* u_init) {
       throw std::invalid_argument(
           "u_init: none given, and the equilibrium LQR policy that would start iLQR is not available (the Riccati "
           "equation for this model and Q, R did not converge); pass u_init");
-    State x = problem_.x0bar;
-    for (int k = 0; k < N; ++k) {
-      Control uk = model.u_eq();
-      if constexpr (Model::kNu == 1) {
-        uk(0) = -K_lqr_.row(0).dot(x - objective_.x_eq) + objective_.u_eq(0);
-      } else {
-        uk.noalias() -= K_lqr_ * (x - objective_.x_eq);
+    // Without control bounds the LQR law; with them the cheapest of the clamped laws K_start_.
+    std::size_t best = 0;
+    if (control_bounded_ && K_start_.size() > 1) {
+      double best_J = std::numeric_limits<double>::infinity();
+      for (std::size_t j = 0; j < K_start_.size(); ++j) {
+        const double J = start_rollout(K_start_[j]);
+        if (J < best_J) {  // a non-finite J is never chosen; all non-finite: the first law
+          best_J = J;
+          best = j;
+        }
       }
-      if (control_bounded_) uk = problem_.bounds.clamp(uk);  // the saturated LQR policy
-      u_.segment(Eigen::Index(k) * nu, nu) = uk;
-      x = model.step(x, uk);
     }
+    start_rollout(control_bounded_ ? K_start_[best] : K_lqr_);
   }
   for (auto& K : Kfb_) K.setZero();
   if (control_bounded_) kff_.setZero();  // the box QPs' first warm start: the same in every solve
