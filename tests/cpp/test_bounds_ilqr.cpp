@@ -51,15 +51,24 @@ double rollout_cost(const SascProblem<Model>& p, const Eigen::MatrixXd& S, const
   return J;
 }
 
-/// dJ/du (or of the Lagrangian with multipliers) by the adjoint of the rollout, with each step's
-/// Jacobians by central differences of the model's step() (h = 1e-6, local to one step, error
-/// about 1e-10). Differences of the whole rollout cannot give it: the open-loop cart-pole
-/// amplifies a change of u(0) by about e^(6.5 * 5) over the 5 s horizon, and along the bounded
-/// optima the central difference of J in u(0) does not settle for any h in 1e-7..1e-4.
+/// dJ/dv (or of the Lagrangian with multipliers) by the adjoint of the rollout, in the coordinates
+/// u(k) = v(k) + G(k) (x(k) - xbar(k)) around the rollout xbar of u (G: nu x nx gains, one per
+/// step, or none for G = 0, dJ/du itself), with each step's Jacobians by central differences of
+/// the model's step() (h = 1e-6, local to one step, error about 1e-10). Differences of the whole
+/// rollout cannot give it: the open-loop cart-pole amplifies a change of u(0) by about
+/// e^(6.5 * 5) over the 5 s horizon, and along the bounded optima the central difference of J in
+/// u(0) does not settle for any h in 1e-7..1e-4. When G is zero in the rows of the entries at a
+/// bound, the first-order conditions in v are those in u entry by entry (dJ/dv = M' dJ/du with M
+/// unit lower triangular, and M's off-diagonal entries reach only free entries, where dJ/du = 0),
+/// but a stabilising G keeps the adjoint from amplifying the optimum's residual stationarity
+/// error: on the 300-step double pendulum dJ/du is 1.6e-4 at the unbounded optimum (where iLQR's
+/// own Q_u is 1e-9) and 2.7e3 at the bounded one (Q_u 3e-9 at the free entries, -6.07 at u(0) at
+/// u_max, which the closed-loop difference of J in u(0) confirms: -6.066).
 template <class Model>
 Eigen::VectorXd adjoint_gradient(const SascProblem<Model>& p, const Eigen::MatrixXd& S, const Eigen::VectorXd& u,
                                  const Trajectory<typename Model::State>* lam_hi = nullptr,
-                                 const Trajectory<typename Model::State>* lam_lo = nullptr) {
+                                 const Trajectory<typename Model::State>* lam_lo = nullptr,
+                                 const std::vector<Eigen::MatrixXd>* G = nullptr) {
   using St = typename Model::State;
   using Ct = typename Model::Control;
   const int nu = p.model.nu(), nx = p.model.nx(), N = p.N;
@@ -94,8 +103,10 @@ Eigen::VectorXd adjoint_gradient(const SascProblem<Model>& p, const Eigen::Matri
       um(j) -= h;
       B.col(j) = (Eigen::VectorXd(p.model.step(x[k], up)) - Eigen::VectorXd(p.model.step(x[k], um))) / (2 * h);
     }
-    g.segment(Eigen::Index(k) * nu, nu) = 2.0 * Eigen::MatrixXd(p.R) * (Eigen::VectorXd(uk) - ue) + B.transpose() * lam;
+    const Eigen::VectorXd gk = 2.0 * Eigen::MatrixXd(p.R) * (Eigen::VectorXd(uk) - ue) + B.transpose() * lam;
+    g.segment(Eigen::Index(k) * nu, nu) = gk;
     lam = Eigen::MatrixXd(p.Q) * (Eigen::VectorXd(x[k]) - xe) + multiplier_term(k) + A.transpose() * lam;
+    if (G) lam += (*G)[k].transpose() * gk;  // x(k) also moves u(k) by G(k)
   }
   return g;
 }
@@ -186,6 +197,17 @@ KktReport expect_bounded_optimum(const IlqrSolver<Model>& s, double kkt_tol = 1e
   typename Model::State x = p.x0bar;
   for (int k = 0; k < p.N; ++k) x = p.model.step(x, typename Model::Control(s.u().segment(k * p.model.nu(), p.model.nu())));
   EXPECT_LT((x - s.x()[p.N]).cwiseAbs().maxCoeff(), 1e-12);
+  // The coordinates of adjoint_gradient: the solver's feedback gains (any stabilising gains would
+  // do), with the rows of the entries at a bound (check_kkt's rule) zeroed here.
+  std::vector<Eigen::MatrixXd> G(p.N);
+  const int nu = p.model.nu();
+  for (int k = 0; k < p.N; ++k) {
+    G[k] = s.K()[k];
+    for (int j = 0; j < nu; ++j) {
+      const double uj = s.u()(k * nu + j), at = 1e-9 * std::max(1.0, std::abs(uj));
+      if (uj >= p.bounds.u_max(j) - at || uj <= p.bounds.u_min(j) + at) G[k].row(j).setZero();
+    }
+  }
   Eigen::VectorXd g;
   Trajectory<typename Model::State> hi, lo;
   if (p.bounds.has_state_bounds()) {
@@ -196,9 +218,9 @@ KktReport expect_bounded_optimum(const IlqrSolver<Model>& s, double kkt_tol = 1e
         if (hi[k](i) > 1e-8) EXPECT_GT(s.x()[k](i), p.bounds.x_max(i) - 1e-6) << "k = " << k << ", i = " << i;
         if (lo[k](i) > 1e-8) EXPECT_LT(s.x()[k](i), p.bounds.x_min(i) + 1e-6) << "k = " << k << ", i = " << i;
       }
-    g = adjoint_gradient(p, S, s.u(), &hi, &lo);
+    g = adjoint_gradient(p, S, s.u(), &hi, &lo, &G);
   } else {
-    g = adjoint_gradient(p, S, s.u());
+    g = adjoint_gradient(p, S, s.u(), nullptr, nullptr, &G);
   }
   const KktReport r = check_kkt(p, s.u(), g);
   EXPECT_LT(r.worst, kkt_tol) << "free " << r.free << ", at u_max " << r.at_upper << ", at u_min " << r.at_lower;
@@ -233,6 +255,56 @@ TEST(BoundsIlqr, TrackLimitBindsAndTheKktConditionsHold) {
   EXPECT_GT(s.cost(), free_solver.cost());
 }
 
+/// The track held to |x_cart| <= 1.1 m; unconstrained the cart backs to -1.142 m from x_cart(0) = -1
+/// on the paper's problem, so only the lower end binds.
+Problem track_ends(Problem p = paper_problem()) {
+  p.bounds.x_min(2) = -1.1;
+  p.bounds.x_max(2) = 1.1;
+  return p;
+}
+
+/// The track's ends: converged, the KKT conditions, the lower end active with a positive multiplier.
+void expect_track_end_binds(const Solver& s) {
+  expect_bounded_optimum(s);
+  Trajectory<State> hi, lo;
+  effective_multipliers(s, hi, lo);
+  int active = 0;
+  for (int k = 1; k <= s.problem().N; ++k) active += s.x()[k](2) < -1.1 + 1e-6 && lo[k](2) > 0.0;
+  EXPECT_GT(active, 0);
+  for (int k = 1; k <= s.problem().N; ++k) EXPECT_EQ(hi[k](2), 0.0) << "k = " << k;  // the far end never binds
+  Solver free_solver(paper_problem());
+  free_solver.solve();
+  EXPECT_GT(s.cost(), free_solver.cost());
+}
+
+TEST(BoundsIlqr, TrackEndsBindAndTheKktConditionsHold) {
+  for (bool second_order : {false, true}) {
+    IlqrSettings st;
+    st.second_order = second_order;
+    Solver s(track_ends(), st);
+    s.solve();
+    expect_track_end_binds(s);
+  }
+}
+
+TEST(BoundsIlqr, ForceLimitAndTrackEndsTogether) {
+  for (bool second_order : {false, true}) {
+    IlqrSettings st;
+    st.second_order = second_order;
+    Solver s(track_ends(force_limited()), st);
+    s.solve();
+    expect_track_end_binds(s);
+    const KktReport r = check_kkt(s.problem(), s.u(), adjoint_gradient(s.problem(), s.problem().S, s.u()));
+    EXPECT_GT(r.at_upper + r.at_lower, 0) << "the force limit does not bind";
+    // Dearer than either limit alone.
+    Solver force_only(force_limited(), st), track_only(track_ends(), st);
+    force_only.solve();
+    track_only.solve();
+    EXPECT_GT(s.cost(), force_only.cost());
+    EXPECT_GT(s.cost(), track_only.cost());
+  }
+}
+
 TEST(BoundsIlqr, ForceAndTrackLimitsTogether) {
   const Problem p = track_limited(force_limited());
   Solver s(p);
@@ -242,15 +314,29 @@ TEST(BoundsIlqr, ForceAndTrackLimitsTogether) {
 }
 
 TEST(BoundsIlqr, SecondOrderDdpFindsTheSameBoundedOptimum) {
-  for (const Problem& p : {force_limited(), track_limited(), track_limited(force_limited())}) {
-    IlqrSettings ddp_settings;
+  // constraints.tol 1e-10 rather than the default 1e-7: each augmented Lagrangian result meets the
+  // state bounds only to that tolerance, and GN and DDP stop at different (lambda, rho), so at 1e-7
+  // their controls differ by up to 1.7e-7 (measured, cart speed <= 1 m/s) although each is within
+  // about that of the optimum; at 1e-10 both are within 1e-8 of it.
+  for (const Problem& p : {force_limited(), track_limited(), track_limited(force_limited()), track_ends(),
+                           track_ends(force_limited())}) {
+    IlqrSettings gn_settings, ddp_settings;
+    gn_settings.constraints.tol = ddp_settings.constraints.tol = 1e-10;
     ddp_settings.second_order = true;
-    Solver gn(p), ddp(p, ddp_settings);
+    SCOPED_TRACE(p.bounds.has_state_bounds() ? (p.bounds.has_control_bounds() ? "state and control bounds" : "state bounds")
+                                             : "control bounds");
+    Solver gn(p, gn_settings), ddp(p, ddp_settings);
     gn.solve();
     ddp.solve();
     expect_bounded_optimum(ddp);
     EXPECT_NEAR(ddp.cost(), gn.cost(), 1e-8 * gn.cost());
-    EXPECT_LT(test::rel_err(ddp.u(), gn.u()), 1e-8);
+    // 1e-6, not 1e-8: Gauss-Newton stops where J no longer resolves its steps. Measured on the
+    // force limit (no state bounds, so not the tolerance above): the same active set, the same J to
+    // 1e-15, u 4.4e-7 apart at k = 8 next to the saturated arcs, where DDP's closed-loop gradient is
+    // 4e-8 and GN's 1.7e-6 (GN with tol 1e-13 moves 1.8e-9); a step of 4e-7 along a gradient
+    // of 1.7e-6 changes J by 7e-13, below its rounding. The same limit as the far bounds' 6.8e-8
+    // in InfiniteBoundsAreBitIdenticalToNone.
+    EXPECT_LT(test::rel_err(ddp.u(), gn.u()), 1e-6);
   }
 }
 
@@ -357,7 +443,14 @@ TEST(BoundsIlqr, OutOfOuterIterationsSaysSoWithTheViolation) {
 
 TEST(BoundsIlqr, InfeasibleStartingControlsAreClamped) {
   const Problem p = force_limited();
-  Solver s(p);
+  // u = 100 clamped is u = 6 N throughout: the pendulum falls, and Gauss-Newton reaches a
+  // local optimum (J = 2939, the pendulum swung round) where its neglected curvature is large, so it
+  // converges linearly there (measured: 245 iterations to tol, the distance in J shrinking by
+  // about 0.96 per iteration after iteration 40; DDP from GN's iterate 40 takes 5). The default
+  // max_iter = 200 is too few for that rate, not a sign of a fault.
+  IlqrSettings st;
+  st.max_iter = 1000;
+  Solver s(p, st);
   const Eigen::VectorXd wild = Eigen::VectorXd::Constant(p.N, 100.0);
   s.solve(&wild);
   expect_bounded_optimum(s);  // a local optimum: not necessarily the one from the LQR start

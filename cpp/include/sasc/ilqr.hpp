@@ -72,7 +72,10 @@ class IlqrSolver {
   /// With state bounds the inner solves of the augmented Lagrangian share this count and this
   /// history (a multiplier update is not an iteration); the history holds J without the penalty,
   /// and the line search compares the augmented cost, so J need not fall between iterations.
-  /// With control bounds u_init is clamped into them before the first rollout.
+  /// With control bounds u_init is clamped into them before the first rollout, and without u_init
+  /// the start is the cheapest (in J) of the clamped laws u = clamp(u_eq - K_j (x - x_eq)), K_j the
+  /// LQR gains of R, 10 R, 100 R and 1000 R: the clamped law of R alone can fall over (|u| <= 6 N on
+  /// the paper's problem: J = 1.7e6, then a local optimum at J = 5265), a low-gain one stays upright.
   SascStatus solve(const Eigen::VectorXd* u_init = nullptr);
 
   /// Moves the initial state x0bar without allocating (a receding-horizon controller re-solves
