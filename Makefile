@@ -5,7 +5,8 @@
 #   make sanitize - the GoogleTest suite built with AddressSanitizer + UndefinedBehaviorSanitizer
 #   make fuzz     - libFuzzer on the core's entry points for FUZZ_SECONDS (installs clang if missing)
 # and one regenerates the committed figures:
-#   make figures  - every PNG in docs/figures, from the paper's example (sasc run, sasc compare; seed 0)
+#   make figures  - every PNG in docs/figures, from the paper's example (sasc run, sasc compare; seed 0),
+#                   bounded and under MPC (sasc run --u-max 6 ... --mpc)
 VENV ?= .venv
 PYTHON ?= python3
 BUILD ?= build/cmake
@@ -68,6 +69,8 @@ figures: setup
 	mv -f $(FIGURES_BUILD)/double_pendulum/fig3_states.png $(FIGURES_BUILD)/double_pendulum/double_pendulum_states.png
 	mv -f $(FIGURES_BUILD)/double_pendulum/fig4_control.png $(FIGURES_BUILD)/double_pendulum/double_pendulum_control.png
 	$(VENV)/bin/sasc compare --seed 0 --out $(FIGURES_BUILD)/compare
+	$(VENV)/bin/sasc run --seed 0 --u-max 6 --u-min=-6 --x-min=-inf,-inf,-1.1,-inf --mpc --out $(FIGURES_BUILD)/bounded
+	mv -f $(FIGURES_BUILD)/bounded/fig4_control.png $(FIGURES_BUILD)/bounded/bounded_control.png
 	rm -rf $(FIGURES_BUILD)/sweep
 	$(VENV)/bin/sasc sweep --config examples/sweep.toml --out $(FIGURES_BUILD)/sweep
 	mkdir -p $(FIGURES_DIR)
@@ -75,7 +78,8 @@ figures: setup
 	  $(FIGURES_BUILD)/run/fig5_stationary.png $(FIGURES_BUILD)/compare/compare_costs.png \
 	  $(FIGURES_BUILD)/compare/compare_trajectories.png $(FIGURES_BUILD)/sweep/sweep.png \
 	  $(FIGURES_BUILD)/double_pendulum/double_pendulum_states.png \
-	  $(FIGURES_BUILD)/double_pendulum/double_pendulum_control.png $(FIGURES_DIR)/
+	  $(FIGURES_BUILD)/double_pendulum/double_pendulum_control.png $(FIGURES_BUILD)/bounded/bounded_control.png \
+	  $(FIGURES_BUILD)/bounded/mpc_closed_loop.png $(FIGURES_DIR)/
 
 cpp-test:
 	$(VENV)/bin/cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DSASC_LTO=OFF
