@@ -288,12 +288,20 @@ int main(int argc, char** argv) {
       report(name, "ms", 1e3, st, std::max(3, repeats / 4), 1, extra);
     }
   }
+  for (const bool limited : {false, true})
   for (MpcSolver solver : {MpcSolver::kDdp, MpcSolver::kSasc}) {
     // One warm-started MPC step (H = 30) along the estimates of a noisy episode: per repeat, reset,
     // one cold step at k = 0 (not timed), then steps 1..N-1 timed together; per-step times.
-    const std::string name = std::string("mpc_step_") + kMpcSolverNames[static_cast<int>(solver)] + "_H30";
+    // "_force6": with |u| <= 6 N (half the unbounded optimum's peak), which the inner solvers meet
+    // by box-DDP and by SASC's augmented Lagrangian.
+    const std::string name = std::string("mpc_step_") + kMpcSolverNames[static_cast<int>(solver)] + "_H30" +
+                             (limited ? "_force6" : "");
     if (!wanted(name)) continue;
-    const SascProblem<CartPole> pq = paper_problem();
+    SascProblem<CartPole> pq = paper_problem();
+    if (limited) {
+      pq.bounds.u_min(0) = -6.0;
+      pq.bounds.u_max(0) = 6.0;
+    }
     MpcSettings ms;
     ms.solver = solver;
     MpcController<CartPole> mpc(pq, ms);
