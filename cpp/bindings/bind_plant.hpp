@@ -8,6 +8,7 @@
 #include <pybind11/stl.h>
 
 #include <string>
+#include <type_traits>
 
 #include "gil.hpp"
 #include "plant.hpp"
@@ -37,6 +38,49 @@ template <class Model>
 py::array_t<double> state_violation_array(const MonteCarloResult<Model>& r, long episodes) {
   if (r.state_violation.size() == episodes) return to_array(r.state_violation);
   return to_array(Eigen::VectorXd(Eigen::VectorXd::Zero(episodes)));
+}
+
+/// Runs the Monte Carlo episodes of `policy` (an AffinePolicy or an MpcController) from Python:
+/// Ctrl-C polled, `progress(done)` from the main thread only (elsewhere the GIL is not taken during
+/// the run at all), the GIL released; returns the results as the dict monte_carlo documents.
+template <class Model, class Policy>
+py::dict run_monte_carlo_from_python(const SascProblem<Model>& p, const Policy& policy,
+                                     const MonteCarloSettings& settings, const py::object& progress) {
+  const int nx = p.model.nx(), nu = p.model.nu();
+  MonteCarloSettings s = settings;
+  s.interrupt = python_interrupt();
+  if (!progress.is_none() && in_main_thread())
+    s.progress = [&progress](long done) {
+      py::gil_scoped_acquire gil;
+      progress(done);
+    };
+  MonteCarloResult<Model> r;
+  {
+    ReleasedGil released;
+    r = run_monte_carlo(p, policy, s);
+  }
+  if (r.interrupted) raise_interrupt();
+  py::dict d;
+  d["cost"] = to_array(r.cost);
+  d["est_rmse"] = to_array(r.est_rmse);
+  py::array_t<bool> fell(s.episodes), finite(s.episodes);
+  std::copy(r.fell.begin(), r.fell.end(), fell.mutable_data());
+  std::copy(r.finite.begin(), r.finite.end(), finite.mutable_data());
+  d["fell"] = fell;
+  d["finite"] = finite;
+  d["sum_x"] = trajectory_to_array(r.sum_x, nx);
+  d["sum_x2"] = trajectory_to_array(r.sum_x2, nx);
+  d["sum_u"] = controls_to_array(r.sum_u, nu);
+  d["sum_u2"] = controls_to_array(r.sum_u2, nu);
+  d["finite_count"] = r.finite_count;
+  d["state_violation"] = state_violation_array(r, s.episodes);
+  if constexpr (!std::is_same_v<Policy, AffinePolicy<Model>>) {
+    d["mpc_solves"] = r.policy.solves;
+    d["mpc_iterations"] = r.policy.iterations;
+    d["mpc_fallbacks"] = r.policy.fallbacks;
+    d["mpc_seconds"] = r.policy.seconds;
+  }
+  return d;
 }
 
 template <class Model>
@@ -375,37 +419,10 @@ void bind_plant(py::module_& m, const std::string& suffix) {
         const int nx = model.nx(), nu = model.nu();
         SascProblem<Model> p = read_problem(model, x0, N, Q, R, S, G, Q_w, R_eta, M0);
         read_bounds(p, u_min, u_max, x_min, x_max);
-        AffinePolicy<Model> policy{read_controls(u_ff, "policy u_ff", N, nu), read_gains<MatUX>(K, "policy K", N, nu, nx),
-                                   read_trajectory<State>(x_ref, "policy x_ref", N, nx)};
-        MonteCarloSettings s = settings;
-        s.interrupt = python_interrupt();
-        // Progress only from the main thread: elsewhere the GIL is not taken during the run at all.
-        if (!progress.is_none() && in_main_thread())
-          s.progress = [&progress](long done) {
-            py::gil_scoped_acquire gil;
-            progress(done);
-          };
-        MonteCarloResult<Model> r;
-        {
-          ReleasedGil released;
-          r = run_monte_carlo(p, policy, s);
-        }
-        if (r.interrupted) raise_interrupt();
-        py::dict d;
-        d["cost"] = to_array(r.cost);
-        d["est_rmse"] = to_array(r.est_rmse);
-        py::array_t<bool> fell(s.episodes), finite(s.episodes);
-        std::copy(r.fell.begin(), r.fell.end(), fell.mutable_data());
-        std::copy(r.finite.begin(), r.finite.end(), finite.mutable_data());
-        d["fell"] = fell;
-        d["finite"] = finite;
-        d["sum_x"] = trajectory_to_array(r.sum_x, nx);
-        d["sum_x2"] = trajectory_to_array(r.sum_x2, nx);
-        d["sum_u"] = controls_to_array(r.sum_u, nu);
-        d["sum_u2"] = controls_to_array(r.sum_u2, nu);
-        d["finite_count"] = r.finite_count;
-        d["state_violation"] = state_violation_array(r, s.episodes);
-        return d;
+        const AffinePolicy<Model> policy{read_controls(u_ff, "policy u_ff", N, nu),
+                                         read_gains<MatUX>(K, "policy K", N, nu, nx),
+                                         read_trajectory<State>(x_ref, "policy x_ref", N, nx)};
+        return run_monte_carlo_from_python(p, policy, settings, progress);
       },
       py::kw_only(), py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"), py::arg("x0"),
       py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg("u_ff"), py::arg("K"), py::arg("x_ref"),
@@ -422,42 +439,9 @@ void bind_plant(py::module_& m, const std::string& suffix) {
          const MpcSettings& mpc, const MonteCarloSettings& settings, const py::object& progress,
          const py::object& u_min, const py::object& u_max, const py::object& x_min, const py::object& x_max) {
         if (N < 1) throw std::invalid_argument("N must be >= 1, got " + std::to_string(N));
-        const int nx = model.nx(), nu = model.nu();
         SascProblem<Model> p = read_problem(model, x0, N, Q, R, S, G, Q_w, R_eta, M0);
         read_bounds(p, u_min, u_max, x_min, x_max);
-        const MpcController<Model> controller(p, mpc);
-        MonteCarloSettings s = settings;
-        s.interrupt = python_interrupt();
-        if (!progress.is_none() && in_main_thread())
-          s.progress = [&progress](long done) {
-            py::gil_scoped_acquire gil;
-            progress(done);
-          };
-        MonteCarloResult<Model> r;
-        {
-          ReleasedGil released;
-          r = run_monte_carlo(p, controller, s);
-        }
-        if (r.interrupted) raise_interrupt();
-        py::dict d;
-        d["cost"] = to_array(r.cost);
-        d["est_rmse"] = to_array(r.est_rmse);
-        py::array_t<bool> fell(s.episodes), finite(s.episodes);
-        std::copy(r.fell.begin(), r.fell.end(), fell.mutable_data());
-        std::copy(r.finite.begin(), r.finite.end(), finite.mutable_data());
-        d["fell"] = fell;
-        d["finite"] = finite;
-        d["sum_x"] = trajectory_to_array(r.sum_x, nx);
-        d["sum_x2"] = trajectory_to_array(r.sum_x2, nx);
-        d["sum_u"] = controls_to_array(r.sum_u, nu);
-        d["sum_u2"] = controls_to_array(r.sum_u2, nu);
-        d["finite_count"] = r.finite_count;
-        d["state_violation"] = state_violation_array(r, s.episodes);
-        d["mpc_solves"] = r.policy.solves;
-        d["mpc_iterations"] = r.policy.iterations;
-        d["mpc_fallbacks"] = r.policy.fallbacks;
-        d["mpc_seconds"] = r.policy.seconds;
-        return d;
+        return run_monte_carlo_from_python(p, MpcController<Model>(p, mpc), settings, progress);
       },
       py::kw_only(), py::arg("model"), py::arg("G"), py::arg("Q_w"), py::arg("R_eta"), py::arg("M0"), py::arg("x0"),
       py::arg("N"), py::arg("Q"), py::arg("R"), py::arg("S"), py::arg_v("mpc", MpcSettings{}, "MpcSettings()"),

@@ -14,6 +14,7 @@ from .monte_carlo import _DEFAULTS as _MC_DEFAULTS
 from .monte_carlo import MonteCarloResult, monte_carlo
 from .policy import Policy, lqr
 from .problem import Problem
+from .result import describe_bounds
 from .solvers import ilqr, solve
 
 
@@ -102,11 +103,11 @@ class Comparison:
 
 def compare(problem: Problem, episodes: int = _MC_DEFAULTS.episodes, rng: int = 0, *, threads: int | None = None,
             random_x0: bool = _MC_DEFAULTS.random_x0, progress: bool | None = None, with_mpc: bool = False,
-            horizon: int = 30) -> Comparison:
+            horizon: int | None = None) -> Comparison:
     """Solve `problem` with SASC (stabilized, open loop as it ends), LQR and iLQR, and evaluate each
     policy by Monte Carlo with the SA estimator and with the EKF in the loop (same noise draws).
     `with_mpc` adds receding-horizon control with SASC and with DDP inside (`sasc.mpc`, horizon
-    `horizon`), evaluated on the same episodes. The plant saturates at the problem's control bounds."""
+    `horizon`, default `sasc.mpc`'s), evaluated on the same episodes. The plant saturates at the problem's control bounds."""
     methods = []
     t = time.perf_counter()
     stab = solve(problem.replace(variant="stabilized"), rng=rng)
@@ -122,10 +123,11 @@ def compare(problem: Problem, episodes: int = _MC_DEFAULTS.episodes, rng: int = 
     nominal = ilqr(problem)
     methods.append((nominal.policy(), nominal.status, time.perf_counter() - t))
     if with_mpc:
-        from .mpc import mpc
+        from .mpc import MPC_SOLVERS, mpc
 
-        for solver in ("sasc", "ddp"):
-            methods.append((mpc(problem, horizon=horizon, solver=solver), "-", 0.0))
+        for solver in MPC_SOLVERS:
+            options = {} if horizon is None else {"horizon": horizon}
+            methods.append((mpc(problem, solver=solver, **options), "-", 0.0))
     rows = []
     for policy, status, seconds in methods:
         clean = monte_carlo(problem, policy, 1, rng, threads=1, noise=False, progress=False)
@@ -138,8 +140,6 @@ def compare(problem: Problem, episodes: int = _MC_DEFAULTS.episodes, rng: int = 
         rows.append(MethodRow(name=policy.name, status=status, solve_s=seconds, noise_free_cost=clean.mean,
                               mc=mc, mc_ekf=monte_carlo(problem, policy, episodes, rng, estimator="ekf", **common),
                               policy=policy, step_us=step_us))
-    from .result import describe_bounds
-
     bounds = describe_bounds(problem.plant().name, *problem.bounds.values())
     return Comparison(rows=rows, episodes=episodes, random_x0=random_x0, seed=int(rng), tau=problem.sampling_time,
                       bounds=bounds)

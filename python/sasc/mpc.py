@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from . import _core
-from .problem import MAX_HORIZON, Problem, _as_int, _as_real, _check_bool, _check_choice
+from .problem import Problem, _as_int, _as_real, _check_bool, _check_choice
 
 #: The solvers MPC can re-solve with, as the core names them.
 MPC_SOLVERS = tuple(_core.MPC_SOLVERS)
@@ -83,12 +83,11 @@ def mpc(problem: Problem, horizon: int = _DEFAULTS.horizon, solver: str = _DEFAU
     At each step k it takes the estimate xhat(k) of the estimator in the loop (the SA estimator or
     the EKF), solves the problem of `horizon` steps from it (xhat projected into the state bounds)
     with SASC or DDP, warm-started from the previous solution shifted by one step, and applies the
-    first control within the control bounds. 1 <= horizon <= the problem's N is not required: the
-    inner problem has its own horizon and the problem's terminal weight.
+    first control within the control bounds. The horizon may exceed the problem's N (1 <= horizon
+    <= MAX_HORIZON): the inner problem has its own horizon, with the Riccati solution P as terminal
+    weight. The controller is built for the problem `sasc.monte_carlo` is given (its model, Q, R and
+    bounds); `problem` here is only checked.
     """
     if not isinstance(problem, Problem):
         raise TypeError(f"problem must be a sasc.Problem, got {type(problem).__name__}")
-    policy = MpcPolicy(horizon=horizon, solver=solver, warm_start=warm_start, max_iter=max_iter, eps=eps)
-    if policy.horizon > MAX_HORIZON:
-        raise ValueError(f"horizon must be <= {MAX_HORIZON}, got {policy.horizon}")
-    return policy
+    return MpcPolicy(horizon=horizon, solver=solver, warm_start=warm_start, max_iter=max_iter, eps=eps)

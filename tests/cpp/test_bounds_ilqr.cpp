@@ -387,8 +387,8 @@ TEST(BoundsIlqr, InfiniteBoundsAreBitIdenticalToNone) {
     a.solve();
     b.solve();
     expect_identical(a, b, true);
-    // Finite bounds that never bind run the new paths: the same optimum (not bit for bit: with
-    // bounds the line search accepts no rise below J's resolution).
+    // Finite bounds that no iterate meets change nothing either: until a bound is met the
+    // iteration is the unbounded one (the strict acceptance and the low-gain starts wait for it).
     Problem far = none;
     far.bounds.u_min(0) = -1e6;
     far.bounds.u_max(0) = 1e6;
@@ -397,9 +397,7 @@ TEST(BoundsIlqr, InfiniteBoundsAreBitIdenticalToNone) {
     Solver c(far, st);
     c.solve();
     EXPECT_EQ(c.status(), SascStatus::kConverged) << c.message();
-    // 1e-6: measured 6.8e-8 apart; along this optimum u is fixed by J only to about that (J's
-    // resolution over its curvature).
-    EXPECT_LT(test::rel_err(c.u(), a.u()), 1e-6);
+    expect_identical(a, c, false);  // the message names the bounds' tolerance
     EXPECT_EQ(c.outer_iterations(), 1);
   }
 }

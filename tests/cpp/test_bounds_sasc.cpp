@@ -389,24 +389,42 @@ TEST(BoundsSasc, InfiniteBoundsAreBitIdenticalToNoBounds) {
   }
 }
 
-// Finite bounds change the Newton curvature (the trajectory's Gauss-Newton P(k) replaces the DARE's
-// P, sasc.hpp), so bounds never reached are not bit-identical: the same optimum, by another path.
-TEST(BoundsSasc, FiniteBoundsNeverReachedGiveTheUnboundedOptimum) {
-  Problem p = paper_problem();
-  const SascSettings s = noise_free();
-  Solver plain(p, s);
-  ASSERT_EQ(plain.solve(), SascStatus::kConverged);
-  p.bounds.u_min(0) = -1e6;
-  p.bounds.u_max(0) = 1e6;
-  p.bounds.x_min.setConstant(-1e6);
-  p.bounds.x_max.setConstant(1e6);
-  Solver bounded(p, s);
-  ASSERT_EQ(bounded.solve(), SascStatus::kConverged) << bounded.message();
-  EXPECT_LT((plain.pass().u - bounded.pass().u).cwiseAbs().maxCoeff(), 1e-6);
-  EXPECT_NEAR(plain.pass().cost, bounded.pass().cost, 1e-9 * plain.pass().cost);
-  for (const auto& r : bounded.history()) {
-    EXPECT_EQ(r.outer, 1);
-    EXPECT_EQ(r.violation, 0.0);
+// Finite bounds that no iterate reaches leave the iteration the unbounded one (the trajectory's
+// curvature is taken only once a bound is active, sasc.hpp): bit-identical, with the controls
+// bounded, the states bounded and both, noise none and common.
+TEST(BoundsSasc, FiniteBoundsNeverReachedAreBitIdentical) {
+  for (const NoiseMode noise : {NoiseMode::kNone, NoiseMode::kCommon}) {
+    for (int which = 0; which < 3; ++which) {
+      Problem p = paper_problem();
+      SascSettings s = noise_free();
+      s.noise = noise;
+      Solver plain(p, s);
+      ASSERT_EQ(plain.solve(), SascStatus::kConverged);
+      if (which != 1) {
+        p.bounds.u_min(0) = -1e6;
+        p.bounds.u_max(0) = 1e6;
+      }
+      if (which != 0) {
+        p.bounds.x_min.setConstant(-1e6);
+        p.bounds.x_max.setConstant(1e6);
+      }
+      Solver bounded(p, s);
+      ASSERT_EQ(bounded.solve(), SascStatus::kConverged) << bounded.message();
+      EXPECT_EQ(plain.pass().u, bounded.pass().u);
+      EXPECT_EQ(plain.v(), bounded.v());
+      EXPECT_EQ(plain.pass().cost, bounded.pass().cost);
+      for (std::size_t k = 0; k < plain.pass().x_hat.size(); ++k) {
+        EXPECT_EQ(plain.pass().x_hat[k], bounded.pass().x_hat[k]);
+        EXPECT_EQ(plain.pass().p[k], bounded.pass().p[k]);
+      }
+      ASSERT_EQ(plain.history().size(), bounded.history().size());
+      for (std::size_t i = 0; i < plain.history().size(); ++i) {
+        EXPECT_EQ(plain.history()[i].cost, bounded.history()[i].cost);
+        EXPECT_EQ(plain.history()[i].dv, bounded.history()[i].dv);
+        EXPECT_EQ(bounded.history()[i].outer, 1);
+        EXPECT_EQ(bounded.history()[i].violation, 0.0);
+      }
+    }
   }
 }
 

@@ -126,6 +126,8 @@ class IlqrSolver {
   void update_multipliers();
   /// u_, x_ of the law u = clamp(u_eq - K (x - x_eq)) (clamped with control bounds) from x0bar; returns its J.
   double start_rollout(const MatUX& K);
+  /// Rolls out the clamped law K (start_rollout) and says whether a control was clamped.
+  bool start_saturates(const MatUX& K);
   Control control_at(const Eigen::VectorXd& u, int k) const {
     return Eigen::Map<const Control>(u.data() + Eigen::Index(k) * problem_.model.nu(), problem_.model.nu());
   }
@@ -149,6 +151,10 @@ class IlqrSolver {
   /// The cost the line search compares: cost_ plus the state bounds' penalty (== cost_ without them).
   double merit_ = std::numeric_limits<double>::infinity();
   bool control_bounded_ = false, state_bounded_ = false;  ///< some finite control / state bound
+  /// Some bound has been met in this solve (a saturated start, a clamped step or control, a state
+  /// penalty): from then on no step may raise the cost at all. Until then the iteration is the
+  /// unbounded one, bit for bit, so that finite bounds never reached change nothing.
+  bool engaged_ = false;
   Trajectory<State> lambda_hi_, lambda_lo_;  ///< the state bounds' multipliers, k = 0..N (0 unused)
   double rho_ = 1.0;
   int outer_ = 0;

@@ -7,6 +7,7 @@
 #include "sasc/model.hpp"
 #include "sasc/noise.hpp"
 #include "sasc/types.hpp"
+#include "sasc/validate.hpp"
 
 namespace sasc {
 
@@ -59,6 +60,14 @@ struct SascProblem {
   Bounds<Model> bounds;
 
   QuadraticCost<Model> cost() const { return {Q, R, S, model.x_eq(), model.u_eq()}; }
+  /// Moves x0bar without allocating (for a fixed-size model), checked: shape, finite, within the
+  /// state bounds; throws std::invalid_argument naming x0.
+  void set_initial_mean(const State& x) {
+    require_shape("x0", x, model.nx(), 1);
+    require_finite("x0", x);
+    bounds.validate(model.nx(), model.nu(), x);
+    x0bar = x;
+  }
 };
 
 /// Checks the model-independent parts against the model's sizes, naming the parameter: x0 (nx,),

@@ -200,6 +200,12 @@ class SascSolver {
   /// xhat_prev == nullptr: each SA estimate is the exact minimiser of J_sse (used by cost_and_gradient).
   void forward(const Trajectory<State>* xhat_prev, int iter, double a1, SascPass<Model>& out);
   void backward(SascPass<Model>& out);
+  /// The feedback gain at step k as the costate sees it: K, or (projected open loop) K with the
+  /// rows of the entries at a bound zeroed, written into K_cut_.
+  const MatUX& feedback_at(const SascPass<Model>& pass, int k);
+  /// True when some bound is active in `pass`: an entry at a control bound or in the control
+  /// penalty, or a nonzero state-penalty gradient.
+  bool bounds_active(const SascPass<Model>& pass) const noexcept;
   /// Writes the step of eq. (46) into step_ (v_ is not changed); returns max_k |step|.
   double control_step(const SascPass<Model>& pass, int iter, double a2);
   /// Control bounds: replaces step_ by v_ - Pi(v_ - step_), Pi the projection onto the box of `pass`
@@ -249,6 +255,10 @@ class SascSolver {
   bool penalty_on_ = false;   ///< the augmented Lagrangian's terms are in the pass (solve() with state bounds)
   bool control_penalty_on_ = false;  ///< the same for the control bounds (solve() with control_al_)
   double active_tol_ = 0.0;   ///< t of the file comment
+  /// Some bound has been active in this solve (a penalty term or a clamp): from then on the Newton
+  /// step takes the trajectory's curvature. Until then the iteration is the unbounded one, bit for
+  /// bit, so that finite bounds never reached change nothing.
+  bool engaged_ = false;
   Trajectory<State> lambda_upper_, lambda_lower_;  ///< multipliers of xbar <= x_max and x_min <= xbar, k = 0..N
   Eigen::VectorXd lambda_u_upper_, lambda_u_lower_;  ///< multipliers of u <= u_max and u_min <= u (flat like u)
   double rho_ = 1.0;    ///< the state bounds' penalty

@@ -81,10 +81,7 @@ IlqrSolver<Model>::IlqrSolver(const SascProblem<Model>& problem, const IlqrSetti
 
 template <class Model>
 void IlqrSolver<Model>::set_initial_state(const State& x0bar) {
-  require_shape("x0", x0bar, problem_.model.nx(), 1);
-  require_finite("x0", x0bar);
-  problem_.x0bar = x0bar;
-  problem_.bounds.validate(problem_.model.nx(), problem_.model.nu(), problem_.x0bar);
+  problem_.set_initial_mean(x0bar);
 }
 
 template <class Model>
@@ -199,6 +196,7 @@ int IlqrSolver<Model>::backward(double mu) {
         // The one-input box QP: the clamp of the Newton step into the box; at a bound the gain is zero.
         const double lo = problem_.bounds.u_min(0) - u_(k), hi = problem_.bounds.u_max(0) - u_(k);
         clamped = kff < lo || kff > hi;
+        engaged_ = engaged_ || clamped;
         if (clamped) {
           kff = kff < lo ? lo : hi;
           Kfb.setZero();
@@ -223,17 +221,18 @@ int IlqrSolver<Model>::backward(double mu) {
       if (llt.info() != Eigen::Success || !Quu_reg.allFinite()) return k;
       Control kff = sized<Control>(nu);
       MatUX Kfb = sized<MatUX>(nu, Qux.cols());
-      if (control_bounded_) {
+      const Control newton = -llt.solve(Qu);
+      const Control lo = problem_.bounds.u_min - control_at(u_, k), hi = problem_.bounds.u_max - control_at(u_, k);
+      if (control_bounded_ && ((newton - lo).minCoeff() < 0.0 || (hi - newton).minCoeff() < 0.0)) {
         // The box QP from the last pass's step (zero in a new solve); gains on its free inputs only.
+        engaged_ = true;
         kff = kff_.segment(Eigen::Index(k) * nu, nu);
         BoxQpFace<Control, MatUU> face;
-        if (!solve_box_qp<Control, MatUU>(Quu_reg, Qu, Control(problem_.bounds.u_min - control_at(u_, k)),
-                                          Control(problem_.bounds.u_max - control_at(u_, k)), kff, face))
-          return k;
+        if (!solve_box_qp<Control, MatUU>(Quu_reg, Qu, lo, hi, kff, face)) return k;
         Kfb = -face.llt.solve(Qux);
         Kfb = face.free.asDiagonal() * Kfb;
       } else {
-        kff = -llt.solve(Qu);
+        kff = newton;  // within the box (or no bounds): the unconstrained step
         Kfb = -llt.solve(Qux);
       }
       kff_.segment(Eigen::Index(k) * nu, nu) = kff;
@@ -289,6 +288,7 @@ void IlqrSolver<Model>::iterate(double& mu) {
       for (int ls = 0; ls < settings_.line_search_steps; ++ls, alpha *= 0.5) {
         x_new_[0] = problem_.x0bar;
         double J = 0.0;
+        bool trial_engaged = false;  // this trial meets a bound (a clamp, or a state penalty below)
         for (int k = 0; k < N; ++k) {
           Control uk = sized<Control>(nu);
           if constexpr (Model::kNu == 1) {
@@ -297,7 +297,11 @@ void IlqrSolver<Model>::iterate(double& mu) {
             uk = control_at(u_, k) + alpha * kff_.segment(Eigen::Index(k) * nu, nu);
             uk.noalias() += Kfb_[k] * (x_new_[k] - x_[k]);
           }
-          if (control_bounded_) uk = problem_.bounds.clamp(uk);
+          if (control_bounded_) {
+            const Control clamped = problem_.bounds.clamp(uk);
+            trial_engaged = trial_engaged || clamped != uk;
+            uk = clamped;
+          }
           u_new_.segment(Eigen::Index(k) * nu, nu) = uk;
           J += objective_.stage(x_new_[k], uk);
           // The Jacobians (and curvature) come with the rollout: if it is accepted they are the
@@ -307,21 +311,27 @@ void IlqrSolver<Model>::iterate(double& mu) {
         }
         J += objective_.terminal(x_new_[N]);
         double merit = J;  // the augmented cost with state bounds
-        if (state_bounded_) merit += state_penalty(x_new_);
+        if (state_bounded_) {
+          const double penalty = state_penalty(x_new_);
+          trial_engaged = trial_engaged || penalty != 0.0;
+          merit += penalty;
+        }
         const double expected = -(alpha * dV1_ + alpha * alpha * dV2_);
         // Late in the iteration the predicted decrease falls below what double precision resolves
         // in J (about 1e-13 of it here); such a step is accepted when J did not rise beyond that
         // level, instead of halving it twenty times and raising mu on rounding noise.
         const double resolution = 1e-12 * std::abs(merit_);
         const bool decreased = merit <= merit_ && merit_ - merit >= 1e-4 * expected;
-        // With bounds, no rise at all: along a saturated optimum Gauss-Newton can overshoot a mode
-        // (measured: each full step 1.13 times the last on the force-limited cart-pole), and rises
-        // below the resolution, accepted, let that grow until max_iter.
-        const bool below_resolution =
-            expected <= resolution && merit <= merit_ + (control_bounded_ || state_bounded_ ? 0.0 : resolution);
+        // Once a bound is met, no rise at all: along a saturated optimum Gauss-Newton can overshoot
+        // a mode (measured: each full step 1.13 times the last on the force-limited cart-pole), and
+        // rises below the resolution, accepted, let that grow until max_iter. Before that (and with
+        // bounds never met) the unbounded rule, so that such bounds change nothing.
+        const bool strict = engaged_ || trial_engaged;
+        const bool below_resolution = expected <= resolution && merit <= merit_ + (strict ? 0.0 : resolution);
         if (std::isfinite(merit) && (decreased || below_resolution)) {
           cost_ = J;
           merit_ = merit;
+          engaged_ = strict;
           accepted = true;
           break;
         }
@@ -351,6 +361,16 @@ void IlqrSolver<Model>::iterate(double& mu) {
     }
     if (completed) history_.push_back(cost_);  // J after this iteration
   }
+}
+
+template <class Model>
+bool IlqrSolver<Model>::start_saturates(const MatUX& K) {
+  start_rollout(K);
+  const Bounds<Model>& b = problem_.bounds;
+  const int nu = problem_.model.nu();
+  for (Eigen::Index o = 0; o < u_.size(); ++o)
+    if (u_(o) == b.u_min(o % nu) || u_(o) == b.u_max(o % nu)) return true;  // clamped onto a bound
+  return false;
 }
 
 template <class Model>
@@ -391,16 +411,24 @@ SascStatus IlqrSolver<Model>::solve(const Eigen::VectorXd* u_init) {
                                            : std::to_string(u_init->size()) + " entries"));
     require_finite("u_init", *u_init);
     u_ = *u_init;
+    engaged_ = false;
     if (control_bounded_)
-      for (int k = 0; k < N; ++k) u_.segment(Eigen::Index(k) * nu, nu) = problem_.bounds.clamp(control_at(u_, k));
+      for (int k = 0; k < N; ++k) {
+        const Control clamped = problem_.bounds.clamp(control_at(u_, k));
+        engaged_ = engaged_ || clamped != control_at(u_, k);
+        u_.segment(Eigen::Index(k) * nu, nu) = clamped;
+      }
   } else {
     if (!lqr_ok_)
       throw std::invalid_argument(
           "u_init: none given, and the equilibrium LQR policy that would start iLQR is not available (the Riccati "
           "equation for this model and Q, R did not converge); pass u_init");
     // Without control bounds the LQR law; with them the cheapest of the clamped laws K_start_.
+    // When the LQR law itself never saturates, it is the start (as without bounds).
     std::size_t best = 0;
-    if (control_bounded_ && K_start_.size() > 1) {
+    engaged_ = false;
+    if (control_bounded_ && K_start_.size() > 1 && start_saturates(K_start_[0])) {
+      engaged_ = true;
       double best_J = std::numeric_limits<double>::infinity();
       for (std::size_t j = 0; j < K_start_.size(); ++j) {
         const double J = start_rollout(K_start_[j]);

@@ -211,6 +211,29 @@ void SascSolver<Model>::forward(const Trajectory<State>* xhat_prev, int iter, do
 }
 
 template <class Model>
+bool SascSolver<Model>::bounds_active(const SascPass<Model>& pass) const noexcept {
+  if ((projected_ || control_penalty_on_) && (pass.at_bound.array() != 0).any()) return true;
+  if (penalty_on_)
+    for (const State& g : pass.penalty_grad)
+      if ((g.array() != 0.0).any()) return true;
+  return false;
+}
+
+template <class Model>
+const typename Model::MatUX& SascSolver<Model>::feedback_at(const SascPass<Model>& pass, int k) {
+  if (!projected_) return K_;
+  // The feedback of the entries at a bound is cut: D K.
+  const int nu = problem_.model.nu();
+  for (int j = 0; j < nu; ++j) {
+    if (pass.at_bound(Eigen::Index(k) * nu + j) != 0)
+      K_cut_.row(j).setZero();
+    else
+      K_cut_.row(j) = K_.row(j);
+  }
+  return K_cut_;
+}
+
+template <class Model>
 void SascSolver<Model>::backward(SascPass<Model>& out) {
   const int N = problem_.N, nu = problem_.model.nu();
   const Control& u_eq = cost_.u_eq;
@@ -250,23 +273,14 @@ void SascSolver<Model>::backward(SascPass<Model>& out) {
       Control r2du = R2_ * (out.u.segment(Eigen::Index(k) * nu, nu) - u_eq);
       if (control_penalty_on_) r2du += out.control_penalty_grad.segment(Eigen::Index(k) * nu, nu);
       out.grad.segment(Eigen::Index(k) * nu, nu) = r2du + out.B[k].transpose() * out.p[k + 1];  // eq. (45)
-      if (projected_) {
-        // The feedback of the entries at a bound is cut: D K.
-        for (int j = 0; j < nu; ++j) {
-          if (out.at_bound(Eigen::Index(k) * nu + j) != 0)
-            K_cut_.row(j).setZero();
-          else
-            K_cut_.row(j) = K_.row(j);
-        }
-      }
-      const MatUX& K = projected_ ? K_cut_ : K_;
+      const MatUX& K = feedback_at(out, k);
       const RowMajorXX A_cl = out.A[k] - out.B[k] * K;
       out.p[k] = out.Q_xbar[k] - K.transpose() * r2du;  // eq. (38) on the closed loop
       out.p[k].noalias() += A_cl.transpose() * out.p[k + 1];
       if (penalty_on_) out.p[k] += out.penalty_grad[k];
     }
   }
-  if ((penalty_on_ || control_bounded_) && settings_.step_rule == StepRule::kNewton) {
+  if (engaged_ && settings_.step_rule == StepRule::kNewton) {
     // The Gauss-Newton curvature of J (and the penalty) in v(k) (file comment): Q (+ rho on the
     // active terms) carried back through the closed loop with the marked entries' feedback cut.
     const Bounds<Model>& b = problem_.bounds;
@@ -276,14 +290,7 @@ void SascSolver<Model>::backward(SascPass<Model>& out) {
       if (k == N) {
         C = problem_.S;
       } else {
-        if (projected_)
-          for (int j = 0; j < nu; ++j) {
-            if (out.at_bound(Eigen::Index(k) * nu + j) != 0)
-              K_cut_.row(j).setZero();
-            else
-              K_cut_.row(j) = K_.row(j);
-          }
-        const MatUX& K = projected_ ? K_cut_ : K_;
+        const MatUX& K = feedback_at(out, k);
         const MatXX A_cl = out.A[k] - out.B[k] * K;
         C = problem_.Q;
         if (control_penalty_on_) {
@@ -316,7 +323,7 @@ double SascSolver<Model>::control_step(const SascPass<Model>& pass, int iter, do
       const double g = pass.grad(k);
       double d = g;
       if (settings_.step_rule == StepRule::kNewton) {
-        const MatXX& Pk = penalty_on_ || control_bounded_ ? pass.penalty_curvature[k + 1] : P;
+        const MatXX& Pk = engaged_ ? pass.penalty_curvature[k + 1] : P;
         double h = R2_(0, 0) + pass.B[k].col(0).dot(Pk * pass.B[k].col(0));
         if (control_penalty_on_ && pass.at_bound(k) != 0) h += rho_u_;
         d = g / h;
@@ -331,7 +338,7 @@ double SascSolver<Model>::control_step(const SascPass<Model>& pass, int iter, do
       if (settings_.step_rule == StepRule::kNewton) {
         // The curvature of the cost-to-go in u(k): 2R + B'PB, a small positive definite matrix.
         MatUU H = R2_;
-        const MatXX& Pk = penalty_on_ || control_bounded_ ? pass.penalty_curvature[k + 1] : P;
+        const MatXX& Pk = engaged_ ? pass.penalty_curvature[k + 1] : P;
         H.noalias() += pass.B[k].transpose() * Pk * pass.B[k];
         if (control_penalty_on_)
           for (int j = 0; j < nu; ++j)
@@ -478,10 +485,7 @@ std::string SascSolver<Model>::check(const SascPass<Model>& pass, double lim) co
 
 template <class Model>
 void SascSolver<Model>::set_initial_mean(const State& x0bar) {
-  require_shape("x0", x0bar, problem_.model.nx(), 1);
-  require_finite("x0", x0bar);
-  problem_.x0bar = x0bar;
-  problem_.bounds.validate(problem_.model.nx(), problem_.model.nu(), problem_.x0bar);
+  problem_.set_initial_mean(x0bar);
 }
 
 template <class Model>
@@ -512,6 +516,7 @@ SascStatus SascSolver<Model>::solve(const Eigen::VectorXd* v_init) {
   iterations_ = 0;
   penalty_on_ = state_bounded_;
   control_penalty_on_ = control_al_;
+  engaged_ = false;
   const bool outer_loop = state_bounded_ || control_al_;
   if (outer_loop) {
     for (auto& l : lambda_upper_) l.setZero();
@@ -537,6 +542,10 @@ SascStatus SascSolver<Model>::solve(const Eigen::VectorXd* v_init) {
     if (settings_.noise == NoiseMode::kFresh && i > 0) set_noise(false, &rng);
     const double a1 = settings_.a1.at(i), a2 = settings_.a2.at(i);
     forward(&last().x_hat, i, a1, work());
+    if (!engaged_ && (control_bounded_ || state_bounded_) && bounds_active(work())) {
+      engaged_ = true;  // the Newton step takes the trajectory's curvature from here on: another map
+      anderson_.restart();
+    }
     backward(work());
     const std::string problem = check(work(), settings_.explode);
     if (!problem.empty()) {
