@@ -34,15 +34,22 @@ def paper_step(x, u, M=0.6, m=0.3, l=0.35, g=9.81, tau=0.05):
     return f
 
 
-def signal_when_ready(args, delay=0.5, sig=signal.SIGINT, timeout=20):
-    """Start `args`, wait for its first line ("ready"), send `sig` after `delay` seconds.
+def signal_when_ready(args, delay=0.5, sig=signal.SIGINT, timeout=20, until=None):
+    """Start `args`, wait for its first line ("ready"), send `sig` after `delay` seconds, or, with
+    `until` (a function), as soon as until() is true (polled every 10 ms, for at most `timeout`
+    seconds: a loaded machine changes how long the child takes, not what the test sees).
 
     Returns (exit code, seconds from the signal to the exit, stdout after "ready", stderr).
     """
     with subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as proc:
         try:
             assert proc.stdout.readline().strip() == "ready"
-            time.sleep(delay)
+            if until is None:
+                time.sleep(delay)
+            else:
+                deadline = time.monotonic() + timeout
+                while not until() and time.monotonic() < deadline and proc.poll() is None:
+                    time.sleep(0.01)
             sent = time.monotonic()
             proc.send_signal(sig)
             proc.wait(timeout=timeout)

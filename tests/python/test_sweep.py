@@ -393,7 +393,12 @@ INTERRUPTED = textwrap.dedent("""
 def test_ctrl_c_stops_a_local_sweep_and_keeps_the_finished_cells(tmp_path):
     from conftest import signal_when_ready
 
-    code, seconds, out, err = signal_when_ready([sys.executable, "-c", INTERRUPTED, str(tmp_path)], delay=1.0)
+    # Ctrl-C once the first cell is on disk (each takes about a second): some done, most not.
+    def some_cell_written():
+        return any(f.startswith("cell-") for f in os.listdir(tmp_path))
+
+    code, seconds, out, err = signal_when_ready([sys.executable, "-c", INTERRUPTED, str(tmp_path)],
+                                                until=some_cell_written, timeout=60)
     assert code == 0, err
     word, count = out.split()
     assert word == "interrupted" and 0 < int(count) < 18
