@@ -15,6 +15,10 @@ void AndersonAccelerator::resize(Eigen::Index n, int depth) {
   gram_ = SmallMat::Zero(m, m);
   rhs_ = SmallVec::Zero(m);
   gamma_ = SmallVec::Zero(m);
+  // A factorisation of something, so that every member is initialised: an Eigen::LDLT that has
+  // computed nothing holds an indeterminate ComputationInfo, and copying the accelerator (a
+  // receding-horizon controller per Monte Carlo thread) read it (UndefinedBehaviorSanitizer).
+  ldlt_.compute(SmallMat::Identity(m, m));
   reset();
 }
 

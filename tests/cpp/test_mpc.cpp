@@ -225,6 +225,7 @@ TEST(Mpc, NoiseFreeClosedLoopCostIsNearTheOpenLoopOptimum) {
 
 TEST(Mpc, MonteCarloDoesNotDependOnTheThreadCount) {
   Problem p = paper_problem();
+  p.N = 20;  // 130 episodes of 20 re-solves each, twice per solver: affordable under the sanitizers too
   p.bounds.u_min(0) = -8.0;
   p.bounds.u_max(0) = 8.0;
   p.bounds.x_max(2) = -0.5;
