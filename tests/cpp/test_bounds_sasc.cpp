@@ -43,6 +43,12 @@ SascSettings noise_free() {
 struct Rollout {
   std::vector<State> x;
   double cost = 0.0;
+  /// max_k |x(k)_i|: the peak of state component i along the rollout.
+  double peak(int i) const {
+    double m = 0.0;
+    for (const State& s : x) m = std::max(m, std::abs(s(i)));
+    return m;
+  }
 };
 Rollout rollout(const Problem& p, const Eigen::VectorXd& u) {
   Rollout r;
@@ -193,8 +199,7 @@ TEST(BoundsSascState, SpeedLimitBindsAndTheKktConditionsHold) {
   const SascSettings s = noise_free();
   const Eigen::VectorXd u_free = unconstrained_u(p, s);
   const Rollout free = rollout(p, u_free);
-  double peak = 0.0;
-  for (const State& x : free.x) peak = std::max(peak, std::abs(x(3)));
+  const double peak = free.peak(3);
   p.bounds.x_max(3) = 0.5 * peak;
   p.bounds.x_min(3) = -0.5 * peak;
   Solver solver(p, s);
@@ -211,8 +216,7 @@ TEST(BoundsSascState, ForceAndSpeedLimitsTogether) {
   const SascSettings s = noise_free();
   const Eigen::VectorXd u_free = unconstrained_u(p, s);
   const Rollout free = rollout(p, u_free);
-  double peak = 0.0;
-  for (const State& x : free.x) peak = std::max(peak, std::abs(x(3)));
+  const double peak = free.peak(3);
   p.bounds.x_max(3) = 0.6 * peak;
   p.bounds.u_max(0) = 0.8 * u_free.cwiseAbs().maxCoeff();
   p.bounds.u_min(0) = -p.bounds.u_max(0);
