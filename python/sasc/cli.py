@@ -13,6 +13,7 @@ from typing import Any
 from . import __version__
 from .problem import _DEFAULTS as _SASC_DEFAULTS
 from .problem import PRESETS, VARIANTS, Problem
+from .compare import SCENARIOS
 from .monte_carlo import _DEFAULTS as _MC_DEFAULTS
 from .solvers import NOISE_MODES, solve
 
@@ -72,7 +73,9 @@ def _add_bound_arguments(parser: argparse.ArgumentParser) -> None:
                                                 "comma-separated; inf for none)")
     group.add_argument("--u-min", type=_bound, metavar="U", help="lower bound on the applied control")
     group.add_argument("--u-max", type=_bound, metavar="U", help="upper bound on the applied control")
-    group.add_argument("--x-min", type=_bound, metavar="X", help="lower bounds on the states, e.g. --x-min=-inf,-inf,-1.2,-inf (with =: the value starts with -)")
+    group.add_argument("--x-min", type=_bound, metavar="X",
+                       help="lower bounds on the states, e.g. --x-min=-inf,-inf,-1.2,-inf (with =: the value starts "
+                            "with -)")
     group.add_argument("--x-max", type=_bound, metavar="X", help="upper bounds on the states")
 
 
@@ -121,7 +124,7 @@ def _parser() -> argparse.ArgumentParser:
     cmp.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
     _add_bound_arguments(cmp)
     _add_mpc_arguments(cmp, "add rows for receding-horizon control with SASC and with DDP inside (sasc.mpc)")
-    cmp.add_argument("--scenario", choices=("paper", "force_limit", "noisy", "all"),
+    cmp.add_argument("--scenario", choices=(*SCENARIOS, "all"),
                      help="instead of --config: one of the MPC comparison's settings (sasc.compare.scenarios: the "
                           "paper, a 6 N force limit, ten times the process noise with a random x0), or all three")
     rep = sub.add_parser("reproduce", help="Table 3 and Figures 2-5 under each reading of the paper's open choices")

@@ -145,6 +145,10 @@ def compare(problem: Problem, episodes: int = _MC_DEFAULTS.episodes, rng: int = 
                       bounds=bounds)
 
 
+#: The names of the MPC comparison's settings, in the order `scenarios` gives them.
+SCENARIOS = ("paper", "force_limit", "noisy")
+
+
 def scenarios(problem: Problem | None = None) -> dict[str, tuple[Problem, bool]]:
     """The three settings of the MPC comparison (README), each a (problem, random_x0) pair:
     "paper": the problem as it is; "force_limit": with |u| <= FORCE_LIMIT, where the LQR law

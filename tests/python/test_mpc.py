@@ -92,3 +92,14 @@ def test_sasc_compare_mpc_on_a_scenario(tmp_path, capsys):
     assert "MPC (SASC inside, H = 15)" in out and "MPC (DDP inside, H = 15)" in out
     assert "force in [-6, 6]" in out
     assert (tmp_path / "compare.txt").exists() and (tmp_path / "force_limit" / "compare_costs.png").exists()
+
+
+def test_the_scenarios_are_the_named_ones():
+    from sasc.compare import FORCE_LIMIT, SCENARIOS, scenarios
+
+    chosen = scenarios()
+    assert tuple(chosen) == SCENARIOS
+    assert chosen["paper"][0] == sasc.Problem.paper() and not chosen["paper"][1]
+    np.testing.assert_array_equal(chosen["force_limit"][0].u_max, [FORCE_LIMIT])
+    np.testing.assert_array_equal(chosen["noisy"][0].Q_w, 10 * sasc.Problem.paper().Q_w)
+    assert chosen["noisy"][1]
