@@ -3,7 +3,8 @@
 #   make test   - the same set-up, then every test: GoogleTest through ctest, and pytest
 # and two more run the C++ core under the sanitizers (both are run by .ci/run):
 #   make sanitize - the GoogleTest suite built with AddressSanitizer + UndefinedBehaviorSanitizer
-#                   (Debug, so with assertions, at -O1: at -O0 the MPC tests alone took over 10 minutes)
+#                   (Debug, so with assertions, at -O1 -g1: at -O0 the MPC tests alone took over 10 minutes,
+#                   and -g1 keeps the line tables a report needs at two thirds of -g's compile time)
 #   make fuzz     - libFuzzer on the core's entry points for FUZZ_SECONDS (installs clang if missing)
 # and one regenerates the committed figures:
 #   make figures  - every PNG in docs/figures, from the paper's example (sasc run, sasc compare; seed 0),
@@ -94,7 +95,7 @@ py-test:
 # its test: ASan reports are fatal, -fno-sanitize-recover=all makes UBSan's fatal too, and
 # LeakSanitizer fails the binary at exit.
 sanitize: tools
-	$(VENV)/bin/cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-g -O1" \
+	$(VENV)/bin/cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-g1 -O1" \
 	  -DSASC_SANITIZE=ON -DSASC_BUILD_BENCH=OFF
 	$(VENV)/bin/cmake --build $(SANITIZE_BUILD) -j 2
 	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
