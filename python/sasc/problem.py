@@ -376,6 +376,11 @@ ARRAY_FIELDS = ("x0", "M0", "G", "Q_w", "R_eta", "Q", "S")
 BOUND_FIELDS = ("u_min", "u_max", "x_min", "x_max")
 
 
+def any_finite_bound(*bounds: np.ndarray | None) -> bool:
+    """True when some entry of the given bounds (None: none) is finite, i.e. is a bound at all."""
+    return any(b is not None and bool(np.any(np.isfinite(b))) for b in bounds)
+
+
 def _check_bound(name: str, value: Any, n: int) -> np.ndarray:
     """A bound as an (n,) float array: a number applies to every entry; +-inf is allowed (no bound),
     NaN, bools and non-numbers are refused naming `name`."""
@@ -633,7 +638,7 @@ class Problem:
     @property
     def has_bounds(self) -> bool:
         """True when some bound is finite."""
-        return any(b is not None and bool(np.any(np.isfinite(b))) for b in self.bounds.values())
+        return any_finite_bound(*self.bounds.values())
 
     def plant(self) -> Any:
         """The model: `model`, or the C++ cart-pole with this problem's parameters when it is None."""

@@ -14,7 +14,7 @@ import numpy as np
 
 from .labels import LABELS
 from ._io import atomic_write
-from .problem import ESTIMATORS, INITIAL_ESTIMATES, NOISE_MODES, STEP_RULES, VARIANTS
+from .problem import ESTIMATORS, INITIAL_ESTIMATES, NOISE_MODES, STEP_RULES, VARIANTS, any_finite_bound
 
 if TYPE_CHECKING:
     from .policy import Policy
@@ -195,8 +195,7 @@ class Result:
     @property
     def has_bounds(self) -> bool:
         """True when the problem had a finite bound."""
-        return any(b is not None and bool(np.any(np.isfinite(b))) for b in
-                   (self.u_min, self.u_max, self.x_min, self.x_max))
+        return any_finite_bound(self.u_min, self.u_max, self.x_min, self.x_max)
 
     def bounds_text(self) -> str:
         """The finite bounds in words, e.g. "|u| <= 5, x_cart in [-1.2, inf]"."""
