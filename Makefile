@@ -7,8 +7,8 @@
 #                   and -g1 keeps the line tables a report needs at two thirds of -g's compile time)
 #   make fuzz     - libFuzzer on the core's entry points for FUZZ_SECONDS (installs clang if missing)
 # and one regenerates the committed figures:
-#   make figures  - every PNG in docs/figures, from the paper's example (sasc run, sasc compare; seed 0),
-#                   bounded and under MPC (sasc run --u-max 6 ... --mpc)
+#   make figures  - every PNG and the GIF in docs/figures, from the paper's example (sasc run --animate,
+#                   sasc compare; seed 0), bounded and under MPC (sasc run --u-max 6 ... --mpc)
 VENV ?= .venv
 PYTHON ?= python3
 BUILD ?= build/cmake
@@ -60,13 +60,14 @@ setup: tools
 demo: setup
 	$(VENV)/bin/sasc run --out $(OUT)
 
-# Figures 2-5 come from `sasc run` (the paper preset, seed 0), compare_costs.png and
+# Figures 2-5, convergence.png and cartpole.gif (the animation) come from `sasc run --animate` (the
+# paper preset, seed 0), compare_costs.png and
 # compare_trajectories.png from `sasc compare` (10000 episodes, seed 0, x(0) = x0_bar), sweep.png from
 # `sasc sweep --config examples/sweep.toml`, double_pendulum_*.png from `sasc run --preset
 # double_pendulum` (seed 0). All write into $(FIGURES_BUILD) (with their tables and data); only the
-# PNGs are copied.
+# PNGs and the GIF are copied.
 figures: setup
-	$(VENV)/bin/sasc run --seed 0 --out $(FIGURES_BUILD)/run
+	$(VENV)/bin/sasc run --seed 0 --animate --out $(FIGURES_BUILD)/run
 	$(VENV)/bin/sasc run --preset double_pendulum --seed 0 --out $(FIGURES_BUILD)/double_pendulum
 	mv -f $(FIGURES_BUILD)/double_pendulum/fig3_states.png $(FIGURES_BUILD)/double_pendulum/double_pendulum_states.png
 	mv -f $(FIGURES_BUILD)/double_pendulum/fig4_control.png $(FIGURES_BUILD)/double_pendulum/double_pendulum_control.png
@@ -77,7 +78,8 @@ figures: setup
 	$(VENV)/bin/sasc sweep --config examples/sweep.toml --out $(FIGURES_BUILD)/sweep
 	mkdir -p $(FIGURES_DIR)
 	cp $(FIGURES_BUILD)/run/fig2_output.png $(FIGURES_BUILD)/run/fig3_states.png $(FIGURES_BUILD)/run/fig4_control.png \
-	  $(FIGURES_BUILD)/run/fig5_stationary.png $(FIGURES_BUILD)/compare/compare_costs.png \
+	  $(FIGURES_BUILD)/run/fig5_stationary.png $(FIGURES_BUILD)/run/convergence.png $(FIGURES_BUILD)/run/cartpole.gif \
+	  $(FIGURES_BUILD)/compare/compare_costs.png \
 	  $(FIGURES_BUILD)/compare/compare_trajectories.png $(FIGURES_BUILD)/sweep/sweep.png \
 	  $(FIGURES_BUILD)/double_pendulum/double_pendulum_states.png \
 	  $(FIGURES_BUILD)/double_pendulum/double_pendulum_control.png $(FIGURES_BUILD)/bounded/bounded_control.png \

@@ -1,5 +1,6 @@
 """Command line: `sasc run` solves the paper's example (or a configuration file) and writes the
-Table 3 comparison, Figures 2-5 and the saved result."""
+Table 3 comparison, Figures 2-5, the convergence history and the saved result (and, with
+--animate, an animated GIF of the cart-pole)."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from .problem import _DEFAULTS as _SASC_DEFAULTS
 from .problem import PRESETS, VARIANTS, Problem
 from .compare import SCENARIOS
 from .monte_carlo import _DEFAULTS as _MC_DEFAULTS
+from .plot import ANIMATED_MODELS, DEFAULT_DPI, DEFAULT_FORMAT, FIGURE_FORMATS, MAX_DPI
 from .solvers import NOISE_MODES, solve
 
 
@@ -87,6 +89,26 @@ def _add_mpc_arguments(parser: argparse.ArgumentParser, what: str) -> None:
                         help=f"MPC: the steps of each re-solved problem (default {mpc_defaults.horizon})")
 
 
+def _dpi(text: str) -> int:
+    """--dpi: a whole number of dots per inch in [1, MAX_DPI]."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of dots per inch, got {text!r}") from None
+    if not 1 <= value <= MAX_DPI:
+        raise argparse.ArgumentTypeError(f"must be in [1, {MAX_DPI}] dots per inch, got {value}")
+    return value
+
+
+def _add_figure_arguments(parser: argparse.ArgumentParser) -> None:
+    """--format and --dpi of every command that writes figures (choices and defaults: sasc.plot)."""
+    parser.add_argument("--format", choices=FIGURE_FORMATS, default=DEFAULT_FORMAT,
+                        help=f"file format of the figures (default {DEFAULT_FORMAT})")
+    parser.add_argument("--dpi", type=_dpi, default=DEFAULT_DPI, metavar="N",
+                        help=f"resolution of the figures in dots per inch, 1 to {MAX_DPI} (default {DEFAULT_DPI}; "
+                             "a PNG's pixel size is its size in inches times N)")
+
+
 def _with_bounds(problem: Problem, args: argparse.Namespace) -> Problem:
     changes = {name: getattr(args, name) for name in ("u_min", "u_max", "x_min", "x_max")
                if getattr(args, name, None) is not None}
@@ -110,7 +132,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--noise", choices=NOISE_MODES, default=_SASC_DEFAULTS.noise,
                      help=f"noise of the real system: {', '.join(NOISE_MODES)} (default {_SASC_DEFAULTS.noise})")
     run.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
-    run.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    run.add_argument("--no-figures", action="store_true", help="skip the figures (not the GIF of --animate)")
+    _add_figure_arguments(run)
+    run.add_argument("--animate", action="store_true",
+                     help="also write an animated GIF of the real system and its estimate, cartpole.gif "
+                          "(double_pendulum.gif for that preset; with --mpc also mpc_closed_loop.gif, the MPC "
+                          "episode; sasc.plot.animate)")
     _add_bound_arguments(run)
     _add_mpc_arguments(run, "also run one closed-loop episode of receding-horizon control (sasc.mpc) beside the "
                             "open-loop SASC force sequence, on the same noise, and draw it (mpc_closed_loop.png)")
@@ -122,6 +149,7 @@ def _parser() -> argparse.ArgumentParser:
     cmp.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
     cmp.add_argument("--random-x0", action="store_true", help="draw x(0) from N(x0_bar, M0) (eq. 24)")
     cmp.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
+    _add_figure_arguments(cmp)
     _add_bound_arguments(cmp)
     _add_mpc_arguments(cmp, "add rows for receding-horizon control with SASC and with DDP inside (sasc.mpc)")
     cmp.add_argument("--scenario", choices=(*SCENARIOS, "all"),
@@ -136,13 +164,14 @@ def _parser() -> argparse.ArgumentParser:
     swp.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out); the finished cells "
                      "go to DIR/cells, so a rerun resumes")
     swp.add_argument("--episodes", type=int, help="override the file's episodes per cell")
+    _add_figure_arguments(swp)
     return parser
 
 
 def sweep_command(args: argparse.Namespace) -> int:
     from .sweep import read_config, save, sweep, table
     from ._io import atomic_write_text
-    from .plot import save_sweep_figure
+    from .plot import figure_file, save_sweep_figure
 
     config = read_config(args.config)
     if args.episodes is not None:
@@ -155,7 +184,8 @@ def sweep_command(args: argparse.Namespace) -> int:
     atomic_write_text(os.path.join(args.out, "sweep.csv"), frame.to_csv(index=False))
     written.append(os.path.join(args.out, "sweep.csv"))
     if x is not None and y is not None:
-        written.append(save_sweep_figure(ds, os.path.join(args.out, "sweep.png"), x, y))
+        written.append(save_sweep_figure(ds, os.path.join(args.out, figure_file("sweep.png", args.format)), x, y,
+                                         dpi=args.dpi, format=args.format))
     _say(frame.drop(columns=["solve_s", "mc_s"]).to_string(index=False))
     _say("wrote " + ", ".join(written))
     return 0
@@ -166,6 +196,10 @@ def run(args: argparse.Namespace) -> int:
     if args.variant:
         problem = problem.replace(variant=args.variant)
     problem = _with_bounds(problem, args)
+    model = problem.plant().name
+    if args.animate and model not in ANIMATED_MODELS:
+        raise ValueError(f"--animate: the model {model!r} has no drawing (sasc.plot.animate draws "
+                         f"{' and '.join(ANIMATED_MODELS)})")
     result = solve(problem, rng=args.seed, noise=args.noise)
     _say(result.table())
     os.makedirs(args.out, exist_ok=True)
@@ -173,9 +207,16 @@ def run(args: argparse.Namespace) -> int:
     result.save(os.path.join(args.out, "result.npz"))
     written = [os.path.join(args.out, "problem.toml"), os.path.join(args.out, "result.npz")]
     if not args.no_figures:
-        from .plot import save_figures
+        from .plot import CONVERGENCE_FIGURE, figure_convergence, figure_file, save_figure, save_figures
 
-        written += save_figures(result, args.out, problem=problem)
+        written += save_figures(result, args.out, problem=problem, dpi=args.dpi, format=args.format)
+        written.append(save_figure(figure_convergence(result, problem),
+                                   os.path.join(args.out, figure_file(CONVERGENCE_FIGURE, args.format)),
+                                   dpi=args.dpi, format=args.format))
+    if args.animate:
+        from .plot import animate
+
+        written.append(animate(result, os.path.join(args.out, f"{model}.gif"), problem=problem))
     if args.mpc:
         written += _run_mpc_episode(problem, result, args)
     _say("wrote " + ", ".join(written))
@@ -201,17 +242,25 @@ def _run_mpc_episode(problem: Problem, result: Any, args: argparse.Namespace) ->
             extra = (f", {1e6 * mc.mpc_seconds / mc.mpc_solves:.1f} us per control step (tau = "
                      f"{problem.sampling_time * 1e6:.0f} us), {mc.mpc_iterations / mc.mpc_solves:.1f} inner "
                      f"iterations per step, {mc.mpc_fallbacks} fallbacks")
+        violation = 0.0 if mc.state_violation is None else float(mc.state_violation[0])  # None only by type
         _say(f"  {name}: cost {mc.cost[0]:.4f}, fell {'yes' if mc.fell[0] else 'no'}, largest state-bound violation "
-             f"{mc.state_violation[0]:.3g}{extra}")
-    if args.no_figures:
-        return []
-    from ._io import atomic_write
-    from .plot import figure_closed_loop
+             f"{violation:.3g}{extra}")
+    written = []
+    if not args.no_figures:
+        from .plot import figure_closed_loop, figure_file, save_figure
 
-    fig = figure_closed_loop(episodes, problem.sampling_time, problem.plant().name, bounds=problem.bounds)
-    path = os.path.join(args.out, "mpc_closed_loop.png")
-    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
-    return [path]
+        fig = figure_closed_loop(episodes, problem.sampling_time, problem.plant().name, bounds=problem.bounds)
+        written.append(save_figure(fig, os.path.join(args.out, figure_file("mpc_closed_loop.png", args.format)),
+                                   dpi=args.dpi, format=args.format))
+    if args.animate:
+        from .plot import animate
+
+        episode = episodes[controller.name]
+        if episode.finite[0]:
+            written.append(animate(episode, os.path.join(args.out, "mpc_closed_loop.gif"), problem=problem))
+        else:
+            _say(f"  {controller.name}: the episode blew up (non-finite), so mpc_closed_loop.gif is not written")
+    return written
 
 
 def compare_command(args: argparse.Namespace) -> int:
@@ -238,7 +287,7 @@ def compare_command(args: argparse.Namespace) -> int:
         tables.append((f"## scenario: {name}\n\n" if name else "") + table)
         _say(tables[-1])
         folder = os.path.join(args.out, name) if name else args.out
-        written += save_comparison_figures(comparison, folder, problem.sampling_time)
+        written += save_comparison_figures(comparison, folder, problem.sampling_time, dpi=args.dpi, format=args.format)
     atomic_write_text(os.path.join(args.out, "compare.txt"), "\n\n".join(tables) + "\n")
     written.insert(0, os.path.join(args.out, "compare.txt"))
     _say("wrote " + ", ".join(written))

@@ -87,7 +87,9 @@ def test_figures_show_every_state_and_output(dp, tmp_path):
 
     r = sasc.solve(dp, noise="none", max_iter=5)
     assert len([a for a in plot.figure_states(r).axes if a.get_visible()]) == 6
-    assert len([a for a in plot.figure_output(r).axes if a.get_visible()]) == 3
+    outputs = [a.get_ylabel() for a in plot.figure_output(r).axes if a.get_visible()]
+    assert outputs == ["y1 = x [m]", "y1 residual [m]", "y2 = theta1 [rad]", "y2 residual [rad]", "y3 = theta2 [rad]",
+                       "y3 residual [rad]"]  # each output with its residual panel
     assert len(plot.save_figures(r, tmp_path, problem=dp)) == 4
 
 
