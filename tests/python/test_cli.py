@@ -2,6 +2,7 @@ import os
 import shlex
 import subprocess
 import sys
+import textwrap
 
 import numpy as np
 import pytest
@@ -16,8 +17,8 @@ def test_run_writes_table_figures_and_result(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "Optimal cost" in printed and "700.6111" in printed
     names = sorted(os.listdir(out))
-    assert names == ["fig2_output.png", "fig3_states.png", "fig4_control.png", "fig5_stationary.png", "problem.toml",
-                     "result.npz"]
+    assert names == ["convergence.png", "fig2_output.png", "fig3_states.png", "fig4_control.png", "fig5_stationary.png",
+                     "problem.toml", "result.npz"]
     for name in names:
         if name.endswith(".png"):
             assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -98,3 +99,134 @@ def test_head_through_a_shell(tmp_path):
     assert (done.returncode, done.stderr) == (0, "")
     assert len(done.stdout) == 1
     assert sorted(os.listdir(tmp_path / "out")) == ["problem.toml", "result.npz"]
+
+
+def short_config(tmp_path, **changes):
+    cfg = tmp_path / "short.toml"
+    sasc.Problem.paper().replace(N=30, **changes).to_toml(cfg)
+    return str(cfg)
+
+
+def gif(path):
+    from PIL import Image
+
+    with Image.open(path) as im:
+        return im.format, im.n_frames, im.size
+
+
+def test_run_animate_writes_the_gif(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["run", "--config", short_config(tmp_path), "--animate", "--out", str(out)]) == 0
+    assert "cartpole.gif" in capsys.readouterr().out
+    assert gif(out / "cartpole.gif") == ("GIF", 31, (420, 210))  # k = 0..N, 6 x 3 inch at 70 dpi
+    assert (out / "convergence.png").exists()
+
+
+def test_run_animate_with_mpc_animates_the_closed_loop_too(tmp_path):
+    out = tmp_path / "out"
+    assert main(["run", "--config", short_config(tmp_path), "--animate", "--mpc", "--horizon", "10", "--no-figures",
+                 "--out", str(out)]) == 0
+    assert sorted(os.listdir(out)) == ["cartpole.gif", "mpc_closed_loop.gif", "problem.toml", "result.npz"]
+    assert gif(out / "mpc_closed_loop.gif") == ("GIF", 31, (420, 210))
+
+
+def test_run_animate_of_a_model_without_a_drawing_is_refused_before_the_solve(tmp_path, capsys, monkeypatch):
+    import sasc.cli
+
+    linear = sasc.Problem(model=sasc.LinearModel(np.eye(2), np.ones(2)), N=10, x0=np.ones(2), Q=np.eye(2), R=0.1)
+    monkeypatch.setattr(sasc.Problem, "from_toml", staticmethod(lambda path: linear))
+    monkeypatch.setattr(sasc.cli, "solve", lambda *a, **k: pytest.fail("solved"))
+    assert main(["run", "--config", "any.toml", "--animate", "--out", str(tmp_path)]) == 2
+    assert "--animate: the model 'linear' has no drawing" in capsys.readouterr().err
+
+
+def svg_files(folder):
+    names = sorted(n for n in os.listdir(folder) if n.endswith((".png", ".svg", ".pdf")))
+    for name in names:
+        with open(os.path.join(folder, name), "rb") as fh:
+            start = fh.read(4000)
+        assert name.endswith(".svg") and start.startswith(b"<?xml") and b"<svg" in start, name
+    return names
+
+
+def test_format_svg_writes_svg_files(tmp_path):
+    out = tmp_path / "run"
+    assert main(["run", "--config", short_config(tmp_path), "--format", "svg", "--mpc", "--horizon", "10",
+                 "--out", str(out)]) == 0
+    assert svg_files(out) == ["convergence.svg", "fig2_output.svg", "fig3_states.svg", "fig4_control.svg",
+                              "fig5_stationary.svg", "mpc_closed_loop.svg"]
+    out = tmp_path / "compare"
+    assert main(["compare", "--config", short_config(tmp_path), "--episodes", "10", "--threads", "1", "--format", "svg",
+                 "--out", str(out)]) == 0
+    assert svg_files(out) == ["compare_costs.svg", "compare_trajectories.svg"]
+
+
+def test_sweep_format_and_dpi(tmp_path):
+    pytest.importorskip("xarray")
+    config = tmp_path / "sweep.toml"
+    config.write_text(textwrap.dedent("""
+        episodes = 5
+        policies = ["lqr"]
+        x = "m"
+        y = "R"
+        [grid]
+        m = [0.2, 0.4]
+        R = [0.1, 0.2]
+        [problem]
+        N = 20
+    """))
+    assert main(["sweep", "--config", str(config), "--format", "svg", "--out", str(tmp_path / "svg")]) == 0
+    assert svg_files(tmp_path / "svg") == ["sweep.svg"]
+    sizes = []
+    for dpi in ("40", "80"):
+        assert main(["sweep", "--config", str(config), "--dpi", dpi, "--out", str(tmp_path / dpi)]) == 0
+        sizes.append(png_size(tmp_path / dpi / "sweep.png"))
+    assert sizes[1] == (2 * sizes[0][0], 2 * sizes[0][1])
+
+
+def png_size(path):
+    from PIL import Image
+
+    with Image.open(path) as im:
+        assert im.format == "PNG"
+        return im.size
+
+
+def test_dpi_sets_the_pixel_size_of_the_pngs(tmp_path):
+    sizes = {}
+    for dpi in (50, 100):
+        out = tmp_path / str(dpi)
+        assert main(["run", "--config", short_config(tmp_path), "--dpi", str(dpi), "--out", str(out)]) == 0
+        sizes[dpi] = {name: png_size(out / name) for name in ("fig2_output.png", "fig4_control.png", "convergence.png")}
+    for name, (w, h) in sizes[50].items():
+        assert sizes[100][name] == (2 * w, 2 * h), name
+    assert sizes[100]["fig4_control.png"] == (500, 320)  # 5 x 3.2 inches at 100 dpi
+    out = tmp_path / "compare"
+    assert main(["compare", "--config", short_config(tmp_path), "--episodes", "10", "--threads", "1", "--dpi", "50",
+                 "--out", str(out)]) == 0
+    assert png_size(out / "compare_costs.png") == (400, 160)  # 8 x 3.2 inches at 50 dpi
+
+
+@pytest.mark.parametrize("command", ["run", "compare", "sweep"])
+@pytest.mark.parametrize("args, message", [
+    (["--format", "jpg"], "argument --format: invalid choice: 'jpg'"),
+    (["--dpi", "0"], "argument --dpi: must be in [1, 1200] dots per inch, got 0"),
+    (["--dpi", "2000"], "argument --dpi: must be in [1, 1200] dots per inch, got 2000"),
+    (["--dpi", "high"], "argument --dpi: expected a whole number of dots per inch, got 'high'"),
+])
+def test_bad_format_or_dpi_is_an_argparse_error(command, args, message, capsys):
+    extra = ["--config", "sweep.toml"] if command == "sweep" else []
+    with pytest.raises(SystemExit) as info:
+        main([command, *extra, *args])
+    assert info.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_the_defaults_and_choices_are_sasc_plots():
+    from sasc import plot
+    from sasc.cli import _parser
+
+    for command in (["run"], ["compare"], ["sweep", "--config", "x.toml"]):
+        args = _parser().parse_args(command)
+        assert (args.format, args.dpi) == (plot.DEFAULT_FORMAT, plot.DEFAULT_DPI) == ("png", 120)
+    assert plot.FIGURE_FORMATS == ("png", "pdf", "svg")
