@@ -175,9 +175,9 @@ def figure_output(result: "Result", problem: "Problem | None" = None) -> "Figure
             noise, error = result.y[:, i] - truth[:, i], result.y_hat[:, i] - truth[:, i]
             rms = lambda a: float(np.sqrt(np.mean(a**2)))  # noqa: E731
             ax.plot(t, noise, "o", ms=3.5, mfc="none", mew=0.8, color="0.45",
-                    label=f"measurement noise y - h(x_true) (RMS {rms(noise):.2g})", gid="measurement_noise")
+                    label=f"measurement noise y - h(x_true) (RMS {rms(noise):.2e})", gid="measurement_noise")
             ax.plot(t, error, "-", lw=1.0, color="tab:orange",
-                    label=f"estimation error y_hat - h(x_true) (RMS {rms(error):.2g})", gid="estimation_error")
+                    label=f"estimation error y_hat - h(x_true) (RMS {rms(error):.2e})", gid="estimation_error")
             unit = labels[i][1]
             ax.set_ylabel(f"y{i + 1} residual" + (f" [{unit}]" if unit else ""))
             ax.grid(alpha=0.3)
@@ -760,7 +760,7 @@ def figure_animation(result: Any, *, problem: "Problem | None" = None, every: in
     margin = 0.5 * width + 0.1 * total
     x_lo, x_hi = float(xs.min()) - margin, float(xs.max()) + margin
     y_lo = min(float(ys.min()), arrow_y) - 0.15 * total
-    y_hi = max(float(ys.max()), 0.5 * height) + 0.35 * total  # room for the texts above the links
+    y_hi = max(float(ys.max()), 0.5 * height) + 0.45 * total  # room for the two lines of text above the links
 
     # A fixed layout (no layout engine: one draw per frame, and the axes never move), with limits
     # that fill the axes box at equal scales on both axes.
@@ -783,7 +783,8 @@ def figure_animation(result: Any, *, problem: "Problem | None" = None, every: in
     artists: dict[str, Any] = {}
     handles = [Line2D([], [], color="k", lw=2.0, label="true state")]
     for i, b in enumerate(limits):
-        line = ax.axvline(b, color="tab:red", ls="--", lw=1.2, label="track limit (x bound)" if i == 0 else None)
+        line = ax.axvline(b, color="tab:red", ls="--", lw=1.2,
+                          label="track limit (bound on the cart position)" if i == 0 else None)
         artists.setdefault("track_limit", line)
     if limits:
         handles.append(artists["track_limit"])
@@ -806,11 +807,14 @@ def figure_animation(result: Any, *, problem: "Problem | None" = None, every: in
     handles.append(Line2D([], [], color="tab:red", lw=3.0, label="force u(k)"))
     name, unit = control_labels(motion.model, 1)[0]
     bound = _force_bound_text(motion.bounds.get("u_min"), motion.bounds.get("u_max"), unit)
-    force_text = ax.text(0.01, 0.02, "", transform=ax.transAxes, fontsize=8, color="tab:red", va="bottom")
+    force_text = ax.text(0.01, 0.86, "", transform=ax.transAxes, fontsize=8, color="tab:red", va="top")
     time_text = ax.text(0.01, 0.97, "", transform=ax.transAxes, fontsize=8, va="top")
     artists.update(force=arrow, force_text=force_text, time_text=time_text)
     ax.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=len(handles), fontsize=7,
               frameon=False, borderaxespad=0.2, handlelength=2.5)
+    for key in _MOVING:
+        if key in artists:
+            artists[key].set_gid(key)  # what `_freeze_background` keeps drawing
 
     def update(i: int) -> list["Artist"]:
         k = int(steps[i])
@@ -844,6 +848,37 @@ def _force_bound_text(lo: np.ndarray | None, hi: np.ndarray | None, unit: str) -
     if not (math.isfinite(low) or math.isfinite(high)):
         return ""
     return f", force limit [{low:g}, {high:g}] {unit}".rstrip()
+
+
+#: The artists of `figure_animation` that frames change (`AnimationFrames.artists`' names).
+_MOVING = ("cart", "links", "cart_estimate", "links_estimate", "force", "force_text", "time_text")
+
+
+def _freeze_background(frames: AnimationFrames, dpi: float) -> None:
+    """Render what no frame changes (axes, ticks, legend, title, track, limits) once, at `dpi`, as
+    an image behind the moving artists, and stop drawing it: each frame then draws only the carts,
+    the links, the arrow and two texts (about 4x faster; the frames look the same)."""
+    import io
+
+    fig = frames.figure
+    moving = {id(a) for key, a in frames.artists.items() if key in _MOVING}
+    (ax,) = fig.axes
+    width, height = (int(n * dpi) for n in fig.get_size_inches())  # the frame size PillowWriter takes
+    shown = [(a, a.get_visible()) for a in frames.artists.values() if id(a) in moving]
+    for a, _ in shown:
+        a.set_visible(False)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="rgba", dpi=dpi)
+    for a, visible in shown:
+        a.set_visible(visible)
+    if len(buffer.getbuffer()) != 4 * width * height:  # not the frame's size: draw everything each frame
+        return
+    background = np.frombuffer(buffer.getbuffer(), dtype=np.uint8).reshape(height, width, 4).copy()
+    for child in [*ax.get_children(), *fig.texts]:
+        if id(child) not in moving and child is not ax.patch:
+            child.set_visible(False)
+    ax.patch.set_visible(False)
+    fig.figimage(background, xo=0, yo=0, origin="upper", zorder=-1)
 
 
 def animate(result: Any, path: str | os.PathLike[str] = "cartpole.gif", *, problem: "Problem | None" = None,
@@ -909,6 +944,7 @@ def animate(result: Any, path: str | os.PathLike[str] = "cartpole.gif", *, probl
     delay = 10 * max(2, round(100.0 / rate))  # [ms]: a GIF's frame delay is whole centiseconds
     from matplotlib.animation import FuncAnimation, PillowWriter
 
+    _freeze_background(frames, resolution)
     movie = FuncAnimation(frames.figure, frames.update, frames=len(frames.steps), blit=False, repeat=False,
                           cache_frame_data=False)
     # PillowWriter writes int(1000 / fps) ms per frame: 1000 / (delay + 0.5) gives `delay` exactly

@@ -325,6 +325,24 @@ def test_animate_writes_a_gif_of_every_step(tmp_path, long_rod):
                                                                                                    "cartpole.gif"]
 
 
+def test_the_frozen_background_changes_no_pixel(long_rod):
+    import io
+
+    problem, r = long_rod
+
+    def pixels(freeze, i):
+        frames = plot.figure_animation(r, problem=problem)
+        if freeze:
+            plot._freeze_background(frames, 70)  # what animate does: the static parts drawn once
+        frames.update(i)
+        buffer = io.BytesIO()
+        frames.figure.savefig(buffer, format="rgba", dpi=70)
+        return np.frombuffer(buffer.getbuffer(), dtype=np.uint8)
+
+    for i in (0, 12, 30):
+        np.testing.assert_array_equal(pixels(True, i), pixels(False, i))
+
+
 def test_animation_frames_draw_the_true_state_the_estimate_and_the_force(long_rod):
     problem, r = long_rod
     frames = plot.figure_animation(r, problem=problem, every=2)
