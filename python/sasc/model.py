@@ -24,7 +24,7 @@ FINITE_DIFFERENCE_STEP = float(np.cbrt(np.finfo(float).eps))
 
 
 class Model:
-    """Makers of run-time models (a namespace: the models themselves are `sasc._core.DynamicModel`s)."""
+    """Makers of run-time models (a namespace: the models themselves are `sasc._core.DynamicModel` objects)."""
 
     @staticmethod
     def from_python(f: Callable[[np.ndarray, np.ndarray], np.ndarray], h: Callable[[np.ndarray], np.ndarray], *,

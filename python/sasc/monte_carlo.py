@@ -63,7 +63,7 @@ class MonteCarloResult:
     est_rmse : (episodes,) array
         RMS over time and components of xhat - x (+inf if non-finite).
     fell : (episodes,) bool array
-        |theta| exceeded `fall_limit` at some step.
+        ``|theta|`` exceeded `fall_limit` at some step.
     finite : (episodes,) bool array
         The episode stayed finite (and below 1e10 in every state).
     mean, std : float
@@ -211,7 +211,7 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = _DEFAULTS.episode
         "none" run every episode noise-free (all identical).
     fall_limit : float
         An episode "fell" if an angle of the model exceeds this [rad] (default pi/2: a pendulum below
-        horizontal; the model's own test, `fallen`: |theta| for the cart-pole, either link for the
+        horizontal; the model's own test, `fallen`: ``|theta|`` for the cart-pole, either link for the
         double pendulum; never for a model without one).
     model : a model, optional
         The plant and the estimator's model, of the problem's sizes (default: `problem.plant()`;

@@ -267,8 +267,8 @@ class Settings:
         is a fixed map: noise "none" or "common" with step_rule "newton" or "gradient"; fresh noise
         and Adam take plain steps. It restarts from a plain step whenever the step grows twofold.
     eps : float
-        Tolerance, > 0 (default $eps): stop when max_k |change of xhat(k)|, max_k |change of the
-        applied u(k)| and max_k |step on v(k)| are all below eps (under acceleration both the plain
+        Tolerance, > 0 (default $eps): stop when ``max_k |change of xhat(k)|``, ``max_k |change of the
+        applied u(k)|`` and ``max_k |step on v(k)|`` are all below eps (under acceleration both the plain
         step and the step taken count).
     max_iter : int
         Iteration cap, 1 <= max_iter <= $max_iterations (default $max_iter).

@@ -291,6 +291,11 @@ CSV_COLUMNS = ("name", "seeds", "runs_in_stats", "cost_mean", "cost_std", "cost_
                "paper_mse_in_range", "figure_seed", "figures_agree", "figures_total", "figures_off", "description")
 
 
+def _md(text: str) -> str:
+    """Text for a Markdown table cell: a "|" in it (|x3|) would end the cell."""
+    return text.replace("|", "\\|")
+
+
 def _cell(v: Any) -> str:
     if v is None:
         return ""
@@ -376,10 +381,10 @@ def report(rows: list[Row], seeds: int, command: str) -> str:
             v = r.figures[name]
             mark = "" if abs(v - ref) <= AGREE_RTOL * abs(ref) else " ✗"
             cells.append(f"{v:.3g}{mark}")
-        lines.append(f"| {desc} | {ref:g} | " + " | ".join(cells) + " |")
+        lines.append(f"| {_md(desc)} | {ref:g} | " + " | ".join(cells) + " |")
     for name, desc, bound in PAPER_STEPS:
         cells = [f"{r.figures[name]}{'' if r.figures[name] <= bound else ' ✗'}" for r in shown]
-        lines.append(f"| {desc} | <= {bound} | " + " | ".join(cells) + " |")
+        lines.append(f"| {_md(desc)} | <= {bound} | " + " | ".join(cells) + " |")
     lines.append("| agreeing / total | | " + " | ".join(
         f"{figure_agreement(r.figures)[0]}/{figure_agreement(r.figures)[1]}" for r in shown) + " |")
     missing = [r.hypothesis.name for r in rows if r.figures is None]

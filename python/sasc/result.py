@@ -33,10 +33,10 @@ class History:
     Attributes
     ----------
     cost : J of eq. (33) after each iteration's forward pass.
-    grad_norm : max_k |dJ/dv(k)| (open loop: max_k |dH/du(k)|).
-    dx : max_k |xhat(k)^(i+1) - xhat(k)^(i)|.
-    du : max_k |u(k)^(i) - u(k)^(i-1)| of the applied control (inf at the first iteration).
-    dv : max_k |step on v(k)| (open loop: on u(k)).
+    grad_norm : ``max_k |dJ/dv(k)|`` (open loop: ``max_k |dH/du(k)|``).
+    dx : ``max_k |xhat(k)^(i+1) - xhat(k)^(i)|``.
+    du : ``max_k |u(k)^(i) - u(k)^(i-1)|`` of the applied control (inf at the first iteration).
+    dv : ``max_k |step on v(k)|`` (open loop: on u(k)).
     a1, a2 : gains used.
     mse : mean squared error of y_hat against the measured y.
     mixing : Anderson acceleration: how many earlier iterates were mixed into the step taken (0: the
@@ -198,7 +198,7 @@ class Result:
         return any_finite_bound(self.u_min, self.u_max, self.x_min, self.x_max)
 
     def bounds_text(self) -> str:
-        """The finite bounds in words, e.g. "|u| <= 5, x_cart in [-1.2, inf]"."""
+        """The finite bounds in words, e.g. ``"|u| <= 5, x_cart in [-1.2, inf]"``."""
         return describe_bounds(self.model, self.u_min, self.u_max, self.x_min, self.x_max)
 
     @property

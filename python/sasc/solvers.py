@@ -136,7 +136,7 @@ class Estimate:
     mse : float
         Mean squared error of y_hat against the given y.
     dx : (iterations,) array
-        max_k |change of xhat(k)| per completed iteration ((iterations - 1,) when diverged; empty
+        ``max_k |change of xhat(k)|`` per completed iteration ((iterations - 1,) when diverged; empty
         for `ekf`, one filter pass that is not an iteration of eq. 31).
     iterations : int
         The number of iterations started; a message naming "iteration i" (1-based) names the one
