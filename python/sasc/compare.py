@@ -150,7 +150,7 @@ SCENARIOS = ("paper", "force_limit", "noisy")
 
 
 def scenarios(problem: Problem | None = None) -> dict[str, tuple[Problem, bool]]:
-    """The three settings of the MPC comparison (README), each a (problem, random_x0) pair:
+    """The three settings of the MPC comparison (docs/bounds_and_mpc.md), each a (problem, random_x0) pair:
     "paper": the problem as it is; "force_limit": with |u| <= FORCE_LIMIT, where the LQR law
     saturates from x0; "noisy": ten times the process noise Q_w with x(0) drawn from N(x0_bar, M0)."""
     base = Problem.paper() if problem is None else problem

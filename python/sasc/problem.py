@@ -1,7 +1,7 @@
 """The problem definition: the paper's model, noise and cost parameters, and the solver settings.
 
 `Problem.paper()` gives Tables 1-2 of the article plus the choices the article leaves open, each
-stated in the field's comment and in the README. `Problem.literal()` gives the same tables with the
+stated in the field's comment and in docs/method.md. `Problem.literal()` gives the same tables with the
 iteration of section 3.4 as the article writes it (plain steps (31) and (46) on the force sequence)
 and the values the article leaves open stated. `PRESETS` names both (``sasc run --preset``).
 """
@@ -97,7 +97,7 @@ def _check_bool(name: str, value: Any) -> bool:
 #: J(u); at the initial control u = 0 (Gauss-Newton Hessian, noise-free, S = Q) lambda_max =
 #: 1.5e5, so a2 < 1.33e-5, and 1e-5 is the largest round gain below it. Near the upright optimum
 #: lambda_max is 1.7e23 (dx(N)/du(0) is 1.6e11 there, the open-loop growth 1.32^100), so no
-#: constant gain is stable along the whole way: see the README for what the iteration then does.
+#: constant gain is stable along the whole way: see docs/fidelity.md for what the iteration then does.
 LITERAL_A1 = 1e-5
 LITERAL_A2 = 1e-5
 
@@ -222,8 +222,8 @@ class Settings:
         paper's eq. (46), with whichever step rule is set (only `Problem.literal()` also takes the
         paper's plain steps). "stabilized" writes u(k) = v(k) - K xhat(k) with K the
         infinite-horizon LQR gain at the model's equilibrium (the cart-pole's upright) and takes the
-        SA steps on v; see the
-        README for why. Default $variant.
+        SA steps on v; see
+        docs/method.md for why. Default $variant.
     step_rule : {$step_rules}
         Control update (eq. 46). "gradient" is the plain step v <- v - a2 dJ/dv (with variant
         "open_loop" that is eq. 46 itself, u <- u - a2 dH/du). "newton" divides each component by
@@ -254,7 +254,7 @@ class Settings:
     a1, a2 : float
         Gain scale of the estimator (eq. 31) and of the control update (eq. 46), > 0 (defaults $a1
         and $a2). The defaults suit the Newton rules; with "gradient" or "adam" pass gains of your
-        own (see the README's table).
+        own (see the step-rule table of docs/method.md).
     spall_A, spall_alpha : float
         Stability constant A >= 0 and decay exponent alpha > 0 of the Spall sequence, for both
         gains (defaults $spall_A and $spall_alpha).
@@ -263,7 +263,7 @@ class Settings:
         $anderson_depth; 0 takes the step rule's own steps unmixed, which are eq. 46's plain steps
         only with step_rule "gradient"). The next v is the least-squares combination of the last
         depth + 1 iterates and their steps (Walker & Ni, 2011); it has the plain iteration's fixed
-        points and reaches them in fewer passes (README, "Step rules"). Applied where the iteration
+        points and reaches them in fewer passes (docs/method.md, "Step rules, measured"). Applied where the iteration
         is a fixed map: noise "none" or "common" with step_rule "newton" or "gradient"; fresh noise
         and Adam take plain steps. It restarts from a plain step whenever the step grows twofold.
     eps : float

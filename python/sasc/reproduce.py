@@ -79,7 +79,7 @@ class Hypothesis:
 _Q = np.diag([10.0, 1.0, 100.0, 1.0])  # Table 2's Q, for S = Q
 
 #: The hypotheses, one line each. The first is the default: the article as written plus our
-#: documented choices (README, "Choices").
+#: documented choices (docs/method.md).
 HYPOTHESES: tuple[Hypothesis, ...] = (
     Hypothesis("default", "our defaults: G = I, S = P (DARE), L = 0.5 x'Qx + u'Ru, J on x_bar, common noise, "
                "x(0) = x0_bar, Euler, stabilized"),
