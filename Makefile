@@ -1,11 +1,14 @@
 # Two commands do all the set-up on a fresh Debian machine (as root, or with sudo):
 #   make demo   - install what is missing, build, and run the paper's example (sasc run)
-#   make test   - the same set-up, then every test: GoogleTest through ctest, and pytest
+#   make test   - the same set-up, then every test: GoogleTest through ctest, pytest (which runs every
+#                 code block of README.md and docs/, tests/python/test_docs_code.py) and the docs build
 # and two more run the C++ core under the sanitizers (both are run by .ci/run):
 #   make sanitize - the GoogleTest suite built with AddressSanitizer + UndefinedBehaviorSanitizer
 #                   (Debug, so with assertions, at -O1 -g1: at -O0 the MPC tests alone took over 10 minutes,
 #                   and -g1 keeps the line tables a report needs at two thirds of -g's compile time)
 #   make fuzz     - libFuzzer on the core's entry points for FUZZ_SECONDS (installs clang if missing)
+# one builds the documentation (docs/, Sphinx; `make test` builds it too):
+#   make docs     - HTML into $(DOCS_BUILD)/html, every Sphinx warning an error
 # and one regenerates the committed figures:
 #   make figures  - every PNG in docs/figures, from the paper's example (sasc run, sasc compare; seed 0),
 #                   bounded and under MPC (sasc run --u-max 6 ... --mpc)
@@ -18,6 +21,7 @@ FUZZ_SECONDS ?= 30
 OUT ?= out
 FIGURES_DIR ?= docs/figures
 FIGURES_BUILD ?= build/figures
+DOCS_BUILD ?= build/docs
 # What a minimal Debian 12 lacks for `make demo` and `make test`: a C++ compiler, the headers and
 # venv module of Debian's python3 (python3 -m venv, and Python.h for the extension), Eigen and
 # GoogleTest. cmake and ninja come from PyPI into the venv.
@@ -38,7 +42,7 @@ if [ -n "$$missing" ]; then \
 fi
 endef
 
-.PHONY: demo test deps fuzz-deps tools setup cpp-test py-test sanitize fuzz bench figures clean
+.PHONY: demo test deps fuzz-deps tools setup cpp-test py-test docs docs-html sanitize fuzz bench figures clean
 
 deps:
 	@$(call apt_install,$(APT_PACKAGES))
@@ -55,7 +59,7 @@ tools: deps $(VENV)/bin/python
 	$(VENV)/bin/python -m pip install -q cmake ninja
 
 setup: tools
-	$(VENV)/bin/python -m pip install -q ".[test]"
+	$(VENV)/bin/python -m pip install -q ".[test,docs]"
 
 demo: setup
 	$(VENV)/bin/sasc run --out $(OUT)
@@ -91,6 +95,19 @@ cpp-test:
 py-test:
 	$(VENV)/bin/python -m pytest
 
+# The documentation: Sphinx with MyST (the pages are Markdown), autodoc + numpydoc over the installed
+# package, and the command line's --help generated at build time (docs/_ext/sasc_cli.py). -W: every
+# warning fails the build; --keep-going: all of them are reported first. docs-html is the build
+# alone (make test runs it after the set-up), docs the set-up and the build.
+docs: setup
+	$(MAKE) docs-html
+
+docs-html:
+	@start=$$(date +%s%N); \
+	$(VENV)/bin/sphinx-build -W --keep-going -b html docs $(DOCS_BUILD)/html && \
+	ms=$$(( ($$(date +%s%N) - start) / 1000000 )) && \
+	echo "make docs: built $(DOCS_BUILD)/html/index.html in $$((ms / 1000)).$$((ms % 1000 / 100)) s"
+
 # Debug keeps Eigen's own index and size assertions on as well. Any ASan or UBSan report fails
 # its test: ASan reports are fatal, -fno-sanitize-recover=all makes UBSan's fatal too, and
 # LeakSanitizer fails the binary at exit.
@@ -116,6 +133,7 @@ fuzz: tools fuzz-deps
 test: setup
 	$(MAKE) cpp-test
 	$(MAKE) py-test
+	$(MAKE) docs-html
 
 # The C++ benchmark binary and the peer comparison (peers: pip install .[bench]).
 BENCH_BUILD ?= build/bench
