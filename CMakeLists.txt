@@ -90,7 +90,13 @@ function(sasc_add_core name)
     target_link_options(${name} PUBLIC -fsanitize=address,undefined)
   endif()
 endfunction()
-sasc_add_core(sasc_core)
+# The fuzz target drives the cart-pole's solvers only, so its core holds only the cart-pole's
+# instances (the other two took 110 of the fuzz build's 220 CPU seconds).
+if(SASC_FUZZ)
+  sasc_add_core(sasc_core cpp/src/instances/cartpole.cpp)
+else()
+  sasc_add_core(sasc_core)
+endif()
 
 if(SASC_BUILD_PYTHON)
   find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
@@ -143,20 +149,26 @@ if(SASC_BUILD_TESTS)
   include(GoogleTest)
   gtest_discover_tests(sasc_tests)
 
-  # Allocation checks: a second build of the core with Eigen's run-time malloc check on
-  # (EIGEN_RUNTIME_NO_MALLOC, assertions enabled), and a test binary that also counts operator new.
-  # Only the cart-pole's instances: the allocation tests run the cart-pole's hot loops.
-  sasc_add_core(sasc_core_malloc_checked cpp/src/instances/cartpole.cpp)
-  target_compile_definitions(sasc_core_malloc_checked PUBLIC EIGEN_RUNTIME_NO_MALLOC)
-  target_compile_options(sasc_core_malloc_checked PUBLIC -UNDEBUG)
-  add_executable(sasc_no_alloc_tests tests/cpp/test_no_alloc.cpp)
-  target_link_libraries(sasc_no_alloc_tests PRIVATE sasc_core_malloc_checked GTest::gtest GTest::gtest_main)
-  gtest_discover_tests(sasc_no_alloc_tests)
+  # The sanitizer build (`make sanitize`) leaves out the two targets below: the allocation checks
+  # are about the Release hot loops and rebuild the cart-pole's instances a second time, and the
+  # C++ example instantiates the same solver templates once more for its own model; together they
+  # were 150 of the sanitizer build's 800 CPU seconds. ctest in `make test` runs both.
+  if(NOT SASC_SANITIZE)
+    # Allocation checks: a second build of the core with Eigen's run-time malloc check on
+    # (EIGEN_RUNTIME_NO_MALLOC, assertions enabled), and a test binary that also counts operator new.
+    # Only the cart-pole's instances: the allocation tests run the cart-pole's hot loops.
+    sasc_add_core(sasc_core_malloc_checked cpp/src/instances/cartpole.cpp)
+    target_compile_definitions(sasc_core_malloc_checked PUBLIC EIGEN_RUNTIME_NO_MALLOC)
+    target_compile_options(sasc_core_malloc_checked PUBLIC -UNDEBUG)
+    add_executable(sasc_no_alloc_tests tests/cpp/test_no_alloc.cpp)
+    target_link_libraries(sasc_no_alloc_tests PRIVATE sasc_core_malloc_checked GTest::gtest GTest::gtest_main)
+    gtest_discover_tests(sasc_no_alloc_tests)
 
-  # A model written by a user, in C++ (examples/cpp_model): one header and SASC_INSTANTIATE.
-  add_executable(example_cpp_model examples/cpp_model/pendulum.cpp)
-  target_link_libraries(example_cpp_model PRIVATE sasc_core)
-  add_test(NAME ExampleCppModel.SascAndIlqrAgree COMMAND example_cpp_model)
+    # A model written by a user, in C++ (examples/cpp_model): one header and SASC_INSTANTIATE.
+    add_executable(example_cpp_model examples/cpp_model/pendulum.cpp)
+    target_link_libraries(example_cpp_model PRIVATE sasc_core)
+    add_test(NAME ExampleCppModel.SascAndIlqrAgree COMMAND example_cpp_model)
+  endif()
 endif()
 
 if(SASC_FUZZ)
