@@ -49,7 +49,7 @@ def main(argv=None):
     result = sasc.solve(problem, rng=args.seed)
     print(f"SASC: {result.status} in {result.iterations} iterations, cost {result.cost:.4f}, "
           f"MSE (h(x)) {result.mse_true:.3e}")
-    clean = sasc.solve(problem, noise=False)
+    clean = sasc.solve(problem, noise=False, rng=args.seed)
     nominal = sasc.ilqr(problem)
     print(f"noise-free: SASC {clean.cost:.6f}, iLQR {nominal.cost:.6f} ({nominal.status})")
     mc = sasc.monte_carlo(problem, result, 200, rng=args.seed, progress=False)

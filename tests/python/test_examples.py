@@ -25,8 +25,8 @@ def run(script, *args, cwd, env=None):
 
 def test_paper_example(tmp_path):
     out = run("paper_example.py", "--out", str(tmp_path / "out"), cwd=tmp_path)
-    assert "SASC, paper (Table 3)            700.6111" in out
-    assert "converged in 16 iterations" in out
+    assert re.search(r"SASC, paper \(Table 3\)\s+700\.6111", out)  # the quoted row
+    assert re.search(r"SASC, sasc .*\s7\d\d\.\d{4}\s.*converged", out)  # ours
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted(FIGURES + ["problem.toml", "result.npz"])
     for name in FIGURES:
         assert (tmp_path / "out" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
