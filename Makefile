@@ -9,6 +9,11 @@
 # and one regenerates the committed figures:
 #   make figures  - every PNG in docs/figures, from the paper's example (sasc run, sasc compare; seed 0),
 #                   bounded and under MPC (sasc run --u-max 6 ... --mpc)
+# and three are about typing (make test runs the first; pytest's test_typing.py runs the stub check):
+#   make typecheck   - mypy on the package (pyproject's [tool.mypy]), with the time it took
+#   make stubs       - build and install, then regenerate python/sasc/_core.pyi from the built sasc._core
+#                      (tools/stubs.py, pybind11-stubgen): after changing a binding, commit the result
+#   make stubs-check - fail if python/sasc/_core.pyi is not what the built module gives
 VENV ?= .venv
 PYTHON ?= python3
 BUILD ?= build/cmake
@@ -38,7 +43,7 @@ if [ -n "$$missing" ]; then \
 fi
 endef
 
-.PHONY: demo test deps fuzz-deps tools setup cpp-test py-test sanitize fuzz bench figures clean
+.PHONY: demo test deps fuzz-deps tools setup cpp-test py-test typecheck stubs stubs-check sanitize fuzz bench figures clean
 
 deps:
 	@$(call apt_install,$(APT_PACKAGES))
@@ -91,6 +96,18 @@ cpp-test:
 py-test:
 	$(VENV)/bin/python -m pytest
 
+# mypy reads python/sasc (its .py files and the _core.pyi stub), not the installed copy; a fresh
+# cache each time in CI (.mypy_cache is in the tree, which make clean removes).
+typecheck:
+	@start=$$(date +%s); $(VENV)/bin/python -m mypy; rc=$$?; \
+	  echo "make typecheck: mypy took $$(( $$(date +%s) - start )) s"; exit $$rc
+
+stubs: setup
+	$(VENV)/bin/python tools/stubs.py
+
+stubs-check: setup
+	$(VENV)/bin/python tools/stubs.py --check
+
 # Debug keeps Eigen's own index and size assertions on as well. Any ASan or UBSan report fails
 # its test: ASan reports are fatal, -fno-sanitize-recover=all makes UBSan's fatal too, and
 # LeakSanitizer fails the binary at exit.
@@ -114,6 +131,7 @@ fuzz: tools fuzz-deps
 	  -artifact_prefix=$(FUZZ_BUILD)/ $(FUZZ_BUILD)/corpus fuzz/corpus
 
 test: setup
+	$(MAKE) typecheck
 	$(MAKE) cpp-test
 	$(MAKE) py-test
 
@@ -128,4 +146,4 @@ bench: setup
 	$(VENV)/bin/python bench/step_rules.py
 
 clean:
-	rm -rf build $(VENV) $(OUT)
+	rm -rf build $(VENV) $(OUT) .mypy_cache

@@ -20,8 +20,8 @@ MAKE = shutil.which("make") or "make"  # `make test` runs this file, so make is 
 # venv, Eigen, GoogleTest) and for `make fuzz` (clang and the libFuzzer runtime of its version).
 DEPS = ["g++", "python3-dev", "python3-venv", "libeigen3-dev", "libgtest-dev"]
 FUZZ_DEPS = ["clang", "libclang-rt-14-dev"]
-TARGETS = ["demo", "test", "deps", "fuzz-deps", "tools", "setup", "cpp-test", "py-test", "sanitize", "fuzz",
-           "bench", "figures", "clean"]
+TARGETS = ["demo", "test", "deps", "fuzz-deps", "tools", "setup", "cpp-test", "py-test", "typecheck", "stubs",
+           "stubs-check", "sanitize", "fuzz", "bench", "figures", "clean"]
 
 
 def _stub(folder: Path, name: str, body: str) -> None:
