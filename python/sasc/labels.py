@@ -5,9 +5,11 @@ The built-in models have their own; any other model gets x[i], y[i] and u[i] wit
 
 from __future__ import annotations
 
+from typing import Any
+
 #: (name, unit) of the states, outputs and controls of the built-in models, by model name, and the
 #: state columns their linear output map picks.
-LABELS: dict[str, dict[str, tuple]] = {
+LABELS: dict[str, dict[str, tuple[Any, ...]]] = {
     "cartpole": {
         "states": (("theta", "rad"), ("theta_dot", "rad/s"), ("x", "m"), ("x_dot", "m/s")),
         "outputs": (("theta", "rad"), ("x", "m")),
