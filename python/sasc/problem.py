@@ -15,7 +15,7 @@ import os
 import string
 import sys
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -510,7 +510,8 @@ class Problem:
     x_max: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen dataclass)
+        # frozen dataclass:
+        set_: Callable[[str, Any], None] = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
         if self.model is not None:
             _check_model(self.model)
             if isinstance(self.model, _core.CartPole):
