@@ -356,7 +356,8 @@ def _read_npz(raw: bytes, path: str) -> tuple[dict[str, np.ndarray], Any]:
     return arrays, fields
 
 
-def _check_keys(path: str, what: str, found: set[str], expected: set[str], optional: set[str] = frozenset()) -> None:
+def _check_keys(path: str, what: str, found: set[str], expected: set[str],
+                optional: set[str] | frozenset[str] = frozenset()) -> None:
     missing, unexpected = expected - found - optional, found - expected
     if missing:
         raise ValueError(f"{path}: not a complete result file, {what} missing: {', '.join(sorted(missing))}")
@@ -513,7 +514,8 @@ def _result_from_npz(raw: bytes, path: str) -> Result:
         if np.any(np.isnan(a)):
             raise ValueError(f"{path}: {name} must not contain NaN (+-inf is no bound)")
         fields[name] = a
-    return Result(history=history, **{k: arrays[k] for k in _ARRAY_SHAPES}, **fields)
+    array_fields: dict[str, Any] = {k: arrays[k] for k in _ARRAY_SHAPES}  # Any: mypy matches ** against every field
+    return Result(history=history, **array_fields, **fields)
 
 
 def _check_est_rmse(path: str, arrays: dict[str, np.ndarray], fields: dict[str, Any], *, no_iterate: bool) -> np.ndarray:
