@@ -119,6 +119,7 @@ class Lqr:
         """The LQR law on the estimate, u = u_eq - K (xhat - x_eq) (or with K_t(k), time_varying=True)."""
         if time_varying:
             n = len(self.K_t)
+            assert self.x_eq is not None  # for mypy: __post_init__ sets it
             return Policy("LQR (finite horizon)", self._feedforward(n), -self.K_t, np.tile(self.x_eq, (n, 1)))
         n = len(self.K_t) if N is None else N
         return Policy.feedback("LQR", self._feedforward(n), self.K, self.x_eq)
