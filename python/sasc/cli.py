@@ -12,10 +12,10 @@ from typing import Any
 
 from . import __version__
 from .problem import _DEFAULTS as _SASC_DEFAULTS
-from .problem import PRESETS, VARIANTS, Problem
+from .problem import NOISE_MODES, PRESETS, VARIANTS, Problem
 from .compare import SCENARIOS
 from .monte_carlo import _DEFAULTS as _MC_DEFAULTS
-from .solvers import NOISE_MODES, solve
+from .solvers import solve
 
 
 class Terminated(BaseException):
@@ -196,6 +196,7 @@ def _run_mpc_episode(problem: Problem, result: Any, args: argparse.Namespace) ->
         episodes[name] = monte_carlo(problem, policy, 1, args.seed, threads=1, noise=noisy, progress=False)
     _say(f"one closed-loop episode, seed {args.seed}, noise {'on' if noisy else 'off'}, SA estimator in the loop:")
     for name, mc in episodes.items():
+        assert mc.state_violation is not None  # for mypy: MonteCarloResult.__post_init__ sets it
         extra = ""
         if mc.mpc_solves:
             extra = (f", {1e6 * mc.mpc_seconds / mc.mpc_solves:.1f} us per control step (tau = "
