@@ -78,6 +78,7 @@ class Comparison:
                 ok = mc.est_rmse[mc.finite]
                 return f"{np.median(ok):.2e}" if ok.size else "-"
 
+            assert r.mc.state_violation is not None and r.mc_ekf.state_violation is not None  # for mypy (post-init)
             violation = max(float(np.max(r.mc.state_violation, initial=0.0)),
                             float(np.max(r.mc_ekf.state_violation, initial=0.0)))
             lines.append((r.name, r.status, f"{r.noise_free_cost:.4f}" if math.isfinite(r.noise_free_cost) else "inf",
@@ -108,7 +109,7 @@ def compare(problem: Problem, episodes: int = _MC_DEFAULTS.episodes, rng: int = 
     policy by Monte Carlo with the SA estimator and with the EKF in the loop (same noise draws).
     `with_mpc` adds receding-horizon control with SASC and with DDP inside (`sasc.mpc`, horizon
     `horizon`, default `sasc.mpc`'s), evaluated on the same episodes. The plant saturates at the problem's control bounds."""
-    methods = []
+    methods: list[tuple[Any, str, float]] = []  # (a Policy or an MpcPolicy, as MethodRow.policy; status; seconds)
     t = time.perf_counter()
     stab = solve(problem.replace(variant="stabilized"), rng=rng)
     methods.append((stab.policy(), stab.status, time.perf_counter() - t))
@@ -126,12 +127,12 @@ def compare(problem: Problem, episodes: int = _MC_DEFAULTS.episodes, rng: int = 
         from .mpc import MPC_SOLVERS, mpc
 
         for solver in MPC_SOLVERS:
-            options = {} if horizon is None else {"horizon": horizon}
+            options: dict[str, Any] = {} if horizon is None else {"horizon": horizon}
             methods.append((mpc(problem, solver=solver, **options), "-", 0.0))
     rows = []
     for policy, status, seconds in methods:
         clean = monte_carlo(problem, policy, 1, rng, threads=1, noise=False, progress=False)
-        common = dict(threads=threads, random_x0=random_x0, progress=progress)
+        common: dict[str, Any] = dict(threads=threads, random_x0=random_x0, progress=progress)
         mc = monte_carlo(problem, policy, episodes, rng, estimator="sa", **common)
         step_us = None
         if not isinstance(policy, Policy):  # an MpcPolicy
@@ -154,6 +155,7 @@ def scenarios(problem: Problem | None = None) -> dict[str, tuple[Problem, bool]]
     "paper": the problem as it is; "force_limit": with |u| <= FORCE_LIMIT, where the LQR law
     saturates from x0; "noisy": ten times the process noise Q_w with x(0) drawn from N(x0_bar, M0)."""
     base = Problem.paper() if problem is None else problem
+    assert base.Q_w is not None  # for mypy: Problem.__post_init__ sets it
     return {"paper": (base, False),
             "force_limit": (base.replace(u_min=-FORCE_LIMIT, u_max=FORCE_LIMIT), False),
             "noisy": (base.replace(Q_w=10.0 * base.Q_w), True)}
