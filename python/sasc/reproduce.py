@@ -151,6 +151,7 @@ def cost_on(problem: Problem, result: Result, where: str) -> float:
         return float(result.cost_mean)
     x = {"x_bar": result.x_bar, "x_hat": result.x_hat, "x_true": result.x_true}[where]
     S = problem.terminal_weight()
+    assert problem.Q is not None  # for mypy: Problem.__post_init__ sets it
     stage = 0.5 * np.einsum("ki,ij,kj->", x[:-1], problem.Q, x[:-1]) + problem.R * float(np.sum(result.u**2))
     return float(stage + 0.5 * x[-1] @ S @ x[-1])
 
@@ -254,7 +255,7 @@ def study(seeds: int = 100, hypotheses: tuple[Hypothesis, ...] = HYPOTHESES,
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise ValueError(f"seeds must be an integer >= 1, got {seeds!r}")
     base = Problem.paper() if base is None else base
-    cache: dict[str, tuple[Problem, list[Result | None]]] = {}
+    cache: dict[str, tuple[Problem, list[Result]]] = {}
     rows = []
     for h in hypotheses:
         if h.cost_on not in COST_READINGS:
@@ -373,15 +374,16 @@ def report(rows: list[Row], seeds: int, command: str) -> str:
     for name, desc, ref in PAPER_FIGURES:
         cells = []
         for r in shown:
+            assert r.figures is not None  # for mypy: shown holds the rows with figures
             v = r.figures[name]
             mark = "" if abs(v - ref) <= AGREE_RTOL * abs(ref) else " ✗"
             cells.append(f"{v:.3g}{mark}")
         lines.append(f"| {desc} | {ref:g} | " + " | ".join(cells) + " |")
     for name, desc, bound in PAPER_STEPS:
-        cells = [f"{r.figures[name]}{'' if r.figures[name] <= bound else ' ✗'}" for r in shown]
+        cells = [f"{r.figures[name]}{'' if r.figures[name] <= bound else ' ✗'}" for r in shown]  # type: ignore[index]
         lines.append(f"| {desc} | <= {bound} | " + " | ".join(cells) + " |")
     lines.append("| agreeing / total | | " + " | ".join(
-        f"{figure_agreement(r.figures)[0]}/{figure_agreement(r.figures)[1]}" for r in shown) + " |")
+        f"{figure_agreement(r.figures)[0]}/{figure_agreement(r.figures)[1]}" for r in shown) + " |")  # type: ignore[arg-type]
     missing = [r.hypothesis.name for r in rows if r.figures is None]
     if missing:
         lines += ["", f"No figure values for {', '.join(missing)}: every seed diverged."]
@@ -401,8 +403,8 @@ def report(rows: list[Row], seeds: int, command: str) -> str:
         "Not consistent: " + (", ".join(s["name"] for s in stats if not s["paper_cost_in_range"]) or "none") + ".",
         "Consistent with Table 3's MSE (2.8634e-6 inside [min, max]): "
         + (", ".join(s["name"] for s in stats if s["paper_mse_in_range"]) or "none") + ".",
-        "Figures 2-5, values agreeing out of " + (str(figure_agreement(shown[0].figures)[1]) if shown else "-")
-        + ": " + ", ".join(f"{r.hypothesis.name} {figure_agreement(r.figures)[0]}" for r in shown) + ".",
+        "Figures 2-5, values agreeing out of " + (str(figure_agreement(shown[0].figures)[1]) if shown else "-")  # type: ignore[arg-type]
+        + ": " + ", ".join(f"{r.hypothesis.name} {figure_agreement(r.figures)[0]}" for r in shown) + ".",  # type: ignore[arg-type]
         "",
         "Data: `results.csv` and `results.json` (one row per hypothesis, the columns above and more), "
         "`runs.csv` (one row per hypothesis and seed: status, cost, MSE, iterations). `timing.txt` holds the "
