@@ -94,6 +94,7 @@ def _check_value(key: str, value: Any) -> Any:
 
 def _points(grid: Any) -> tuple[list[str], list[dict[str, Any]], dict[str, list[Any]] | None]:
     """(field names, points in cell order, the axes of a Cartesian grid or None for explicit points)."""
+    names: list[str] | None  # for mypy: None in the points branch until its first point
     if isinstance(grid, dict):
         if not grid:
             raise ValueError("grid must name at least one field")
@@ -413,8 +414,8 @@ def sweep(problem: Problem, grid: Any, policies: Any = POLICIES, *, episodes: in
     return _dataset(xr, problem, names, points, axes, [n for n, _ in pols], results, episodes, seed, options)
 
 
-def _run_dask(client: Any, scheduler: str | None, problem: Problem, points: list[dict[str, Any]], todo: list,
-              episodes: int, seed: int, options: dict[str, Any], fingerprint: str,
+def _run_dask(client: Any, scheduler: str | None, problem: Problem, points: list[dict[str, Any]],
+              todo: list[tuple[int, str, Any]], episodes: int, seed: int, options: dict[str, Any], fingerprint: str,
               finished: Callable[[int, str, dict[str, Any]], None], bar: Any) -> None:
     try:
         from distributed import Client, as_completed
@@ -455,8 +456,8 @@ def _run_dask(client: Any, scheduler: str | None, problem: Problem, points: list
 
 
 def _dataset(xr: Any, problem: Problem, names: list[str], points: list[dict[str, Any]],
-             axes: dict[str, list[Any]] | None, policy_names: list[str], results: dict, episodes: int, seed: int,
-             options: dict[str, Any]) -> Any:
+             axes: dict[str, list[Any]] | None, policy_names: list[str],
+             results: dict[tuple[int, str], dict[str, Any]], episodes: int, seed: int, options: dict[str, Any]) -> Any:
     from .problem import _dump_toml
 
     if axes is not None:
