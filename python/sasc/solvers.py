@@ -38,7 +38,8 @@ def _check_problem(problem: Any) -> Problem:
     return problem
 
 
-def _sasc_solver(problem: Problem, *, noise: str, random_x0: bool, seed: int) -> _core.SascSolver:
+def _sasc_solver(problem: Problem, *, noise: str, random_x0: bool,
+                 seed: int) -> _core.SascSolverCartPole | _core.SascSolverDoublePendulumCart | _core.SascSolverDynamicModel:
     settings = problem.settings.to_core()
     settings.noise = noise
     settings.random_x0 = random_x0
@@ -176,6 +177,7 @@ def estimate(problem: Problem, y: np.ndarray, u: np.ndarray) -> Estimate:
 
 def _process_noise(problem: Problem) -> np.ndarray:
     """G Q_w G', symmetrised; ValueError naming G and Q_w when it is not finite in double precision."""
+    assert problem.G is not None and problem.Q_w is not None  # for mypy: Problem.__post_init__ sets them
     with np.errstate(over="ignore", invalid="ignore"):
         Q_proc = problem.G @ problem.Q_w @ problem.G.T
         Q_proc = 0.5 * Q_proc + 0.5 * Q_proc.T  # not 0.5 (Q + Q'), which overflows near DBL_MAX
