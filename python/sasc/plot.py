@@ -4,7 +4,7 @@ figures label time steps as seconds; ours are true seconds, 5 s for N = 100 at t
 from __future__ import annotations
 
 import os
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
@@ -12,8 +12,10 @@ from ._io import atomic_write
 from .labels import axis_label, control_labels, output_labels, state_labels
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
+    from .compare import Comparison, MethodRow
     from .monte_carlo import MonteCarloResult
     from .problem import Problem
     from .result import Result
@@ -39,9 +41,9 @@ def _grid(n: int) -> tuple[int, int]:
     return (n, 1) if n <= 2 else ((n + 1) // 2, 2)
 
 
-def _draw_bounds(ax, lo: np.ndarray | None, hi: np.ndarray | None, i: int) -> None:
+def _draw_bounds(ax: "Axes", lo: np.ndarray | None, hi: np.ndarray | None, i: int) -> None:
     """The finite bounds of entry i as dashed red lines (labelled once per panel)."""
-    label = "bound"
+    label: str | None = "bound"
     for b in (lo, hi):
         if b is not None and np.isfinite(b[i]):
             ax.axhline(float(b[i]), color="tab:red", ls="--", lw=1.0, label=label)
@@ -113,7 +115,7 @@ def figure_control(result: "Result") -> "Figure":
     """Figure 4: the applied control u(k) (the cart-pole's force), one panel per input."""
     u = result.u.reshape(len(result.u), -1)
     labels = control_labels(result.model, u.shape[1])
-    unit = lambda lab: f" [{lab[1]}]" if lab[1] else ""  # noqa: E731
+    unit: Callable[[tuple[str, str]], str] = lambda lab: f" [{lab[1]}]" if lab[1] else ""  # noqa: E731
     return _panels(result, FIGURES["fig4_control.png"],
                    [(u[:, j], "", f"u{'' if u.shape[1] == 1 else j + 1}{unit(lab)}") for j, lab in enumerate(labels)],
                    bounds=(result.u_min, result.u_max))
@@ -182,17 +184,18 @@ def save_figures(result: "Result", folder: str | os.PathLike[str], *, problem: "
     `result` was solved from) adds eq. (45) to Figure 5 for the stabilized variant."""
     folder = os.fspath(folder)
     os.makedirs(folder, exist_ok=True)
-    makers = (figure_output, figure_states, figure_control, lambda r: figure_stationary(r, problem))
+    makers: tuple[Callable[["Result"], "Figure"], ...] = (figure_output, figure_states, figure_control,
+                                                          lambda r: figure_stationary(r, problem))
     paths = []
     for name, make in zip(FIGURES, makers):
         fig = make(result)
         path = os.path.join(folder, name)
-        atomic_write(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))
+        atomic_write(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))  # type: ignore[misc]
         paths.append(path)
     return paths
 
 
-def _on_scale(comparison) -> tuple[list, list]:
+def _on_scale(comparison: "Comparison") -> tuple[list["MethodRow"], list["MethodRow"]]:
     """Rows to draw and rows left out: a method that mostly fell or costs over ten times the best
     would squash the others onto one bin, so it is named in the title instead."""
     finite = [r for r in comparison.rows if r.mc.finite.any()]
@@ -201,14 +204,14 @@ def _on_scale(comparison) -> tuple[list, list]:
     return shown, [r for r in comparison.rows if r not in shown]
 
 
-def _note_left_out(ax, rows) -> None:
+def _note_left_out(ax: "Axes", rows: list["MethodRow"]) -> None:
     if rows:
         ax.set_title("off scale, not drawn: " + "; ".join(
             f"{r.name} (mean cost of the finite episodes {r.mc.mean_finite:.3g}, fall rate {r.mc.fall_rate:.2f})"
             for r in rows), fontsize=8)
 
 
-def figure_cost_distributions(comparison) -> "Figure":
+def figure_cost_distributions(comparison: "Comparison") -> "Figure":
     """Histograms of the per-episode cost of each method (finite episodes, SA estimator in the loop)."""
     shown, left = _on_scale(comparison)
     fig = _figure(1, 1, "Cost over Monte Carlo episodes (SA estimator in the loop)")
@@ -218,7 +221,7 @@ def figure_cost_distributions(comparison) -> "Figure":
     costs = [r.mc.cost[r.mc.finite] for r in shown]
     if costs:
         lo, hi = min(c.min() for c in costs), max(c.max() for c in costs)
-        bins = np.linspace(lo, hi, 60) if hi > lo else 10
+        bins: Any = np.linspace(lo, hi, 60) if hi > lo else 10  # Any: Axes.hist's stub takes no ndarray
         for row, c in zip(shown, costs):
             ax.hist(c, bins=bins, histtype="step", lw=1.5,
                     label=f"{row.name}: mean {row.mc.mean_finite:.2f} [{row.mc.ci95_finite[0]:.2f}, "
@@ -231,7 +234,7 @@ def figure_cost_distributions(comparison) -> "Figure":
     return fig
 
 
-def figure_mean_trajectories(comparison, tau: float) -> "Figure":
+def figure_mean_trajectories(comparison: "Comparison", tau: float) -> "Figure":
     """Mean +- one standard deviation of theta and x_cart over the episodes, per method."""
     shown, left = _on_scale(comparison)
     fig = _figure(2, 1, "Mean trajectories over Monte Carlo episodes (band: +- 1 std)")
@@ -289,7 +292,8 @@ def figure_closed_loop(episodes: "dict[str, MonteCarloResult]", tau: float, mode
     return fig
 
 
-def save_comparison_figures(comparison, folder: str | os.PathLike[str], tau: float, *, dpi: int = 120) -> list[str]:
+def save_comparison_figures(comparison: "Comparison", folder: str | os.PathLike[str], tau: float, *,
+                            dpi: int = 120) -> list[str]:
     """Write the cost distributions and the mean trajectories as PNG into `folder`."""
     folder = os.fspath(folder)
     os.makedirs(folder, exist_ok=True)
@@ -297,12 +301,12 @@ def save_comparison_figures(comparison, folder: str | os.PathLike[str], tau: flo
     for name, fig in (("compare_costs.png", figure_cost_distributions(comparison)),
                       ("compare_trajectories.png", figure_mean_trajectories(comparison, tau))):
         path = os.path.join(folder, name)
-        atomic_write(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))
+        atomic_write(path, lambda tmp, fig=fig: fig.savefig(tmp, dpi=dpi, format="png"))  # type: ignore[misc]
         out.append(path)
     return out
 
 
-def figure_sweep(ds, x: str, y: str, *, select: dict | None = None) -> "Figure":
+def figure_sweep(ds: Any, x: str, y: str, *, select: dict[str, Any] | None = None) -> "Figure":
     """A robustness map of a `sasc.sweep` Dataset: per policy (one row each), the expected cost
     (eq. 25, log colour scale; cells where an episode blew up, +inf, in their own colour) and the
     fall rate, over the grid fields `x` and `y`. Other grid dimensions must have one value, or be
@@ -357,7 +361,8 @@ def figure_sweep(ds, x: str, y: str, *, select: dict | None = None) -> "Figure":
     return fig
 
 
-def save_sweep_figure(ds, path: str | os.PathLike[str], x: str, y: str, *, select: dict | None = None,
+def save_sweep_figure(ds: Any, path: str | os.PathLike[str], x: str, y: str, *,
+                      select: dict[str, Any] | None = None,
                       dpi: int = 120) -> str:
     """Write `figure_sweep` as PNG to `path` (atomically); returns the path."""
     fig = figure_sweep(ds, x, y, select=select)
