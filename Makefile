@@ -1,6 +1,6 @@
 # Two commands do all the set-up on a fresh Debian machine (as root, or with sudo):
 #   make demo   - install what is missing, build, and run the paper's example (sasc run)
-#   make test   - the same set-up, then every test: GoogleTest through ctest, and pytest
+#   make test   - the same set-up, then every test: mypy (make typecheck), GoogleTest through ctest, and pytest
 # and two more run the C++ core under the sanitizers (both are run by .ci/run):
 #   make sanitize - the GoogleTest suite built with AddressSanitizer + UndefinedBehaviorSanitizer
 #                   (Debug, so with assertions, at -O1 -g1: at -O0 the MPC tests alone took over 10 minutes,
