@@ -1,7 +1,8 @@
 # Two commands do all the set-up on a fresh Debian machine (as root, or with sudo):
 #   make demo   - install what is missing, build, and run the paper's example (sasc run)
-#   make test   - the same set-up, then every test: GoogleTest through ctest, pytest (which runs every
-#                 code block of README.md and docs/, tests/python/test_docs_code.py) and the docs build
+#   make test   - the same set-up, then every test: mypy (make typecheck), GoogleTest through ctest, pytest
+#                 (which runs every code block of README.md and docs/: tests/python/test_docs_code.py)
+#                 and the docs build
 # and two more run the C++ core under the sanitizers (both are run by .ci/run):
 #   make sanitize - the GoogleTest suite built with AddressSanitizer + UndefinedBehaviorSanitizer
 #                   (Debug, so with assertions, at -O1 -g1: at -O0 the MPC tests alone took over 10 minutes,
@@ -12,6 +13,11 @@
 # and one regenerates the committed figures:
 #   make figures  - every PNG in docs/figures, from the paper's example (sasc run, sasc compare; seed 0),
 #                   bounded and under MPC (sasc run --u-max 6 ... --mpc)
+# and three are about typing (make test runs the first; pytest's test_typing.py runs the stub check):
+#   make typecheck   - mypy on the package (pyproject's [tool.mypy]), with the time it took
+#   make stubs       - build and install, then regenerate python/sasc/_core.pyi from the built sasc._core
+#                      (tools/stubs.py, pybind11-stubgen): after changing a binding, commit the result
+#   make stubs-check - fail if python/sasc/_core.pyi is not what the built module gives
 VENV ?= .venv
 PYTHON ?= python3
 BUILD ?= build/cmake
@@ -42,7 +48,8 @@ if [ -n "$$missing" ]; then \
 fi
 endef
 
-.PHONY: demo test deps fuzz-deps tools setup cpp-test py-test docs docs-html sanitize fuzz bench figures clean
+.PHONY: demo test deps fuzz-deps tools setup cpp-test py-test typecheck stubs stubs-check docs docs-html sanitize fuzz bench \
+  figures clean
 
 deps:
 	@$(call apt_install,$(APT_PACKAGES))
@@ -95,6 +102,18 @@ cpp-test:
 py-test:
 	$(VENV)/bin/python -m pytest
 
+# mypy reads python/sasc (its .py files and the _core.pyi stub), not the installed copy; a fresh
+# cache each time in CI (.mypy_cache is in the tree, which make clean removes).
+typecheck:
+	@start=$$(date +%s); $(VENV)/bin/python -m mypy; rc=$$?; \
+	  echo "make typecheck: mypy took $$(( $$(date +%s) - start )) s"; exit $$rc
+
+stubs: setup
+	$(VENV)/bin/python tools/stubs.py
+
+stubs-check: setup
+	$(VENV)/bin/python tools/stubs.py --check
+
 # The documentation: Sphinx with MyST (the pages are Markdown), autodoc + numpydoc over the installed
 # package, and the command line's --help generated at build time (docs/_ext/sasc_cli.py). -W: every
 # warning fails the build; --keep-going: all of them are reported first. docs-html is the build
@@ -131,6 +150,7 @@ fuzz: tools fuzz-deps
 	  -artifact_prefix=$(FUZZ_BUILD)/ $(FUZZ_BUILD)/corpus fuzz/corpus
 
 test: setup
+	$(MAKE) typecheck
 	$(MAKE) cpp-test
 	$(MAKE) py-test
 	$(MAKE) docs-html
@@ -146,4 +166,4 @@ bench: setup
 	$(VENV)/bin/python bench/step_rules.py
 
 clean:
-	rm -rf build $(VENV) $(OUT)
+	rm -rf build $(VENV) $(OUT) .mypy_cache
