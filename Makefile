@@ -66,7 +66,8 @@ tools: deps $(VENV)/bin/python
 	$(VENV)/bin/python -m pip install -q cmake ninja
 
 setup: tools
-	$(VENV)/bin/python -m pip install -q ".[test,docs]"
+	@start=$$(date +%s); $(VENV)/bin/python -m pip install -q ".[test,docs]"; rc=$$?; \
+	  echo "make setup: pip install (the build of sasc._core included) took $$(( $$(date +%s) - start )) s"; exit $$rc
 
 demo: setup
 	$(VENV)/bin/sasc run --out $(OUT)
@@ -94,13 +95,18 @@ figures: setup
 	  $(FIGURES_BUILD)/double_pendulum/double_pendulum_control.png $(FIGURES_BUILD)/bounded/bounded_control.png \
 	  $(FIGURES_BUILD)/bounded/mpc_closed_loop.png $(FIGURES_DIR)/
 
+# Each step of `make test` prints how long it took (.ci/run prints the totals of its stages).
 cpp-test:
-	$(VENV)/bin/cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DSASC_LTO=OFF
-	$(VENV)/bin/cmake --build $(BUILD) -j 2
-	$(VENV)/bin/ctest --test-dir $(BUILD) --output-on-failure
+	@start=$$(date +%s); \
+	$(VENV)/bin/cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DSASC_LTO=OFF && \
+	$(VENV)/bin/cmake --build $(BUILD) -j 2 && \
+	echo "make cpp-test: the build took $$(( $$(date +%s) - start )) s" && start=$$(date +%s) && \
+	$(VENV)/bin/ctest --test-dir $(BUILD) --output-on-failure && \
+	echo "make cpp-test: ctest took $$(( $$(date +%s) - start )) s"
 
 py-test:
-	$(VENV)/bin/python -m pytest
+	@start=$$(date +%s); $(VENV)/bin/python -m pytest; rc=$$?; \
+	  echo "make py-test: pytest took $$(( $$(date +%s) - start )) s"; exit $$rc
 
 # mypy reads python/sasc (its .py files and the _core.pyi stub), not the installed copy; a fresh
 # cache each time in CI (.mypy_cache is in the tree, which make clean removes).
