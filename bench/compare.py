@@ -171,7 +171,8 @@ def nlp_cross_check(repeats: int) -> None:
             print(f"{row}{dashes}{dashes}  {note}; sasc.Problem has no bounds yet")
             continue
         problem = p.replace(**bounds) if bounds else p
-        for name, run in (("iLQR", lambda: sasc.ilqr(problem)), ("SASC", lambda: sasc.solve(problem, noise="none"))):
+        for name, run in (("iLQR", lambda: sasc.ilqr(problem)),
+                          ("SASC", lambda: sasc.solve(problem, noise="none", rng=0))):
             results = [run() for _ in range(repeats)]
             r = results[-1]
             row += (f" {r.cost:>16.10f} {(r.cost - ref['cost']) / ref['cost']:>9.1e}"
@@ -205,7 +206,7 @@ def main() -> None:
     core_times: list[float] = []
 
     def sasc_solve():
-        result = sasc.solve(p, noise=False)
+        result = sasc.solve(p, noise=False, rng=0)
         core_times.append(result.elapsed_s)
         return result
 

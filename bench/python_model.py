@@ -43,11 +43,11 @@ def solve_case(name: str, problem, repeats: int, mode: str = "none") -> float:
 
     import sasc
 
-    sasc.solve(problem, noise=mode)  # warm-up
+    sasc.solve(problem, noise=mode, rng=0)  # warm-up
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        r = sasc.solve(problem, noise=mode)
+        r = sasc.solve(problem, noise=mode, rng=0)
         times.append((time.perf_counter() - t0) * 1e6)
     med = statistics.median(times)
     print(f"case={name} unit=us median={med:.1f} min={min(times):.1f} max={max(times):.1f} repeats={repeats} "

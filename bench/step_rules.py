@@ -39,7 +39,7 @@ def main() -> None:
         print(f"{'newton':<10} {a2:>6} | " + " | ".join(cells))
     print("\nopen-loop variant (the paper's variable u, our step rules), noise-free:")
     for rule, a2 in (("newton", 0.5), ("newton", 0.01), ("gradient", 1e-4), ("gradient", 1e-6), ("adam", 0.01)):
-        r = sasc.solve(problem, noise=False, variant="open_loop", step_rule=rule, a2=a2)
+        r = sasc.solve(problem, noise=False, variant="open_loop", step_rule=rule, a2=a2, rng=0)
         print(f"  {rule:<9} a2={a2:<7g} {r.status:<15} after {r.iterations:>4} iterations, cost {r.cost:.6g}: {r.message}")
 
 

@@ -14,6 +14,7 @@ from .monte_carlo import _DEFAULTS as _MC_DEFAULTS
 from .monte_carlo import MonteCarloResult, monte_carlo
 from .policy import Policy, lqr
 from .problem import Problem
+from ._rng import seed_from
 from .result import describe_bounds
 from .solvers import ilqr, solve
 
@@ -102,19 +103,24 @@ class Comparison:
         return "\n".join(out)
 
 
-def compare(problem: Problem, episodes: int = _MC_DEFAULTS.episodes, rng: int = 0, *, threads: int | None = None,
-            random_x0: bool = _MC_DEFAULTS.random_x0, progress: bool | None = None, with_mpc: bool = False,
-            horizon: int | None = None) -> Comparison:
+def compare(problem: Problem, episodes: int = _MC_DEFAULTS.episodes, rng: int | np.random.Generator | None = None, *,
+            threads: int | None = None, random_x0: bool = _MC_DEFAULTS.random_x0, progress: bool | None = None,
+            with_mpc: bool = False, horizon: int | None = None) -> Comparison:
     """Solve `problem` with SASC (stabilized, open loop as it ends), LQR and iLQR, and evaluate each
     policy by Monte Carlo with the SA estimator and with the EKF in the loop (same noise draws).
     `with_mpc` adds receding-horizon control with SASC and with DDP inside (`sasc.mpc`, horizon
-    `horizon`, default `sasc.mpc`'s), evaluated on the same episodes. The plant saturates at the problem's control bounds."""
+    `horizon`, default `sasc.mpc`'s), evaluated on the same episodes. The plant saturates at the problem's control bounds.
+
+    rng: None: fresh entropy from the OS (SPEC 7); an int: that seed; a Generator: one draw from it.
+    Every solve and every Monte Carlo run uses that one seed (common random numbers across the
+    methods), recorded as `Comparison.seed`."""
+    seed = seed_from(rng)
     methods: list[tuple[Any, str, float]] = []  # (a Policy or an MpcPolicy, as MethodRow.policy; status; seconds)
     t = time.perf_counter()
-    stab = solve(problem.replace(variant="stabilized"), rng=rng)
+    stab = solve(problem.replace(variant="stabilized"), rng=seed)
     methods.append((stab.policy(), stab.status, time.perf_counter() - t))
     t = time.perf_counter()
-    open_loop = solve(problem.replace(variant="open_loop"), rng=rng)
+    open_loop = solve(problem.replace(variant="open_loop"), rng=seed)
     methods.append((open_loop.policy(), open_loop.status, time.perf_counter() - t))
     t = time.perf_counter()
     gains = lqr(problem)
@@ -131,18 +137,18 @@ def compare(problem: Problem, episodes: int = _MC_DEFAULTS.episodes, rng: int = 
             methods.append((mpc(problem, solver=solver, **options), "-", 0.0))
     rows = []
     for policy, status, seconds in methods:
-        clean = monte_carlo(problem, policy, 1, rng, threads=1, noise=False, progress=False)
+        clean = monte_carlo(problem, policy, 1, seed, threads=1, noise=False, progress=False)
         common: dict[str, Any] = dict(threads=threads, random_x0=random_x0, progress=progress)
-        mc = monte_carlo(problem, policy, episodes, rng, estimator="sa", **common)
+        mc = monte_carlo(problem, policy, episodes, seed, estimator="sa", **common)
         step_us = None
         if not isinstance(policy, Policy):  # an MpcPolicy
             step_us = 1e6 * mc.mpc_seconds / max(mc.mpc_solves, 1)
             status = "fallbacks: " + (f"{mc.mpc_fallbacks / max(mc.mpc_solves, 1):.1%}" if mc.mpc_fallbacks else "0")
         rows.append(MethodRow(name=policy.name, status=status, solve_s=seconds, noise_free_cost=clean.mean,
-                              mc=mc, mc_ekf=monte_carlo(problem, policy, episodes, rng, estimator="ekf", **common),
+                              mc=mc, mc_ekf=monte_carlo(problem, policy, episodes, seed, estimator="ekf", **common),
                               policy=policy, step_us=step_us))
     bounds = describe_bounds(problem.plant().name, *problem.bounds.values())
-    return Comparison(rows=rows, episodes=episodes, random_x0=random_x0, seed=int(rng), tau=problem.sampling_time,
+    return Comparison(rows=rows, episodes=episodes, random_x0=random_x0, seed=seed, tau=problem.sampling_time,
                       bounds=bounds)
 
 

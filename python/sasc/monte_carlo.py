@@ -94,6 +94,9 @@ class MonteCarloResult:
         steps whose re-solve failed and fell back to the clipped LQR law.
     mpc_seconds : float
         MPC only: the workers' wall time inside the re-solves, summed [s].
+    seed : int or None
+        The seed the episodes were drawn with (``monte_carlo(..., rng=seed)`` repeats the run);
+        None when not known.
 
     Every statistic is a number or +inf (the lower end of an interval may be -inf), never NaN,
     even when the costs are finite but too large to add up in double precision.
@@ -125,6 +128,7 @@ class MonteCarloResult:
     mpc_iterations: int = 0
     mpc_fallbacks: int = 0
     mpc_seconds: float = 0.0
+    seed: int | None = None
 
     def __post_init__(self) -> None:
         if self.state_violation is None:
@@ -177,7 +181,7 @@ def _as_policy(policy: Any) -> "Policy | MpcPolicy":
 
 
 def monte_carlo(problem: Problem, policy: Any, episodes: int = _DEFAULTS.episodes,
-                rng: int | np.random.Generator = 0, *, threads: int | None = None,
+                rng: int | np.random.Generator | None = None, *, threads: int | None = None,
                 estimator: str = _DEFAULTS.estimator, random_x0: bool = _DEFAULTS.random_x0,
                 noise: bool | str = _DEFAULTS.noise, fall_limit: float = _DEFAULTS.fall_limit, model: Any = None,
                 progress: bool | None = None) -> MonteCarloResult:
@@ -196,8 +200,10 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = _DEFAULTS.episode
         18, plus about 80 bytes per time step for each of 2 * threads + 1 partial sums and 40 per
         thread: a run that would not fit in the memory available is refused (ValueError) before
         anything is allocated. `sasc.monte_carlo.MAX_EPISODES`.
-    rng : int or numpy.random.Generator
-        Episode i draws from a stream seeded by (seed, i): the result does not depend on `threads`.
+    rng : int, numpy.random.Generator or None
+        None: fresh entropy from the OS (SPEC 7); an int: that seed; a Generator: one draw from
+        it. Episode i draws from a stream seeded by (seed, i): the result does not depend on
+        `threads`; `MonteCarloResult.seed` is the seed used.
     threads : int, optional
         Worker threads in the core, 1 <= threads <= MAX_THREADS (default: all cores).
     estimator : {"sa", "ekf"}
@@ -274,5 +280,5 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = _DEFAULTS.episode
         mean_finite=mean_f, std_finite=std_f, ci95_finite=ci_f, fall_rate=float(out["fell"].mean()),
         nonfinite_rate=(episodes - n_finite) / episodes, x_mean=x_mean, x_std=np.sqrt(x_var), u_mean=u_mean,
         u_std=np.sqrt(u_var), episodes=episodes, threads=settings.threads, fall_limit=settings.fall_limit,
-        estimator=settings.estimator, elapsed_s=elapsed, state_violation=out["state_violation"],
+        estimator=settings.estimator, elapsed_s=elapsed, state_violation=out["state_violation"], seed=settings.seed,
         **{k: out[k] for k in ("mpc_solves", "mpc_iterations", "mpc_fallbacks", "mpc_seconds") if k in out})

@@ -27,6 +27,9 @@ class Simulation:
         Measurement noise eta(k).
     u : (N,) array, or (N, nu)
         The control sequence applied [N].
+    seed : int or None
+        The seed of the C++ generator this realisation was drawn with (``simulate(problem, u,
+        rng=seed)`` repeats it); None when not known.
     """
 
     x: np.ndarray
@@ -34,9 +37,10 @@ class Simulation:
     w: np.ndarray
     eta: np.ndarray
     u: np.ndarray
+    seed: int | None = None
 
 
-def simulate(problem: Problem, u: np.ndarray | None = None, *, rng: int | np.random.Generator = 0,
+def simulate(problem: Problem, u: np.ndarray | None = None, *, rng: int | np.random.Generator | None = None,
              random_x0: bool = False, noise: bool = True) -> Simulation:
     """Simulate the stochastic system under an open-loop control sequence.
 
@@ -46,8 +50,10 @@ def simulate(problem: Problem, u: np.ndarray | None = None, *, rng: int | np.ran
         Model, noise covariances, G, N and x0_bar.
     u : (N,) array (or (N, nu) for a model with several inputs), optional
         Control sequence (the cart-pole's force [N]); zeros when omitted.
-    rng : int or numpy.random.Generator
-        Seed of the C++ generator; the same seed gives the same realisation bit for bit.
+    rng : int, numpy.random.Generator or None
+        Seed of the C++ generator. None: fresh entropy from the OS (SPEC 7); an int: that seed; a
+        Generator: one draw from it. The same seed gives the same realisation bit for bit, and
+        `Simulation.seed` is the seed used.
     random_x0 : bool
         Draw x(0) from N(x0_bar, M0) (eq. 24) instead of taking the mean.
     noise : bool
@@ -65,6 +71,7 @@ def simulate(problem: Problem, u: np.ndarray | None = None, *, rng: int | np.ran
     noise = _check_bool("noise", noise)
     plant = problem.plant()
     u_arr = (np.zeros(problem.N) if plant.nu == 1 else np.zeros((problem.N, plant.nu))) if u is None else u
+    seed = seed_from(rng)
     out = _core.simulate(plant, problem.G, problem.Q_w, problem.R_eta, problem.M0, problem.x0, u_arr,
-                         problem.N, seed_from(rng), random_x0, noise)
-    return Simulation(u=np.array(u_arr, dtype=float), **out)
+                         problem.N, seed, random_x0, noise)
+    return Simulation(u=np.array(u_arr, dtype=float), seed=seed, **out)

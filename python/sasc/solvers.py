@@ -49,7 +49,7 @@ def _sasc_solver(problem: Problem, *, noise: str, random_x0: bool,
                             settings=settings, **problem.bounds)
 
 
-def solve(problem: Problem, rng: int | np.random.Generator = 0, *, noise: bool | str = _SASC_DEFAULTS.noise,
+def solve(problem: Problem, rng: int | np.random.Generator | None = None, *, noise: bool | str = _SASC_DEFAULTS.noise,
           random_x0: bool = _SASC_DEFAULTS.random_x0, v_init: np.ndarray | None = None, **settings: Any) -> Result:
     """Run the SASC algorithm (paper section 3.4) on `problem`.
 
@@ -57,8 +57,11 @@ def solve(problem: Problem, rng: int | np.random.Generator = 0, *, noise: bool |
     ----------
     problem : Problem
         Model, noise, cost and solver settings; `Problem.paper()` is the article's example.
-    rng : int or numpy.random.Generator
-        Seed of the "real" system's noise; the same seed gives the same result bit for bit.
+    rng : int, numpy.random.Generator or None
+        Seed of the "real" system's noise. None: fresh entropy from the OS (SPEC 7); an int: that
+        seed; a Generator: one draw from it. The same seed gives the same result bit for bit, and
+        `result.seed` is the seed used: ``solve(problem, rng=result.seed)`` repeats a run made
+        with fresh entropy.
     noise : bool or {"common", "fresh", "none"}
         True / "common" (default): one realisation of w, eta reused in every iteration (common
         random numbers, so the iteration has a fixed point). "fresh": a new realisation each

@@ -297,7 +297,7 @@ def _bar(total: int, initial: int, enabled: bool | None) -> Any:
 
 
 def sweep(problem: Problem, grid: Any, policies: Any = POLICIES, *, episodes: int = 1000,
-          rng: int | np.random.Generator = 0, client: Any = None, scheduler: str | None = None,
+          rng: int | np.random.Generator | None = None, client: Any = None, scheduler: str | None = None,
           store: str | os.PathLike[str] | None = None, threads: int | None = None,
           estimator: str = _MC_DEFAULTS.estimator, random_x0: bool = _MC_DEFAULTS.random_x0,
           fall_limit: float = _MC_DEFAULTS.fall_limit, progress: bool | None = None) -> Any:
@@ -319,9 +319,11 @@ def sweep(problem: Problem, grid: Any, policies: Any = POLICIES, *, episodes: in
         `status`). Callables must be picklable to run on a cluster.
     episodes : int
         Monte Carlo episodes per cell.
-    rng : int or numpy.random.Generator
-        Root seed; every policy of cell i uses `cell_seed(rng, i)` for the solve and the episodes.
-        A Generator is advanced by one draw (a new root each call): pass an int to resume a store.
+    rng : int, numpy.random.Generator or None
+        Root seed. None: fresh entropy from the OS (SPEC 7); an int: that seed; a Generator: one
+        draw from it. Every policy of cell i uses `cell_seed(seed, i)` for the solve and the
+        episodes, and the Dataset's ``rng`` attribute is the root seed used. None and a Generator
+        give a new root each call: pass an int (or that attribute) to resume a store.
     client : dask.distributed.Client, optional
         Run each cell as a Dask task on this client's cluster. ``scheduler=`` an address instead
         opens (and closes) a client for the sweep. Default: here, cells one after another.
@@ -559,8 +561,7 @@ def read_config(path: str | os.PathLike[str]) -> dict[str, Any]:
     out["grid"] = data["grid"]
     if "policies" in data:
         out["policies"] = data["policies"]
-    if "seed" in data:
-        out["rng"] = data["seed"]
+    out["rng"] = data.get("seed", 0)  # a file without a seed means seed 0, as `sasc run --seed` does
     for key in ("episodes", "estimator", "random_x0", "fall_limit"):
         if key in data:
             out[key] = data[key]

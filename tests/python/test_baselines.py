@@ -55,7 +55,7 @@ def test_ekf_on_a_linear_model_is_the_kalman_filter(paper):
 
 
 def test_ekf_tracks_the_cart_pole_better_than_its_prior(paper):
-    u = sasc.solve(paper, noise=False).u
+    u = sasc.solve(paper, noise=False, rng=0).u
     sim = sasc.simulate(paper, u, rng=7)
     ekf, sa = sasc.ekf(paper, sim.y, u), sasc.estimate(paper, sim.y, u)
     err = lambda e: np.sqrt(np.mean((e.x_hat - sim.x) ** 2))
@@ -66,7 +66,7 @@ def test_ekf_tracks_the_cart_pole_better_than_its_prior(paper):
 @pytest.fixture(scope="module")
 def policies():
     p = sasc.Problem.paper()
-    return {"sasc": sasc.solve(p, noise=False), "ilqr": sasc.ilqr(p), "lqr": sasc.lqr(p)}
+    return {"sasc": sasc.solve(p, noise=False, rng=0), "ilqr": sasc.ilqr(p), "lqr": sasc.lqr(p)}
 
 
 def test_noise_free_episode_reproduces_each_solvers_cost(paper, policies):
@@ -84,7 +84,7 @@ def test_noise_free_episode_reproduces_each_solvers_cost(paper, policies):
         J += 0.5 * x @ paper.Q @ x + paper.R * u * u
         x = model.step(x, u)
     J += 0.5 * x @ paper.terminal_weight() @ x
-    mc = sasc.monte_carlo(paper, policies["lqr"].policy(paper.N), 1, noise=False, progress=False)
+    mc = sasc.monte_carlo(paper, policies["lqr"].policy(paper.N), 1, noise=False, progress=False, rng=0)
     assert mc.mean == pytest.approx(J, rel=1e-10)
 
 
@@ -150,26 +150,26 @@ def test_linear_gaussian_expected_cost_matches_closed_form(paper):
 def test_monte_carlo_flags_falls_and_blowups(paper):
     # Zero control from x0_bar: the pendulum falls and spins (finite), every episode.
     zero = sasc.Policy("zero", np.zeros(paper.N), np.zeros((paper.N, 4)), np.zeros((paper.N, 4)))
-    mc = sasc.monte_carlo(paper, zero, 50, progress=False)
+    mc = sasc.monte_carlo(paper, zero, 50, progress=False, rng=0)
     assert mc.fall_rate == 1.0 and mc.nonfinite_rate == 0.0
     # A destabilising gain blows up: non-finite episodes are flagged, not averaged as NaN.
     bad = sasc.Policy.feedback("bad", np.zeros(paper.N), -50 * sasc.lqr(paper).K)
-    mc = sasc.monte_carlo(paper, bad, 50, progress=False)
+    mc = sasc.monte_carlo(paper, bad, 50, progress=False, rng=0)
     assert mc.nonfinite_rate == 1.0 and mc.mean == np.inf and not np.isnan(mc.ci95).any()
 
 
 def test_monte_carlo_rejects_bad_arguments(paper, policies):
     pol = policies["lqr"].policy(paper.N)
     with pytest.raises(ValueError, match="policy has N = 50"):
-        sasc.monte_carlo(paper, policies["lqr"].policy(50), 10)
+        sasc.monte_carlo(paper, policies["lqr"].policy(50), 10, rng=0)
     with pytest.raises(ValueError, match="episodes must be"):
-        sasc.monte_carlo(paper, pol, 0)
+        sasc.monte_carlo(paper, pol, 0, rng=0)
     with pytest.raises(ValueError, match="threads must be"):
-        sasc.monte_carlo(paper, pol, 10, threads=0)
+        sasc.monte_carlo(paper, pol, 10, threads=0, rng=0)
     with pytest.raises(ValueError, match="estimator must be"):
-        sasc.monte_carlo(paper, pol, 10, estimator="ukf")
+        sasc.monte_carlo(paper, pol, 10, estimator="ukf", rng=0)
     with pytest.raises(ValueError, match="fall_limit"):
-        sasc.monte_carlo(paper, pol, 10, fall_limit=-1.0)
+        sasc.monte_carlo(paper, pol, 10, fall_limit=-1.0, rng=0)
     with pytest.raises(ValueError, match="policy K must have shape"):
         sasc.Policy("p", np.zeros(10), np.zeros((9, 4)), np.zeros((10, 4)))
     with pytest.raises(ValueError, match="policy u_ff must be finite"):
@@ -195,7 +195,7 @@ def test_ctrl_c_stops_a_long_monte_carlo_run():
     code = ("import sasc\n"
             "p = sasc.Problem.paper()\n"
             "print('started', flush=True)\n"
-            "sasc.monte_carlo(p, sasc.lqr(p).policy(p.N), 10**8, progress=False)\n")
+            "sasc.monte_carlo(p, sasc.lqr(p).policy(p.N), 10**8, rng=0, progress=False)\n")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == "started"
     time.sleep(0.5)

@@ -66,7 +66,7 @@ def test_the_double_pendulum_takes_bounds_of_its_own_sizes():
 
 def test_a_result_keeps_the_bounds_and_reports_violations(tmp_path):
     p = sasc.Problem.paper().replace(u_max=50.0, u_min=-50.0, max_iter=3)
-    r = sasc.solve(p)
+    r = sasc.solve(p, rng=0)
     np.testing.assert_array_equal(r.u_max, [50.0])
     assert r.x_min is None
     assert r.control_violation >= 0.0 and r.state_violation == 0.0
@@ -78,7 +78,7 @@ def test_a_result_keeps_the_bounds_and_reports_violations(tmp_path):
 
 
 def test_an_unbounded_result_file_has_no_bound_arrays(tmp_path):
-    r = sasc.solve(sasc.Problem.paper(), max_iter=2)
+    r = sasc.solve(sasc.Problem.paper(), max_iter=2, rng=0)
     r.save(tmp_path / "r.npz")
     with np.load(tmp_path / "r.npz") as z:
         assert not {"u_min", "u_max", "x_min", "x_max"} & set(z.files)

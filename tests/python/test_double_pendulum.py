@@ -28,7 +28,7 @@ def test_the_example_problem_is_what_its_docstring_says(dp):
 
 
 def test_sasc_and_ilqr_reach_the_same_optimum(dp):
-    sa = sasc.solve(dp, noise="none")
+    sa = sasc.solve(dp, noise="none", rng=0)
     il = sasc.ilqr(dp, max_iter=500)
     assert sa.status == "converged" and il.status == "converged", (sa.message, il.message)
     assert sa.cost == pytest.approx(il.cost, rel=1e-9)
@@ -74,7 +74,7 @@ def test_toml_and_result_files_keep_the_model(dp, tmp_path):
     dp.to_toml(tmp_path / "dp.toml")
     back = sasc.Problem.from_toml(tmp_path / "dp.toml")
     assert back == dp and isinstance(back.model, sasc.DoublePendulumCart)
-    r = sasc.solve(dp, noise="none", max_iter=5)
+    r = sasc.solve(dp, noise="none", max_iter=5, rng=0)
     r.save(tmp_path / "r.npz")
     loaded = sasc.Result.load(tmp_path / "r.npz")
     assert loaded.model == "double_pendulum"
@@ -85,7 +85,7 @@ def test_figures_show_every_state_and_output(dp, tmp_path):
     pytest.importorskip("matplotlib")
     from sasc import plot
 
-    r = sasc.solve(dp, noise="none", max_iter=5)
+    r = sasc.solve(dp, noise="none", max_iter=5, rng=0)
     assert len([a for a in plot.figure_states(r).axes if a.get_visible()]) == 6
     assert len([a for a in plot.figure_output(r).axes if a.get_visible()]) == 3
     assert len(plot.save_figures(r, tmp_path, problem=dp)) == 4

@@ -79,9 +79,9 @@ def test_wrong_types_are_type_errors(paper):
 
 def test_simulate_control_length(paper):
     with pytest.raises(ValueError, match=r"u must have shape \(100,\)"):
-        sasc.simulate(paper, np.zeros(99))
+        sasc.simulate(paper, np.zeros(99), rng=0)
     with pytest.raises(ValueError, match="u must be finite"):
-        sasc.simulate(paper, np.full(100, np.nan))
+        sasc.simulate(paper, np.full(100, np.nan), rng=0)
 
 
 def test_horizon_and_iteration_caps(paper):
@@ -150,21 +150,21 @@ def test_model_overflow_is_an_error_not_inf(method, x, u):
 def test_simulate_overflow_is_an_error(paper):
     with pytest.raises(ValueError, match=r"u, x0, G, Q_w: the simulated state is not finite in double precision "
                                          r"from k = 2"):
-        sasc.simulate(paper, np.full(paper.N, 1e300))
+        sasc.simulate(paper, np.full(paper.N, 1e300), rng=0)
     with pytest.raises(ValueError, match=r"^u, x0: the simulated state is not finite .* under this control;"):
-        sasc.simulate(paper, np.full(paper.N, 1e300), noise=False)
+        sasc.simulate(paper, np.full(paper.N, 1e300), noise=False, rng=0)
     with pytest.raises(ValueError, match=r"u, x0, G, Q_w: .* or this noise G w"):  # the noise alone overflows
-        sasc.simulate(paper.replace(G=1e300 * np.eye(4)), np.zeros(paper.N))
+        sasc.simulate(paper.replace(G=1e300 * np.eye(4)), np.zeros(paper.N), rng=0)
     with pytest.raises(TypeError, match="random_x0 must be True or False"):
-        sasc.simulate(paper, random_x0="yes")
+        sasc.simulate(paper, random_x0="yes", rng=0)
     with pytest.raises(TypeError, match="noise must be True or False"):
-        sasc.simulate(paper, noise=None)
+        sasc.simulate(paper, noise=None, rng=0)
 
 
 def test_model_parameters_out_of_double_range(paper):
     # M + m - m cos^2(0) rounds to zero: the linearisation is not finite.
     with pytest.raises(ValueError, match="M, m, l, g, tau: the model's Jacobians at its equilibrium"):
-        sasc.solve(paper.replace(M=1e-20))
+        sasc.solve(paper.replace(M=1e-20), rng=0)
     with pytest.raises(ValueError, match="S: S is None, which means the Riccati solution P, but the Riccati equation"):
         sasc.ilqr(paper.replace(tau=1e10))
     assert not paper.replace(tau=1e10).lqr()["converged"]
@@ -185,8 +185,8 @@ def test_ilqr_arguments(paper):
 
 def test_solve_flags(paper):
     with pytest.raises(TypeError, match="random_x0 must be True or False, got str"):
-        sasc.solve(paper, random_x0="no")
-    assert sasc.solve(paper, noise=np.False_, max_iter=2).noise == "none"
+        sasc.solve(paper, random_x0="no", rng=0)
+    assert sasc.solve(paper, noise=np.False_, max_iter=2, rng=0).noise == "none"
 
 
 def test_cost_and_gradient_overflow_is_an_error(paper):
@@ -281,7 +281,7 @@ def test_entries_that_are_not_real_numbers_are_refused_in_cpp(paper, value, wher
     u = [0.0] * paper.N
     u[7] = True
     with pytest.raises(ValueError, match=r"^u must be an array of real numbers, found a bool \(True\) at \[7\]"):
-        sasc.simulate(paper, u)
+        sasc.simulate(paper, u, rng=0)
     with pytest.raises(ValueError, match=r"^u must be an array of real numbers, found a bool \(True\) at \[7\]"):
         sasc.estimate(paper, np.zeros((paper.N + 1, 2)), u)
     with pytest.raises(ValueError, match=r"^v must be an array of real numbers, found a bool"):
@@ -368,7 +368,7 @@ def conversions(paper, make):
         "Problem x0": lambda: paper.replace(x0=make()),
         "Policy u_ff": lambda: sasc.Policy("p", **policy_args(u_ff=make())),
         "CartPole.step x": lambda: sasc.CartPole().step(make(), 0.0),
-        "simulate u": lambda: sasc.simulate(paper, u=make()),
+        "simulate u": lambda: sasc.simulate(paper, u=make(), rng=0),
         "estimate y": lambda: sasc.estimate(paper, make(), u),
         "estimate u": lambda: sasc.estimate(paper, y, make()),
         "ekf y": lambda: sasc.ekf(paper, make(), u),
@@ -414,7 +414,7 @@ def test_a_control_weight_whose_double_overflows_is_refused_as_R(paper):
     with pytest.raises(ValueError, match=r"^R must be <= 8\.988465674311579e\+307 \(the solvers use 2R"):
         paper.replace(R=1e308)
     big = paper.replace(R=np.finfo(float).max / 2)
-    for call in (big.terminal_weight, big.lqr, lambda: sasc.lqr(big), lambda: sasc.solve(big, max_iter=2)):
+    for call in (big.terminal_weight, big.lqr, lambda: sasc.lqr(big), lambda: sasc.solve(big, max_iter=2, rng=0)):
         try:
             call()
         except ValueError as exc:
@@ -464,7 +464,7 @@ def test_ekf_names_no_internal_argument(paper):
         def __array__(self, dtype=None, copy=None):
             return np.asarray(self.a, dtype=dtype)
 
-    sim = sasc.simulate(paper, np.zeros(paper.N))
+    sim = sasc.simulate(paper, np.zeros(paper.N), rng=0)
     est = sasc.ekf(paper, OnlyArray(sim.y), OnlyArray(np.zeros(paper.N)))
     ref = sasc.ekf(paper, sim.y, np.zeros(paper.N))
     np.testing.assert_array_equal(est.x_bar, ref.x_bar)

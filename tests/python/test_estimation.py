@@ -140,18 +140,18 @@ def test_est_rmse_is_the_rms_of_the_estimation_error(paper, changes):
 
 
 def test_est_rmse_is_inf_without_an_iterate(paper):
-    result = sasc.solve(paper.replace(x0=[1.0, 0.0, 0.0, 0.0]))  # diverges at iteration 1
+    result = sasc.solve(paper.replace(x0=[1.0, 0.0, 0.0, 0.0]), rng=0)  # diverges at iteration 1
     assert result.status == "diverged" and result.history.cost.size == 0
     assert np.all(result.est_rmse == np.inf) and result.est_rmse_total == np.inf
 
 
 def test_table_shows_the_estimation_error(paper):
-    result = sasc.solve(paper.replace(integrator="rk4"))
+    result = sasc.solve(paper.replace(integrator="rk4"), rng=0)
     text = result.table()
     header, _, _, ours = text.splitlines()[:4]
     assert "RMSE (x)" in header and f"{result.est_rmse_total:.4e}" in ours.split()
     assert f"theta_dot {result.est_rmse[1]:.3e} rad/s" in text and "(sa, x_hat(0) prior)" in text
-    diverged = sasc.solve(paper, variant="open_loop").table()
+    diverged = sasc.solve(paper, variant="open_loop", rng=0).table()
     assert "RMSE against x_true" not in diverged and f"{np.inf:.4e}" not in diverged
 
 
@@ -225,7 +225,8 @@ def test_files_saved_before_the_estimation_fields_still_load(paper, tmp_path):
 @pytest.mark.parametrize("integrator", ["euler", "rk4"])
 @pytest.mark.parametrize("initial", ["prior", "measured"])
 def test_noise_free_ekf_estimate_is_the_true_state(paper, integrator, initial):
-    result = sasc.solve(paper.replace(integrator=integrator), noise="none", estimator="ekf", initial_estimate=initial)
+    result = sasc.solve(paper.replace(integrator=integrator), noise="none", estimator="ekf", initial_estimate=initial,
+                        rng=0)
     assert result.converged
     np.testing.assert_allclose(result.x_hat, result.x_true, rtol=0, atol=1e-8)
     # and the optimum is iLQR's, as with the SA estimator

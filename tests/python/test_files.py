@@ -35,7 +35,7 @@ def test_a_symlink_stays_a_link_and_its_target_is_replaced(tmp_path):
     sasc.Problem.paper().to_toml(link)
     assert link.is_symlink() and os.readlink(link) == os.path.join("..", "real", "p.toml")
     assert sasc.Problem.from_toml(real / "p.toml") == sasc.Problem.paper()
-    result = sasc.solve(sasc.Problem.paper(), max_iter=2)
+    result = sasc.solve(sasc.Problem.paper(), max_iter=2, rng=0)
     (links / "r.npz").symlink_to(real / "r.npz")  # dangling: the target is created, the link kept
     result.save(links / "r.npz")
     assert (links / "r.npz").is_symlink() and (real / "r.npz").is_file()
@@ -95,7 +95,7 @@ def test_a_fifo_is_written_through_and_stays_a_fifo(tmp_path):
     assert read_fifo_while(fifo, lambda: atomic_write_text(fifo, "through the pipe\n")) == b"through the pipe\n"
     assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
     # An npz goes through too (zipfile writes a non-seekable stream), and reads back as the result.
-    result = sasc.solve(sasc.Problem.paper().replace(N=10), max_iter=2)
+    result = sasc.solve(sasc.Problem.paper().replace(N=10), max_iter=2, rng=0)
     data = read_fifo_while(fifo, lambda: result.save(fifo))
     (tmp_path / "copy.npz").write_bytes(data)
     np.testing.assert_array_equal(sasc.Result.load(tmp_path / "copy.npz").x_hat, result.x_hat)
@@ -120,7 +120,7 @@ def char_device(tmp_path, name, minor):
 
 
 def test_a_device_is_written_through_and_stays_a_device(tmp_path):
-    result = sasc.solve(sasc.Problem.paper(), max_iter=2)
+    result = sasc.solve(sasc.Problem.paper(), max_iter=2, rng=0)
     null = char_device(tmp_path, "null", 3)
     result.save(null)
     sasc.Problem.paper().to_toml(null)
@@ -187,7 +187,7 @@ def test_a_failed_write_through_a_symlink_leaves_the_target_and_no_temporary(tmp
 @pytest.fixture(scope="module")
 def saved(tmp_path_factory):
     path = tmp_path_factory.mktemp("saved") / "r.npz"
-    result = sasc.solve(sasc.Problem.paper(), max_iter=3)
+    result = sasc.solve(sasc.Problem.paper(), max_iter=3, rng=0)
     result.save(path)
     return result, path
 
@@ -217,11 +217,11 @@ def test_save_and_load_round_trip_bit_for_bit(tmp_path, saved):
     assert_round_trip(result, tmp_path / "r.npz")
     assert_round_trip(sasc.solve(sasc.Problem.paper().replace(N=7), 5, noise="fresh", max_iter=4), tmp_path / "f.npz")
     # A run that diverged at its first iteration has an empty history; a diverged cost may be +inf.
-    first = sasc.solve(sasc.Problem.paper(), variant="open_loop", a2=1e6)
+    first = sasc.solve(sasc.Problem.paper(), variant="open_loop", a2=1e6, rng=0)
     assert first.status == "diverged" and first.iterations == 1 and len(first.history.cost) == 0
     assert first.cost == first.mse == first.cost_mean == math.inf  # no finite iterate
     assert_round_trip(first, tmp_path / "d.npz")
-    later = sasc.solve(sasc.Problem.paper(), variant="open_loop")  # diverges at iteration 2
+    later = sasc.solve(sasc.Problem.paper(), variant="open_loop", rng=0)  # diverges at iteration 2
     assert later.status == "diverged" and len(later.history.cost) == later.iterations - 1 > 0
     assert_round_trip(later, tmp_path / "later.npz")
 

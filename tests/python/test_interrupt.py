@@ -34,7 +34,7 @@ def interrupt(args, delay=0.5):
     return signal_when_ready(args, delay)
 
 
-@pytest.mark.parametrize("call", ["sasc.solve(p)", "sasc.estimate(p.replace(estimator_step='gradient', a1=1e-9), "
+@pytest.mark.parametrize("call", ["sasc.solve(p, rng=0)", "sasc.estimate(p.replace(estimator_step='gradient', a1=1e-9), "
                                   "np.zeros((p.N + 1, 2)), np.zeros(p.N))"])
 def test_ctrl_c_interrupts_a_long_solve(call):
     code, seconds, out, err = interrupt([sys.executable, "-c", SCRIPT.format(call=call)])
@@ -84,7 +84,7 @@ def _umask():
 
 
 def test_results_are_saved_atomically(tmp_path, paper):
-    result = sasc.solve(paper, max_iter=3)
+    result = sasc.solve(paper, max_iter=3, rng=0)
     path = tmp_path / "r.npz"
     result.save(path)
     np.testing.assert_array_equal(sasc.Result.load(path).u, result.u)

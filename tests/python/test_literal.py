@@ -109,7 +109,7 @@ def test_literal_iteration_equals_a_numpy_transcription():
     assert np.abs(u1).max() > 1e-6 and np.abs(xhat2 - xhat1).max() > 1e-6  # both steps move something
     for max_iter, (xhat, xbar, J, g, p, u) in ((1, (xhat1, xbar1, J1, g1, p1, u0)),
                                                (2, (xhat2, xbar2, J2, g2, p2, u1))):
-        r = sasc.solve(lit, noise=False, max_iter=max_iter)
+        r = sasc.solve(lit, noise=False, max_iter=max_iter, rng=0)
         assert r.iterations == max_iter and r.status == "max_iterations"
         np.testing.assert_allclose(r.u, u, rtol=1e-7, atol=1e-12)
         np.testing.assert_array_equal(r.u, r.v)

@@ -64,7 +64,7 @@ def test_ctrl_c_in_join_on_a_computing_thread_exits_cleanly():
         import threading, sasc
         p = sasc.Problem.paper()
         pol = sasc.lqr(p).policy(p.N)
-        t = threading.Thread(target=lambda: sasc.monte_carlo(p, pol, 5_000_000, threads=2, progress=False),
+        t = threading.Thread(target=lambda: sasc.monte_carlo(p, pol, 5_000_000, rng=0, threads=2, progress=False),
                              daemon=True)
         t.start()
         print("ready", flush=True)
@@ -83,11 +83,11 @@ def test_a_thread_that_cannot_start_is_an_error_not_an_abort():
         p = sasc.Problem.paper()
         pol = sasc.lqr(p).policy(p.N)
         try:
-            sasc.monte_carlo(p, pol, episodes=256 * 64, threads=256, progress=False)
+            sasc.monte_carlo(p, pol, episodes=256 * 64, rng=0, threads=256, progress=False)
         except (RuntimeError, MemoryError) as exc:
             print(type(exc).__name__, exc)
         # and the process goes on: a run that fits still works
-        print(sasc.monte_carlo(p, pol, episodes=100, threads=2, progress=False).episodes)
+        print(sasc.monte_carlo(p, pol, episodes=100, rng=0, threads=2, progress=False).episodes)
     """, limit_as=600_000_000)
     assert run.returncode == 0, run.stderr
     first, second = run.stdout.strip().splitlines()
@@ -104,7 +104,7 @@ def test_ctrl_c_stops_a_long_monte_carlo_run_quickly():
         pol = sasc.Policy("zero", [0.0] * p.N, [[0.0] * 4] * p.N, [[0.0] * 4] * p.N)
         print("ready", flush=True)
         try:
-            sasc.monte_carlo(p, pol, episodes=1000, threads=2, progress=False)
+            sasc.monte_carlo(p, pol, episodes=1000, rng=0, threads=2, progress=False)
         except KeyboardInterrupt:
             print("KeyboardInterrupt", flush=True)
             sys.exit(0)
@@ -122,7 +122,7 @@ def test_a_run_that_would_not_fit_in_memory_is_refused_before_it_starts():
         p = sasc.Problem.paper()
         pol = sasc.lqr(p).policy(p.N)
         try:
-            sasc.monte_carlo(p, pol, episodes={MAX_EPISODES}, threads=1, progress=False)
+            sasc.monte_carlo(p, pol, episodes={MAX_EPISODES}, rng=0, threads=1, progress=False)
         except ValueError as exc:
             print(exc)
     """, limit_as=1_500_000_000)
@@ -164,8 +164,8 @@ def test_bad_arguments_are_refused_naming_the_parameter(paper, bad, error, match
 
 def test_numpy_integers_are_integers(paper):
     pol = sasc.lqr(paper).policy(paper.N)
-    a = sasc.monte_carlo(paper, pol, np.int64(10), threads=np.int32(1), progress=False)
-    b = sasc.monte_carlo(paper, pol, 10, threads=1, progress=False)
+    a = sasc.monte_carlo(paper, pol, np.int64(10), threads=np.int32(1), progress=False, rng=0)
+    b = sasc.monte_carlo(paper, pol, 10, threads=1, progress=False, rng=0)
     np.testing.assert_array_equal(a.cost, b.cost)
     assert a.episodes == 10 and type(a.episodes) is int
 
@@ -186,12 +186,12 @@ def test_noise_strings_mean_what_they_mean_in_solve(paper):
 def test_anything_with_a_policy_method_is_a_policy(paper):
     lq = sasc.lqr(paper)
     il = sasc.ilqr(paper)
-    res = sasc.solve(paper)
+    res = sasc.solve(paper, rng=0)
     for source in (lq, il, res):
         direct = sasc.monte_carlo(paper, source.policy(), 50, rng=1, progress=False)
         np.testing.assert_array_equal(sasc.monte_carlo(paper, source, 50, rng=1, progress=False).cost, direct.cost)
     with pytest.raises(TypeError, match="policy must be a sasc.Policy or have a .policy"):
-        sasc.monte_carlo(paper, "lqr", 10, progress=False)
+        sasc.monte_carlo(paper, "lqr", 10, progress=False, rng=0)
 
 
 def test_huge_finite_costs_give_finite_statistics_and_no_warning(paper):

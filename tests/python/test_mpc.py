@@ -43,7 +43,7 @@ def test_noise_free_mpc_costs_at_least_the_optimum_and_not_much_more(paper, solv
     # close above it.
     optimum = sasc.ilqr(paper).cost
     mc = sasc.monte_carlo(paper, sasc.mpc(paper, horizon=paper.N, solver=solver), 1, noise=False, threads=1,
-                          progress=False)
+                          progress=False, rng=0)
     assert mc.cost[0] >= optimum - 1e-9 * optimum
     assert mc.cost[0] <= optimum * 1.01
     assert mc.mpc_solves == paper.N and mc.mpc_fallbacks == 0

@@ -194,7 +194,7 @@ def test_ilqr_reaches_the_nlps_optimum(paper, references, case):
 def test_noise_free_sasc_reaches_the_nlps_optimum(paper, references, case):
     problem = paper.replace(**CASES[case])
     ref = references[case]
-    r = sasc.solve(problem, noise="none")
+    r = sasc.solve(problem, noise="none", rng=0)
     assert r.status == "converged", r.message
     assert abs(r.cost - ref["cost"]) <= 1e-6 * ref["cost"]
     np.testing.assert_allclose(r.u, ref["u"], rtol=0, atol=control_tolerance(paper, CASES[case], ref))

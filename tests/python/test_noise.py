@@ -47,7 +47,7 @@ def test_initial_state_mean_or_drawn(paper):
 
 def test_noise_free_is_the_deterministic_model(paper):
     u = np.linspace(-1, 1, paper.N)
-    sim = sasc.simulate(paper, u, noise=False)
+    sim = sasc.simulate(paper, u, noise=False, rng=0)
     x = paper.x0.copy()
     model = paper.plant()
     for k in range(paper.N):

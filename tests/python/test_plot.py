@@ -67,7 +67,7 @@ def test_hamiltonian_gradient_of_a_stabilized_iterate_is_dJ_du():
     # Noise-free with the Newton estimator (a1 = 1) each pass is the model rollout under u, so eq. (45)
     # with the costate (38) on that pass is the open-loop gradient dJ/du at the applied u.
     problem = sasc.Problem.paper().replace(N=30, max_iter=3)
-    r = sasc.solve(problem, noise=False)
+    r = sasc.solve(problem, noise=False, rng=0)
     _, dJ_du = sasc.cost_and_gradient(problem.replace(variant="open_loop"), r.u)
     got = hamiltonian_gradient(r, problem)
     np.testing.assert_allclose(got, dJ_du, rtol=1e-8, atol=1e-10 * np.abs(dJ_du).max())

@@ -255,7 +255,7 @@ def test_a_bool_among_numbers_is_refused_by_the_core(x, data):
         sasc.CartPole().step(x, u)
     N = PAPER.N
     with pytest.raises(ValueError, match=r"^u must be an array of real numbers, found a bool"):
-        sasc.simulate(PAPER, data.draw(with_a_bool((N,))))
+        sasc.simulate(PAPER, data.draw(with_a_bool((N,))), rng=0)
     with pytest.raises(ValueError, match=r"^y must be an array of real numbers, found a bool"):
         sasc.estimate(PAPER, data.draw(with_a_bool((N + 1, 2))), np.zeros(N))
 
@@ -412,7 +412,7 @@ def test_monte_carlo(problem, data, episodes, threads, estimator, fall_limit):
     def run():
         policy = sasc.Policy("p", *parts)
         return sasc.monte_carlo(problem, policy, episodes, threads=threads, estimator=estimator,
-                                fall_limit=fall_limit, progress=False)
+                                fall_limit=fall_limit, progress=False, rng=0)
 
     result = outcome(run)
     if result is None:

@@ -41,7 +41,7 @@ def test_cost_is_equation_33_on_the_rollout(paper):
 
 
 def test_noise_free_sasc_reaches_the_ilqr_optimum(paper):
-    result = sasc.solve(paper, noise=False)
+    result = sasc.solve(paper, noise=False, rng=0)
     reference = sasc.ilqr(paper)
     assert result.converged and reference.converged
     assert result.cost == pytest.approx(reference.cost, rel=1e-6)
@@ -57,13 +57,13 @@ def test_noise_free_optimum_from_scipy(paper):
 
     res = minimize(lambda v: sasc.cost_and_gradient(paper, v), np.zeros(paper.N), jac=True, method="L-BFGS-B",
                    options={"maxiter": 2000, "ftol": 1e-15, "gtol": 1e-10})
-    assert sasc.solve(paper, noise=False).cost == pytest.approx(res.fun, rel=1e-6)
+    assert sasc.solve(paper, noise=False, rng=0).cost == pytest.approx(res.fun, rel=1e-6)
 
 
 @pytest.mark.parametrize("step_rule, a2", [("adam", 0.1), ("gradient", 0.05)])
 def test_other_step_rules_reach_the_same_optimum(paper, step_rule, a2):
-    newton = sasc.solve(paper, noise=False)
-    other = sasc.solve(paper, noise=False, step_rule=step_rule, a2=a2, max_iter=3000)
+    newton = sasc.solve(paper, noise=False, rng=0)
+    other = sasc.solve(paper, noise=False, step_rule=step_rule, a2=a2, max_iter=3000, rng=0)
     assert other.converged
     assert other.iterations > newton.iterations
     assert other.cost == pytest.approx(newton.cost, rel=1e-8)
@@ -105,7 +105,7 @@ def test_real_system_is_the_stochastic_model_under_the_applied_control(paper):
 
 
 def test_open_loop_diverges_and_says_so(paper):
-    result = sasc.solve(paper, variant="open_loop", a2=1.0)
+    result = sasc.solve(paper, variant="open_loop", a2=1.0, rng=0)
     assert result.status == "diverged"
     assert not result.converged
     assert "diverged at iteration" in result.message and ("exploded" in result.message or "non-finite" in result.message)
@@ -117,12 +117,12 @@ def test_open_loop_diverges_and_says_so(paper):
 
 @pytest.mark.parametrize("noise", [True, False])
 def test_returned_control_is_v_minus_K_xhat(paper, noise):
-    result = sasc.solve(paper, noise=noise)
+    result = sasc.solve(paper, noise=noise, rng=0)
     np.testing.assert_allclose(result.u, result.v - result.x_hat[:-1] @ result.K, rtol=0, atol=1e-12)
 
 
 def test_max_iterations_is_reported(paper):
-    result = sasc.solve(paper, max_iter=3)
+    result = sasc.solve(paper, max_iter=3, rng=0)
     assert result.status == "max_iterations" and result.iterations == 3
     assert "max_iter" in result.message
 
@@ -132,7 +132,7 @@ def test_fresh_noise_estimates_the_expected_cost(paper):
     assert result.status == "max_iterations" and result.iterations == 200
     assert np.isfinite(result.cost_mean) and result.cost_std > 0
     # With fresh noise each iteration's cost differs; the noise-free optimum lies within a few spreads.
-    clean = sasc.solve(paper, noise=False).cost
+    clean = sasc.solve(paper, noise=False, rng=0).cost
     assert abs(result.cost_mean - clean) < 5 * result.cost_std + 0.05 * clean
     assert "expected cost" in result.table()
 
@@ -193,15 +193,15 @@ def test_dare_matches_scipy(paper):
 
 def test_bad_solve_arguments(paper):
     with pytest.raises(ValueError, match="noise must be"):
-        sasc.solve(paper, noise="sometimes")
+        sasc.solve(paper, noise="sometimes", rng=0)
     with pytest.raises(ValueError, match="unknown problem or settings field"):
-        sasc.solve(paper, stepsize=1.0)
+        sasc.solve(paper, stepsize=1.0, rng=0)
     with pytest.raises(ValueError, match="a2 must be finite and > 0"):
-        sasc.solve(paper, a2=-1.0)
+        sasc.solve(paper, a2=-1.0, rng=0)
     with pytest.raises(ValueError, match="variant must be one of"):
-        sasc.solve(paper, variant="closed")
+        sasc.solve(paper, variant="closed", rng=0)
     with pytest.raises(TypeError, match="problem must be a sasc.Problem"):
-        sasc.solve({"N": 100})
+        sasc.solve({"N": 100}, rng=0)
 
 
 RESULT_ARRAYS = ("x_true", "x_hat", "x_bar", "y", "y_hat", "u", "v", "dH_du", "costate", "K")
@@ -230,7 +230,7 @@ def assert_all_finite(result):
 @pytest.mark.parametrize("variant", ["stabilized", "open_loop"])
 def test_v_is_the_control_parameter_of_the_returned_iterate(paper, variant):
     # v used to be one step ahead of u; open loop "diverged" returned u = 0 beside v of order 1e6.
-    result = sasc.solve(paper, variant=variant, a2=1.0 if variant == "open_loop" else 0.5, max_iter=7)
+    result = sasc.solve(paper, variant=variant, a2=1.0 if variant == "open_loop" else 0.5, max_iter=7, rng=0)
     np.testing.assert_array_equal(result.u, result.v - result.x_hat[:-1] @ result.K)
     assert_all_finite(result)
 
@@ -246,7 +246,7 @@ def test_v_is_the_control_parameter_of_the_returned_iterate(paper, variant):
     ],
 )
 def test_divergence_says_where_and_returns_no_nan(paper, changes, where):
-    result = sasc.solve(paper.replace(**changes), max_iter=50)
+    result = sasc.solve(paper.replace(**changes), max_iter=50, rng=0)
     assert result.status == "diverged" and not result.converged
     assert "diverged at iteration" in result.message and where in result.message, result.message
     assert_all_finite(result)
@@ -322,7 +322,7 @@ def cost_of_arrays(problem, result):
 def test_diverged_cost_is_the_shown_iterates_or_inf_never_zero(paper, variant):
     # A diverged run used to report cost 0.0 (and mse 0.0), below any converged run's cost.
     problem = paper.replace(x0=[1.0, 0.0, 0.0, 0.0])
-    result = sasc.solve(problem, variant=variant)
+    result = sasc.solve(problem, variant=variant, rng=0)
     assert result.status == "diverged"
     assert_all_finite(result)
     if variant == "stabilized":  # iteration 1 diverges: no finite iterate, so no cost
@@ -332,12 +332,12 @@ def test_diverged_cost_is_the_shown_iterates_or_inf_never_zero(paper, variant):
     else:  # the iterate of iteration 1 is shown, with its own cost
         assert result.history.cost.size >= 1
         assert result.cost == pytest.approx(cost_of_arrays(problem, result), rel=1e-12)
-        assert result.cost > sasc.solve(problem.replace(x0=paper.x0)).cost
+        assert result.cost > sasc.solve(problem.replace(x0=paper.x0), rng=0).cost
         assert result.mse > 0 and result.mse_true > 0 and result.cost_mean > 0
 
 
 def test_paper_open_loop_cost_is_its_last_finite_iterate(paper):
-    result = sasc.solve(paper, variant="open_loop")
+    result = sasc.solve(paper, variant="open_loop", rng=0)
     assert result.status == "diverged"
     assert result.cost == result.history.cost[-1] == pytest.approx(cost_of_arrays(paper, result), rel=1e-12)
 
@@ -346,7 +346,7 @@ def test_paper_open_loop_cost_is_its_last_finite_iterate(paper):
                                      {"x0": [1.0, 0.0, 0.0, 0.0], "noise": "fresh"}])
 def test_table_shows_the_status_not_a_cost_for_a_diverged_run(paper, changes):
     noise = changes.pop("noise", True)
-    result = sasc.solve(paper.replace(**changes), noise=noise)
+    result = sasc.solve(paper.replace(**changes), noise=noise, rng=0)
     assert result.status == "diverged"
     row = result.table().splitlines()[3]
     assert row.startswith("SASC, sasc") and row.rstrip().endswith("diverged")
@@ -355,8 +355,8 @@ def test_table_shows_the_status_not_a_cost_for_a_diverged_run(paper, changes):
     for text in ("0.0000", "inf", f"{result.cost:.4f}", f"{result.mse:.4e}", f"{result.mse_true:.4e}"):
         assert text not in cells, text
     assert "expected cost" not in result.table()  # no SA estimate of eq. (25) from a failure
-    converged = sasc.solve(paper).table().splitlines()[3]
-    assert f"{sasc.solve(paper).cost:.4f}" in converged.split() and "(diverged)" not in converged
+    converged = sasc.solve(paper, rng=0).table().splitlines()[3]
+    assert f"{sasc.solve(paper, rng=0).cost:.4f}" in converged.split() and "(diverged)" not in converged
 
 
 @pytest.mark.parametrize(
@@ -371,7 +371,7 @@ def test_table_shows_the_status_not_a_cost_for_a_diverged_run(paper, changes):
     ],
 )
 def test_iterations_is_the_iteration_the_message_names(paper, changes, noise, status):
-    result = sasc.solve(paper.replace(**changes), noise=noise)
+    result = sasc.solve(paper.replace(**changes), noise=noise, rng=0)
     assert result.status == status, result.message
     assert stopped_in(result.message) == result.iterations
     completed = result.iterations - (status == "diverged")

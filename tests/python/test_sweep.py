@@ -300,7 +300,7 @@ def test_bad_input(kwargs, error, match):
 def test_without_xarray_the_error_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "xarray", None)
     with pytest.raises(ImportError, match=r"sasc\[distributed\]"):
-        sasc.sweep(sasc.Problem.paper(), {"m": [0.3]}, ["lqr"], episodes=5)
+        sasc.sweep(sasc.Problem.paper(), {"m": [0.3]}, ["lqr"], episodes=5, rng=0)
 
 
 def test_sweep_command(tmp_path):
@@ -417,7 +417,7 @@ def test_without_dask_a_sweep_runs_here_and_a_cluster_names_the_extra(monkeypatc
 
 def test_import_sasc_needs_neither_dask_nor_xarray():
     code = ("import sys\nfor m in ('xarray', 'dask', 'distributed', 'pandas'): sys.modules[m] = None\n"
-            "import sasc, sasc.plot, sasc.cli\nprint(sasc.solve(sasc.Problem.paper()).status)")
+            "import sasc, sasc.plot, sasc.cli\nprint(sasc.solve(sasc.Problem.paper(), rng=0).status)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and out.stdout.strip() == "converged", out.stderr
 

@@ -24,8 +24,8 @@ def numpy_problem(request, paper):
 
 
 def test_the_numpy_cartpole_reaches_the_built_in_optimum(paper, numpy_problem):
-    ours = sasc.solve(numpy_problem, noise="none")
-    builtin = sasc.solve(paper, noise="none")
+    ours = sasc.solve(numpy_problem, noise="none", rng=0)
+    builtin = sasc.solve(paper, noise="none", rng=0)
     assert ours.status == "converged", ours.message
     assert ours.cost == pytest.approx(736.9097827, rel=1e-8)
     assert ours.cost == pytest.approx(builtin.cost, rel=1e-8)
@@ -56,7 +56,7 @@ def test_monte_carlo_statistics_equal_the_built_ins_for_the_same_seed(paper, num
 
 
 def test_estimation_and_simulation_take_it(paper, numpy_problem):
-    u = sasc.solve(paper, noise="none").u
+    u = sasc.solve(paper, noise="none", rng=0).u
     sim, ref = sasc.simulate(numpy_problem, u, rng=2), sasc.simulate(paper, u, rng=2)
     np.testing.assert_allclose(sim.x, ref.x, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(sasc.ekf(numpy_problem, sim.y, u).x_hat, sasc.ekf(paper, sim.y, u).x_hat,
@@ -74,13 +74,14 @@ def test_a_model_that_fails_mid_solve_stops_it_naming_the_function(paper):
 
     model = sasc.Model.from_python(f, numpy_cartpole.output, nx=4, nu=1, ny=2, jacobians=numpy_cartpole.jacobians)
     with pytest.raises(ValueError, match=r"f\(x, u\) must return an array of shape \(4,\), got shape \(3,\)"):
-        sasc.solve(sasc.Problem(model=model, x0=paper.x0, Q=paper.Q))
+        sasc.solve(sasc.Problem(model=model, x0=paper.x0, Q=paper.Q), rng=0)
 
     def raises(x, u):
         raise ZeroDivisionError("the user's own error")
 
     model = sasc.Model.from_python(raises, numpy_cartpole.output, nx=4, nu=1, ny=2)
-    for run in (lambda p: sasc.solve(p), lambda p: sasc.ilqr(p), lambda p: sasc.monte_carlo(p, sasc.lqr(paper), 4)):
+    for run in (lambda p: sasc.solve(p, rng=0), lambda p: sasc.ilqr(p),
+                lambda p: sasc.monte_carlo(p, sasc.lqr(paper), 4, rng=0)):
         with pytest.raises(ZeroDivisionError, match="the user's own error"):
             run(sasc.Problem(model=model, x0=paper.x0, Q=paper.Q))
 
@@ -127,7 +128,7 @@ def linear_problem(S=None, **settings):
 def test_sasc_and_ilqr_solve_a_two_input_linear_problem_exactly():
     J, u = _lq_optimum()
     p = linear_problem()
-    sa, il = sasc.solve(p, noise="none"), sasc.ilqr(p)
+    sa, il = sasc.solve(p, noise="none", rng=0), sasc.ilqr(p)
     assert sa.status == "converged" and il.status == "converged", (sa.message, il.message)
     assert sa.u.shape == (N, 2) and il.K.shape == (N, 2, 3) and sa.K.shape == (2, 3)
     assert sa.cost == pytest.approx(J, rel=1e-10) and il.cost == pytest.approx(J, rel=1e-10)
@@ -145,7 +146,7 @@ def test_the_two_input_problem_under_noise_and_in_closed_loop():
     J, _ = _lq_optimum()
     lqr = sasc.lqr(p)
     assert lqr.K.shape == (2, 3) and lqr.K_t.shape == (N, 2, 3)
-    noise_free = sasc.monte_carlo(p, lqr.policy(time_varying=True), 2, noise=False, progress=False)
+    noise_free = sasc.monte_carlo(p, lqr.policy(time_varying=True), 2, noise=False, progress=False, rng=0)
     np.testing.assert_allclose(noise_free.cost, J, rtol=1e-10)
 
 
@@ -155,8 +156,9 @@ def test_the_newton_step_uses_the_input_coupling():
     # matrix; plain gradient steps need many more iterations to the same optimum.
     S = 20.0 * Q
     J, u = _lq_optimum(S)
-    newton = sasc.solve(linear_problem(S), noise="none")
-    grad = sasc.solve(linear_problem(S, step_rule="gradient", a2=0.5, anderson_depth=0, max_iter=20000), noise="none")
+    newton = sasc.solve(linear_problem(S), noise="none", rng=0)
+    grad = sasc.solve(linear_problem(S, step_rule="gradient", a2=0.5, anderson_depth=0, max_iter=20000), noise="none",
+                      rng=0)
     np.testing.assert_allclose(newton.u, u, atol=1e-8)
     assert newton.cost == pytest.approx(J, rel=1e-10) and grad.cost == pytest.approx(J, rel=1e-7)
     assert newton.iterations < grad.iterations
