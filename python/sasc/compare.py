@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _display
 from .monte_carlo import _DEFAULTS as _MC_DEFAULTS
 from .monte_carlo import MonteCarloResult, monte_carlo
 from .policy import Policy, lqr
@@ -19,6 +20,8 @@ from .result import describe_bounds
 from .solvers import ilqr, solve
 
 
+@_display.summarised(_display.method_row_summary)
+@_display.arrays_compared(untimed=("solve_s", "step_us"))
 @dataclass(frozen=True)
 class MethodRow:
     """One method's numbers.
@@ -52,6 +55,8 @@ class MethodRow:
     step_us: float | None = None
 
 
+@_display.summarised(_display.comparison_summary)
+@_display.arrays_compared()
 @dataclass(frozen=True)
 class Comparison:
     rows: list[MethodRow]

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from . import _core
+from . import _core, _display
 from ._rng import seed_from
 from .policy import Policy
 from .problem import Problem, _as_int, _as_real, _check_bool
@@ -48,6 +48,8 @@ def _core_settings(episodes: Any, *, threads: Any, estimator: Any, random_x0: An
     return s
 
 
+@_display.summarised(_display.monte_carlo_summary, html_table=True)
+@_display.arrays_compared(untimed=("elapsed_s", "mpc_seconds"), key_hint="id() or its seed")
 @dataclass(frozen=True)
 class MonteCarloResult:
     """Per-episode outcomes and their statistics.

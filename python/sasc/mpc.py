@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from . import _core
+from . import _core, _display
 from .problem import Problem, _as_int, _as_real, _check_bool, _check_choice
 
 #: The solvers MPC can re-solve with, as the core names them.
@@ -17,6 +17,7 @@ MPC_SOLVERS = tuple(_core.MPC_SOLVERS)
 _DEFAULTS = _core.MpcSettings()
 
 
+@_display.summarised(_display.mpc_summary)
 @dataclass(frozen=True)
 class MpcPolicy:
     """Receding-horizon control: u(k) = the first control of the horizon-`horizon` problem solved

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _core
+from . import _core, _display
 from .problem import Problem, _check_array
 
 
@@ -24,6 +24,8 @@ def _controls(name: str, u: Any) -> np.ndarray:
     return arr
 
 
+@_display.summarised(_display.policy_summary)
+@_display.arrays_compared()
 @dataclass(frozen=True)
 class Policy:
     """u(k) = u_ff(k) + K(k) (xhat(k) - x_ref(k)), k = 0..N-1.
@@ -72,6 +74,8 @@ class Policy:
         return cls(name, u_ff, -np.broadcast_to(K, (N,) + K.shape).copy(), np.tile(ref, (N, 1)))
 
 
+@_display.summarised(_display.lqr_summary)
+@_display.arrays_compared()
 @dataclass(frozen=True)
 class Lqr:
     """LQR at the model's equilibrium for stage cost 0.5 dx'Q dx + du'R du (python-control's dlqr

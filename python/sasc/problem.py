@@ -19,7 +19,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from . import _core
+from . import _core, _display
 
 try:  # Python >= 3.11
     import tomllib
@@ -301,6 +301,10 @@ class Settings:
     penalty_max: float = _DEFAULTS.constraints.penalty_max
     max_outer: int = _DEFAULTS.constraints.max_outer
 
+    def __repr__(self) -> str:
+        """The fields that differ from the defaults, as the call that makes these settings."""
+        return _display.settings_text(self)
+
     def __post_init__(self) -> None:
         # The types here (the core cannot tell a bool from an int, nor say which Python type it got);
         # the values in the core, whose messages these are.
@@ -427,6 +431,7 @@ def _model_key(model: Any) -> Any:
     return id(model)
 
 
+@_display.summarised(_display.problem_summary, html_table=True)
 @dataclass(frozen=True, eq=False)
 class Problem:
     """The stochastic optimal control problem (P) of the paper, eqs. (21)-(25) and (41)-(42), for a model.
@@ -687,17 +692,17 @@ class Problem:
         return dataclasses.replace(self, **changes)
 
     def __eq__(self, other: object) -> bool:
+        """Every field equal (arrays as `sasc._display.values_equal` compares them: shape, dtype kind
+        and entries); a built-in model by its type and parameters, a run-time model by identity."""
         if not isinstance(other, Problem):
             return NotImplemented
-        def same(a: Any, b: Any) -> bool:
-            if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-                return a is not None and b is not None and np.array_equal(a, b)
-            return a == b
-
         return all(_model_key(getattr(self, f.name)) == _model_key(getattr(other, f.name)) if f.name == "model"
-                   else same(getattr(self, f.name), getattr(other, f.name)) for f in dataclasses.fields(self))
+                   else _display.values_equal(getattr(self, f.name), getattr(other, f.name))
+                   for f in dataclasses.fields(self))
 
-    __hash__ = None  # type: ignore[assignment]
+    def __hash__(self) -> int:
+        """Not hashable (it holds numpy arrays): a TypeError."""
+        return _display.not_hashable(self)
 
     # --- TOML ---------------------------------------------------------------------------------
 

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from . import _display
 from .labels import LABELS
 from ._io import atomic_write
 from .problem import ESTIMATORS, INITIAL_ESTIMATES, NOISE_MODES, STEP_RULES, VARIANTS, any_finite_bound
@@ -23,6 +24,8 @@ if TYPE_CHECKING:
 PAPER_TABLE3 = {"cost": 700.6111, "mse": 2.8634e-6, "iterations": 45, "elapsed_s": 1.439}
 
 
+@_display.summarised(_display.history_summary)
+@_display.arrays_compared()
 @dataclass(frozen=True)
 class History:
     """Per-iteration numbers of a SASC run: one entry per completed iteration.
@@ -54,6 +57,8 @@ class History:
     mixing: np.ndarray
 
 
+@_display.summarised(_display.result_summary, html_table=True)
+@_display.arrays_compared(untimed=("elapsed_s",), key_hint="id() or result.seed")
 @dataclass(frozen=True)
 class Result:
     """A SASC solve of the paper's problem (P).

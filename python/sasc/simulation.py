@@ -6,11 +6,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _core
+from . import _core, _display
 from ._rng import seed_from
 from .problem import Problem, _check_bool
 
 
+@_display.summarised(_display.simulation_summary)
+@_display.arrays_compared(key_hint="id() or its seed")
 @dataclass(frozen=True)
 class Simulation:
     """One realisation of eqs. (21)-(22).

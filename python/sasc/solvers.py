@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _core
+from . import _core, _display
 from ._rng import seed_from
 from .policy import Policy
 from .problem import _DEFAULTS as _SASC_DEFAULTS
@@ -125,6 +125,8 @@ def cost_and_gradient(problem: Problem, v: np.ndarray) -> tuple[float, np.ndarra
     return solver.cost_and_gradient(v)
 
 
+@_display.summarised(_display.estimate_summary)
+@_display.arrays_compared()
 @dataclass(frozen=True)
 class Estimate:
     """SA state estimation alone (eqs. 29-32) on given outputs and controls.
@@ -216,6 +218,8 @@ def ekf(problem: Problem, y: np.ndarray, u: np.ndarray, *, model: Any = None) ->
                     dx=np.zeros(0), iterations=1, status="converged", message="one filter pass")
 
 
+@_display.summarised(_display.ilqr_summary, html_table=True)
+@_display.arrays_compared(untimed=("elapsed_s",))
 @dataclass(frozen=True)
 class IlqrResult:
     """iLQR on the noise-free problem.
