@@ -109,7 +109,7 @@ class Summary(NamedTuple):
 
     def html(self) -> str:
         """A small HTML table of the same entries (every text escaped)."""
-        rows = []
+        rows: list[str] = []
         for g in self.groups:
             if not g.items:
                 continue
@@ -369,9 +369,8 @@ def problem_summary(p: Problem) -> Summary:
     model = f"{plant.name} ({p.integrator})" if p.model is None else clip(plant.name)
     head = [said("model", model), item("tau", f"{p.sampling_time:g} s"), item("N", p.N),
             said("sizes", f"nx {plant.nx}, nu {plant.nu}, ny {plant.ny}")]
-    R = p.R if isinstance(p.R, np.ndarray) else None
-    cost = [Item("R", shape_text(R.shape), f"R {shape_text(R.shape)}") if R is not None else item("R", number(p.R)),
-            said("S", "S = P (Riccati)") if p.S is None else item("S", shape_text(p.S.shape))]
+    R = item("R", shape_text(p.R.shape)) if isinstance(p.R, np.ndarray) else item("R", number(p.R))
+    cost = [R, said("S", "S = P (Riccati)") if p.S is None else item("S", shape_text(p.S.shape))]
     s = p.settings
     run = [setting("variant", s.variant), setting("step_rule", s.step_rule), setting("estimator", s.estimator)]
     groups = [Group(head), Group(cost, "cost"), Group(run, "settings")]

@@ -7,7 +7,7 @@ import math
 import sys
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 
@@ -18,6 +18,9 @@ from .problem import Problem, _as_int, _as_real, _check_bool
 from .solvers import _noise_mode
 
 if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from ._figures import MonteCarloFigure
     from .mpc import MpcPolicy
 
 #: The estimators in the loop, as the core names them (those of `Settings.estimator`).
@@ -135,6 +138,30 @@ class MonteCarloResult:
     def __post_init__(self) -> None:
         if self.state_violation is None:
             object.__setattr__(self, "state_violation", np.zeros(self.cost.shape[0]))
+
+    @overload
+    def plot(self, which: Literal["all"] = "all", *, problem: Problem | None = None) -> list[Figure]: ...
+
+    @overload
+    def plot(self, which: MonteCarloFigure, *, problem: Problem | None = None) -> Figure: ...
+
+    def plot(self, which: str = "all", *, problem: Problem | None = None) -> Figure | list[Figure]:
+        """Figures of the episodes (needs matplotlib).
+
+        which : {"all", "cost", "trajectories"}
+            "cost": a histogram of the finite episodes' costs with their mean; "trajectories": the
+            mean +- one standard deviation of every state and input over the finite episodes.
+            "all" (default): both, in that order.
+        problem : Problem, optional
+            The problem run: the time axis in seconds and the model's names and units (else time
+            steps k and x[i], u[i]).
+
+        Returns a matplotlib Figure, or a list of both for "all".
+        """
+        from ._figures import monte_carlo_cost, monte_carlo_trajectories, pick
+
+        return pick(which, {"cost": lambda: monte_carlo_cost(self),
+                            "trajectories": lambda: monte_carlo_trajectories(self, problem)})
 
 
 def _statistics(costs: np.ndarray) -> tuple[float, float, tuple[float, float]]:

@@ -8,7 +8,7 @@ import json
 import math
 import os
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 
@@ -18,7 +18,11 @@ from ._io import atomic_write
 from .problem import ESTIMATORS, INITIAL_ESTIMATES, NOISE_MODES, STEP_RULES, VARIANTS, any_finite_bound
 
 if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from ._figures import ResultFigure
     from .policy import Policy
+    from .problem import Problem
 
 #: The paper's Table 3, for comparison only (never used by the solver).
 PAPER_TABLE3 = {"cost": 700.6111, "mse": 2.8634e-6, "iterations": 45, "elapsed_s": 1.439}
@@ -256,6 +260,35 @@ class Result:
             lines.append(f"expected cost (eq. 25), SA estimate over the last half: {self.cost_mean:.4f} "
                          f"+- {self.cost_std:.4f} (std)")
         return "\n".join(lines)
+
+    @overload
+    def plot(self, which: Literal["all"] = "all", *, problem: Problem | None = None) -> list[Figure]: ...
+
+    @overload
+    def plot(self, which: ResultFigure, *, problem: Problem | None = None) -> Figure: ...
+
+    def plot(self, which: str = "all", *, problem: Problem | None = None) -> Figure | list[Figure]:
+        """The paper's Figures 2-5 of this run, drawn by `sasc.plot` (needs matplotlib).
+
+        Parameters
+        ----------
+        which : {"all", "output", "states", "control", "stationary"}
+            "output": Figure 2, y_hat against the measured y, one panel per output; "states":
+            Figure 3, x_hat against x_true, one panel per state; "control": Figure 4, the applied u,
+            one panel per input; "stationary": Figure 5, the stationary condition (dH/du, or dJ/dv
+            for the stabilized variant). "all" (default): the four, in that order.
+        problem : Problem, optional
+            The problem this run solved: adds the paper's dH/du of eq. (45) to Figure 5 for the
+            stabilized variant (`sasc.plot.figure_stationary`).
+
+        Returns
+        -------
+        matplotlib.figure.Figure, or a list of the four for "all"
+            Figures made without pyplot (save them with ``fig.savefig``; a notebook shows them).
+        """
+        from ._figures import result_figures
+
+        return result_figures(self, which, problem)
 
     def summary(self) -> dict[str, Any]:
         """The scalar fields, JSON-ready."""

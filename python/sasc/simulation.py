@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from . import _core, _display
 from ._rng import seed_from
 from .problem import Problem, _check_bool
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 @_display.summarised(_display.simulation_summary)
@@ -40,6 +44,14 @@ class Simulation:
     eta: np.ndarray
     u: np.ndarray
     seed: int | None = None
+
+    def plot(self, *, problem: Problem | None = None) -> Figure:
+        """One panel per state of x, per output of y (the measured points) and per input of u (needs
+        matplotlib). Given `problem` (the one simulated), the time axis is in seconds and the panels
+        carry the model's names and units (else time steps k and x[i], y[i], u[i])."""
+        from ._figures import simulation_figure
+
+        return simulation_figure(self, problem)
 
 
 def simulate(problem: Problem, u: np.ndarray | None = None, *, rng: int | np.random.Generator | None = None,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 
@@ -13,6 +13,11 @@ from .policy import Policy
 from .problem import _DEFAULTS as _SASC_DEFAULTS
 from .problem import NOISE_MODES, Problem, _as_int, _as_real, _check_bool
 from .result import History, Result
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from ._figures import IlqrFigure
 
 #: The core's defaults of iLQR's settings, which `ilqr` takes for its own.
 _ILQR_DEFAULTS = _core.IlqrSettings()
@@ -263,6 +268,28 @@ class IlqrResult:
     message: str
     control_violation: float = 0.0
     state_violation: float = 0.0
+
+    @overload
+    def plot(self, which: Literal["all"] = "all", *, problem: Problem | None = None) -> list[Figure]: ...
+
+    @overload
+    def plot(self, which: IlqrFigure, *, problem: Problem | None = None) -> Figure: ...
+
+    def plot(self, which: str = "all", *, problem: Problem | None = None) -> Figure | list[Figure]:
+        """Figures of this run (needs matplotlib).
+
+        which : {"all", "trajectories", "cost"}
+            "trajectories": one panel per state of x and per input of u; "cost": `cost_history`
+            over the iterations (0: the initial rollout). "all" (default): both, in that order.
+        problem : Problem, optional
+            The problem solved: the time axis in seconds and the model's names and units (else
+            time steps k and x[i], u[i]).
+
+        Returns a matplotlib Figure, or a list of both for "all".
+        """
+        from ._figures import ilqr_cost, ilqr_trajectories, pick
+
+        return pick(which, {"trajectories": lambda: ilqr_trajectories(self, problem), "cost": lambda: ilqr_cost(self)})
 
     @property
     def converged(self) -> bool:
