@@ -69,6 +69,11 @@ class Result:
 
     Trajectories are time-major: row k is time step k, time k * tau seconds.
 
+    Printed, a Result is a summary of a few lines (a notebook shows it as a table); `plot` draws
+    Figures 2-5. ``==`` compares every field but the wall time `elapsed_s` (arrays entry by entry,
+    `sasc._display`), so two solves with the same seed are equal, and so is a saved Result loaded
+    back; a Result is not hashable (it holds numpy arrays): key on ``id()`` or `seed`.
+
     Attributes
     ----------
     Shapes are the cart-pole's for `Problem.paper()` (nx = 4, ny = 2, one input); for another
@@ -137,6 +142,8 @@ class Result:
         What happened, in words (for "diverged": the iteration and the quantity).
     variant, step_rule, noise : str
     seed : int
+        The seed the noise was drawn with, also when `solve` drew it from fresh entropy
+        (rng=None): ``solve(problem, rng=result.seed)`` repeats the run bit for bit.
     tau : float
     estimator, initial_estimate : str
         The settings of that name the run used ("sa" or "ekf"; "prior" or "measured").

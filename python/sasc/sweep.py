@@ -257,8 +257,11 @@ def _open_store(store: str, spec: dict[str, Any], fingerprint: str) -> None:
             raise ValueError(f"store: {head} is not a sweep's description ({exc})") from None
         if not isinstance(old, dict) or old.get("fingerprint") != fingerprint:
             differs = [k for k in spec if not isinstance(old, dict) or old.get("spec", {}).get(k) != spec[k]]
+            resume = ""
+            if differs == ["rng"] and isinstance(old, dict):  # e.g. rng=None (fresh entropy) on the rerun
+                resume = f"; to resume it pass rng={old.get('spec', {}).get('rng')}, its root seed"
             raise ValueError(f"store: {store} holds another sweep (it differs in: {', '.join(differs) or 'format'}); "
-                             "use another folder or remove it")
+                             f"use another folder or remove it{resume}")
     else:
         atomic_write_text(head, json.dumps({"fingerprint": fingerprint, "spec": spec}, indent=1) + "\n")
 

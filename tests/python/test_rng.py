@@ -112,3 +112,15 @@ def test_bad_rng_is_refused_naming_rng(rng, error):
                  lambda: compare_module.compare(SMALL, episodes=2, rng=rng, progress=False)):
         with pytest.raises(error, match="rng must be"):
             call()
+
+
+def test_a_store_rerun_with_fresh_entropy_says_which_seed_resumes_it(tmp_path):
+    pytest.importorskip("xarray")
+    args = dict(grid={"m": [0.3]}, policies=["lqr"], episodes=5, threads=1, progress=False, store=tmp_path)
+    first = sasc.sweep(SMALL, **args)
+    seed = first.attrs["rng"]
+    with pytest.raises(ValueError, match=f"differs in: rng\\); use another folder or remove it; to resume it pass "
+                                         f"rng={seed}, its root seed"):
+        sasc.sweep(SMALL, **args)
+    resumed = sasc.sweep(SMALL, rng=int(seed), **args)
+    np.testing.assert_array_equal(resumed["expected_cost"].values, first["expected_cost"].values)
