@@ -1,14 +1,23 @@
 # Two commands do all the set-up on a fresh Debian machine (as root, or with sudo):
 #   make demo   - install what is missing, build, and run the paper's example (sasc run)
-#   make test   - the same set-up, then every test: GoogleTest through ctest, and pytest
+#   make test   - the same set-up, then every test: mypy (make typecheck), GoogleTest through ctest, pytest
+#                 (which runs every code block of README.md and docs/: tests/python/test_docs_code.py)
+#                 and the docs build
 # and two more run the C++ core under the sanitizers (both are run by .ci/run):
 #   make sanitize - the GoogleTest suite built with AddressSanitizer + UndefinedBehaviorSanitizer
 #                   (Debug, so with assertions, at -O1 -g1: at -O0 the MPC tests alone took over 10 minutes,
 #                   and -g1 keeps the line tables a report needs at two thirds of -g's compile time)
 #   make fuzz     - libFuzzer on the core's entry points for FUZZ_SECONDS (installs clang if missing)
+# one builds the documentation (docs/, Sphinx; `make test` builds it too):
+#   make docs     - HTML into $(DOCS_BUILD)/html, every Sphinx warning an error
 # and one regenerates the committed figures:
 #   make figures  - every PNG and the GIF in docs/figures, from the paper's example (sasc run --animate,
 #                   sasc compare; seed 0), bounded and under MPC (sasc run --u-max 6 ... --mpc)
+# and three are about typing (make test runs the first; pytest's test_typing.py runs the stub check):
+#   make typecheck   - mypy on the package (pyproject's [tool.mypy]), with the time it took
+#   make stubs       - build and install, then regenerate python/sasc/_core.pyi from the built sasc._core
+#                      (tools/stubs.py, pybind11-stubgen): after changing a binding, commit the result
+#   make stubs-check - fail if python/sasc/_core.pyi is not what the built module gives
 VENV ?= .venv
 PYTHON ?= python3
 BUILD ?= build/cmake
@@ -18,6 +27,7 @@ FUZZ_SECONDS ?= 30
 OUT ?= out
 FIGURES_DIR ?= docs/figures
 FIGURES_BUILD ?= build/figures
+DOCS_BUILD ?= build/docs
 # What a minimal Debian 12 lacks for `make demo` and `make test`: a C++ compiler, the headers and
 # venv module of Debian's python3 (python3 -m venv, and Python.h for the extension), Eigen and
 # GoogleTest. cmake and ninja come from PyPI into the venv.
@@ -38,7 +48,8 @@ if [ -n "$$missing" ]; then \
 fi
 endef
 
-.PHONY: demo test deps fuzz-deps tools setup cpp-test py-test sanitize fuzz bench figures clean
+.PHONY: demo test deps fuzz-deps tools setup cpp-test py-test typecheck stubs stubs-check docs docs-html sanitize fuzz bench \
+  figures clean
 
 deps:
 	@$(call apt_install,$(APT_PACKAGES))
@@ -55,7 +66,8 @@ tools: deps $(VENV)/bin/python
 	$(VENV)/bin/python -m pip install -q cmake ninja
 
 setup: tools
-	$(VENV)/bin/python -m pip install -q ".[test]"
+	@start=$$(date +%s); $(VENV)/bin/python -m pip install -q ".[test,docs]"; rc=$$?; \
+	  echo "make setup: pip install (the build of sasc._core included) took $$(( $$(date +%s) - start )) s"; exit $$rc
 
 demo: setup
 	$(VENV)/bin/sasc run --out $(OUT)
@@ -85,13 +97,43 @@ figures: setup
 	  $(FIGURES_BUILD)/double_pendulum/double_pendulum_control.png $(FIGURES_BUILD)/bounded/bounded_control.png \
 	  $(FIGURES_BUILD)/bounded/mpc_closed_loop.png $(FIGURES_DIR)/
 
+# Each step of `make test` prints how long it took (.ci/run prints the totals of its stages).
 cpp-test:
-	$(VENV)/bin/cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DSASC_LTO=OFF
-	$(VENV)/bin/cmake --build $(BUILD) -j 2
-	$(VENV)/bin/ctest --test-dir $(BUILD) --output-on-failure
+	@start=$$(date +%s); \
+	$(VENV)/bin/cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DSASC_LTO=OFF && \
+	$(VENV)/bin/cmake --build $(BUILD) -j 2 && \
+	echo "make cpp-test: the build took $$(( $$(date +%s) - start )) s" && start=$$(date +%s) && \
+	$(VENV)/bin/ctest --test-dir $(BUILD) --output-on-failure && \
+	echo "make cpp-test: ctest took $$(( $$(date +%s) - start )) s"
 
 py-test:
-	$(VENV)/bin/python -m pytest
+	@start=$$(date +%s); $(VENV)/bin/python -m pytest; rc=$$?; \
+	  echo "make py-test: pytest took $$(( $$(date +%s) - start )) s"; exit $$rc
+
+# mypy reads python/sasc (its .py files and the _core.pyi stub), not the installed copy; a fresh
+# cache each time in CI (.mypy_cache is in the tree, which make clean removes).
+typecheck:
+	@start=$$(date +%s); $(VENV)/bin/python -m mypy; rc=$$?; \
+	  echo "make typecheck: mypy took $$(( $$(date +%s) - start )) s"; exit $$rc
+
+stubs: setup
+	$(VENV)/bin/python tools/stubs.py
+
+stubs-check: setup
+	$(VENV)/bin/python tools/stubs.py --check
+
+# The documentation: Sphinx with MyST (the pages are Markdown), autodoc + numpydoc over the installed
+# package, and the command line's --help generated at build time (docs/_ext/sasc_cli.py). -W: every
+# warning fails the build; --keep-going: all of them are reported first. docs-html is the build
+# alone (make test runs it after the set-up), docs the set-up and the build.
+docs: setup
+	$(MAKE) docs-html
+
+docs-html:
+	@start=$$(date +%s%N); \
+	$(VENV)/bin/sphinx-build -W --keep-going -b html docs $(DOCS_BUILD)/html && \
+	ms=$$(( ($$(date +%s%N) - start) / 1000000 )) && \
+	echo "make docs: built $(DOCS_BUILD)/html/index.html in $$((ms / 1000)).$$((ms % 1000 / 100)) s"
 
 # Debug keeps Eigen's own index and size assertions on as well. Any ASan or UBSan report fails
 # its test: ASan reports are fatal, -fno-sanitize-recover=all makes UBSan's fatal too, and
@@ -116,8 +158,10 @@ fuzz: tools fuzz-deps
 	  -artifact_prefix=$(FUZZ_BUILD)/ $(FUZZ_BUILD)/corpus fuzz/corpus
 
 test: setup
+	$(MAKE) typecheck
 	$(MAKE) cpp-test
 	$(MAKE) py-test
+	$(MAKE) docs-html
 
 # The C++ benchmark binary and the peer comparison (peers: pip install .[bench]).
 BENCH_BUILD ?= build/bench
@@ -130,4 +174,4 @@ bench: setup
 	$(VENV)/bin/python bench/step_rules.py
 
 clean:
-	rm -rf build $(VENV) $(OUT)
+	rm -rf build $(VENV) $(OUT) .mypy_cache

@@ -13,11 +13,11 @@ from typing import Any
 
 from . import __version__
 from .problem import _DEFAULTS as _SASC_DEFAULTS
-from .problem import PRESETS, VARIANTS, Problem
+from .problem import NOISE_MODES, PRESETS, VARIANTS, Problem
 from .compare import SCENARIOS
 from .monte_carlo import _DEFAULTS as _MC_DEFAULTS
 from .plot import ANIMATED_MODELS, DEFAULT_DPI, DEFAULT_FORMAT, FIGURE_FORMATS, MAX_DPI
-from .solvers import NOISE_MODES, solve
+from .solvers import solve
 
 
 class Terminated(BaseException):
@@ -237,14 +237,14 @@ def _run_mpc_episode(problem: Problem, result: Any, args: argparse.Namespace) ->
         episodes[name] = monte_carlo(problem, policy, 1, args.seed, threads=1, noise=noisy, progress=False)
     _say(f"one closed-loop episode, seed {args.seed}, noise {'on' if noisy else 'off'}, SA estimator in the loop:")
     for name, mc in episodes.items():
+        assert mc.state_violation is not None  # for mypy: MonteCarloResult.__post_init__ sets it
         extra = ""
         if mc.mpc_solves:
             extra = (f", {1e6 * mc.mpc_seconds / mc.mpc_solves:.1f} us per control step (tau = "
                      f"{problem.sampling_time * 1e6:.0f} us), {mc.mpc_iterations / mc.mpc_solves:.1f} inner "
                      f"iterations per step, {mc.mpc_fallbacks} fallbacks")
-        violation = 0.0 if mc.state_violation is None else float(mc.state_violation[0])  # None only by type
         _say(f"  {name}: cost {mc.cost[0]:.4f}, fell {'yes' if mc.fell[0] else 'no'}, largest state-bound violation "
-             f"{violation:.3g}{extra}")
+             f"{mc.state_violation[0]:.3g}{extra}")
     written = []
     if not args.no_figures:
         from .plot import figure_closed_loop, figure_file, save_figure

@@ -10,14 +10,18 @@ from typing import Any
 
 import numpy as np
 
+from . import _display
 from .monte_carlo import _DEFAULTS as _MC_DEFAULTS
 from .monte_carlo import MonteCarloResult, monte_carlo
 from .policy import Policy, lqr
 from .problem import Problem
+from ._rng import seed_from
 from .result import describe_bounds
 from .solvers import ilqr, solve
 
 
+@_display.summarised(_display.method_row_summary)
+@_display.arrays_compared(untimed=("solve_s", "step_us"))
 @dataclass(frozen=True)
 class MethodRow:
     """One method's numbers.
@@ -51,6 +55,8 @@ class MethodRow:
     step_us: float | None = None
 
 
+@_display.summarised(_display.comparison_summary)
+@_display.arrays_compared()
 @dataclass(frozen=True)
 class Comparison:
     rows: list[MethodRow]
@@ -78,6 +84,7 @@ class Comparison:
                 ok = mc.est_rmse[mc.finite]
                 return f"{np.median(ok):.2e}" if ok.size else "-"
 
+            assert r.mc.state_violation is not None and r.mc_ekf.state_violation is not None  # for mypy (post-init)
             violation = max(float(np.max(r.mc.state_violation, initial=0.0)),
                             float(np.max(r.mc_ekf.state_violation, initial=0.0)))
             lines.append((r.name, r.status, f"{r.noise_free_cost:.4f}" if math.isfinite(r.noise_free_cost) else "inf",
@@ -101,19 +108,24 @@ class Comparison:
         return "\n".join(out)
 
 
-def compare(problem: Problem, episodes: int = _MC_DEFAULTS.episodes, rng: int = 0, *, threads: int | None = None,
-            random_x0: bool = _MC_DEFAULTS.random_x0, progress: bool | None = None, with_mpc: bool = False,
-            horizon: int | None = None) -> Comparison:
+def compare(problem: Problem, episodes: int = _MC_DEFAULTS.episodes, rng: int | np.random.Generator | None = None, *,
+            threads: int | None = None, random_x0: bool = _MC_DEFAULTS.random_x0, progress: bool | None = None,
+            with_mpc: bool = False, horizon: int | None = None) -> Comparison:
     """Solve `problem` with SASC (stabilized, open loop as it ends), LQR and iLQR, and evaluate each
     policy by Monte Carlo with the SA estimator and with the EKF in the loop (same noise draws).
     `with_mpc` adds receding-horizon control with SASC and with DDP inside (`sasc.mpc`, horizon
-    `horizon`, default `sasc.mpc`'s), evaluated on the same episodes. The plant saturates at the problem's control bounds."""
-    methods = []
+    `horizon`, default `sasc.mpc`'s), evaluated on the same episodes. The plant saturates at the problem's control bounds.
+
+    rng: None: fresh entropy from the OS (SPEC 7); an int: that seed; a Generator: one draw from it.
+    Every solve and every Monte Carlo run uses that one seed (common random numbers across the
+    methods), recorded as `Comparison.seed`."""
+    seed = seed_from(rng)
+    methods: list[tuple[Any, str, float]] = []  # (a Policy or an MpcPolicy, as MethodRow.policy; status; seconds)
     t = time.perf_counter()
-    stab = solve(problem.replace(variant="stabilized"), rng=rng)
+    stab = solve(problem.replace(variant="stabilized"), rng=seed)
     methods.append((stab.policy(), stab.status, time.perf_counter() - t))
     t = time.perf_counter()
-    open_loop = solve(problem.replace(variant="open_loop"), rng=rng)
+    open_loop = solve(problem.replace(variant="open_loop"), rng=seed)
     methods.append((open_loop.policy(), open_loop.status, time.perf_counter() - t))
     t = time.perf_counter()
     gains = lqr(problem)
@@ -126,22 +138,22 @@ def compare(problem: Problem, episodes: int = _MC_DEFAULTS.episodes, rng: int = 
         from .mpc import MPC_SOLVERS, mpc
 
         for solver in MPC_SOLVERS:
-            options = {} if horizon is None else {"horizon": horizon}
+            options: dict[str, Any] = {} if horizon is None else {"horizon": horizon}
             methods.append((mpc(problem, solver=solver, **options), "-", 0.0))
     rows = []
     for policy, status, seconds in methods:
-        clean = monte_carlo(problem, policy, 1, rng, threads=1, noise=False, progress=False)
-        common = dict(threads=threads, random_x0=random_x0, progress=progress)
-        mc = monte_carlo(problem, policy, episodes, rng, estimator="sa", **common)
+        clean = monte_carlo(problem, policy, 1, seed, threads=1, noise=False, progress=False)
+        common: dict[str, Any] = dict(threads=threads, random_x0=random_x0, progress=progress)
+        mc = monte_carlo(problem, policy, episodes, seed, estimator="sa", **common)
         step_us = None
         if not isinstance(policy, Policy):  # an MpcPolicy
             step_us = 1e6 * mc.mpc_seconds / max(mc.mpc_solves, 1)
             status = "fallbacks: " + (f"{mc.mpc_fallbacks / max(mc.mpc_solves, 1):.1%}" if mc.mpc_fallbacks else "0")
         rows.append(MethodRow(name=policy.name, status=status, solve_s=seconds, noise_free_cost=clean.mean,
-                              mc=mc, mc_ekf=monte_carlo(problem, policy, episodes, rng, estimator="ekf", **common),
+                              mc=mc, mc_ekf=monte_carlo(problem, policy, episodes, seed, estimator="ekf", **common),
                               policy=policy, step_us=step_us))
     bounds = describe_bounds(problem.plant().name, *problem.bounds.values())
-    return Comparison(rows=rows, episodes=episodes, random_x0=random_x0, seed=int(rng), tau=problem.sampling_time,
+    return Comparison(rows=rows, episodes=episodes, random_x0=random_x0, seed=seed, tau=problem.sampling_time,
                       bounds=bounds)
 
 
@@ -150,10 +162,11 @@ SCENARIOS = ("paper", "force_limit", "noisy")
 
 
 def scenarios(problem: Problem | None = None) -> dict[str, tuple[Problem, bool]]:
-    """The three settings of the MPC comparison (README), each a (problem, random_x0) pair:
+    """The three settings of the MPC comparison (docs/bounds_and_mpc.md), each a (problem, random_x0) pair:
     "paper": the problem as it is; "force_limit": with |u| <= FORCE_LIMIT, where the LQR law
     saturates from x0; "noisy": ten times the process noise Q_w with x(0) drawn from N(x0_bar, M0)."""
     base = Problem.paper() if problem is None else problem
+    assert base.Q_w is not None  # for mypy: Problem.__post_init__ sets it
     return {"paper": (base, False),
             "force_limit": (base.replace(u_min=-FORCE_LIMIT, u_max=FORCE_LIMIT), False),
             "noisy": (base.replace(Q_w=10.0 * base.Q_w), True)}

@@ -7,17 +7,20 @@ import math
 import sys
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 
-from . import _core
+from . import _core, _display
 from ._rng import seed_from
 from .policy import Policy
 from .problem import Problem, _as_int, _as_real, _check_bool
 from .solvers import _noise_mode
 
 if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from ._figures import MonteCarloFigure
     from .mpc import MpcPolicy
 
 #: The estimators in the loop, as the core names them (those of `Settings.estimator`).
@@ -48,6 +51,8 @@ def _core_settings(episodes: Any, *, threads: Any, estimator: Any, random_x0: An
     return s
 
 
+@_display.summarised(_display.monte_carlo_summary, html_table=True)
+@_display.arrays_compared(untimed=("elapsed_s", "mpc_seconds"), key_hint="id() or its seed")
 @dataclass(frozen=True)
 class MonteCarloResult:
     """Per-episode outcomes and their statistics.
@@ -63,7 +68,7 @@ class MonteCarloResult:
     est_rmse : (episodes,) array
         RMS over time and components of xhat - x (+inf if non-finite).
     fell : (episodes,) bool array
-        |theta| exceeded `fall_limit` at some step.
+        ``|theta|`` exceeded `fall_limit` at some step.
     finite : (episodes,) bool array
         The episode stayed finite (and below 1e10 in every state).
     mean, std : float
@@ -94,6 +99,9 @@ class MonteCarloResult:
         steps whose re-solve failed and fell back to the clipped LQR law.
     mpc_seconds : float
         MPC only: the workers' wall time inside the re-solves, summed [s].
+    seed : int or None
+        The seed the episodes were drawn with (``monte_carlo(..., rng=seed)`` repeats the run);
+        None when not known.
 
     Every statistic is a number or +inf (the lower end of an interval may be -inf), never NaN,
     even when the costs are finite but too large to add up in double precision.
@@ -125,10 +133,35 @@ class MonteCarloResult:
     mpc_iterations: int = 0
     mpc_fallbacks: int = 0
     mpc_seconds: float = 0.0
+    seed: int | None = None
 
     def __post_init__(self) -> None:
         if self.state_violation is None:
             object.__setattr__(self, "state_violation", np.zeros(self.cost.shape[0]))
+
+    @overload
+    def plot(self, which: Literal["all"] = "all", *, problem: Problem | None = None) -> list[Figure]: ...
+
+    @overload
+    def plot(self, which: MonteCarloFigure, *, problem: Problem | None = None) -> Figure: ...
+
+    def plot(self, which: str = "all", *, problem: Problem | None = None) -> Figure | list[Figure]:
+        """Figures of the episodes (needs matplotlib).
+
+        which : {"all", "cost", "trajectories"}
+            "cost": a histogram of the finite episodes' costs with their mean; "trajectories": the
+            mean +- one standard deviation of every state and input over the finite episodes.
+            "all" (default): both, in that order.
+        problem : Problem, optional
+            The problem run: the time axis in seconds and the model's names and units (else time
+            steps k and x[i], u[i]).
+
+        Returns a matplotlib Figure, or a list of both for "all".
+        """
+        from ._figures import monte_carlo_cost, monte_carlo_trajectories, pick
+
+        return pick(which, {"cost": lambda: monte_carlo_cost(self),
+                            "trajectories": lambda: monte_carlo_trajectories(self, problem)})
 
 
 def _statistics(costs: np.ndarray) -> tuple[float, float, tuple[float, float]]:
@@ -177,7 +210,7 @@ def _as_policy(policy: Any) -> "Policy | MpcPolicy":
 
 
 def monte_carlo(problem: Problem, policy: Any, episodes: int = _DEFAULTS.episodes,
-                rng: int | np.random.Generator = 0, *, threads: int | None = None,
+                rng: int | np.random.Generator | None = None, *, threads: int | None = None,
                 estimator: str = _DEFAULTS.estimator, random_x0: bool = _DEFAULTS.random_x0,
                 noise: bool | str = _DEFAULTS.noise, fall_limit: float = _DEFAULTS.fall_limit, model: Any = None,
                 progress: bool | None = None) -> MonteCarloResult:
@@ -196,8 +229,10 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = _DEFAULTS.episode
         18, plus about 80 bytes per time step for each of 2 * threads + 1 partial sums and 40 per
         thread: a run that would not fit in the memory available is refused (ValueError) before
         anything is allocated. `sasc.monte_carlo.MAX_EPISODES`.
-    rng : int or numpy.random.Generator
-        Episode i draws from a stream seeded by (seed, i): the result does not depend on `threads`.
+    rng : int, numpy.random.Generator or None
+        None: fresh entropy from the OS (SPEC 7); an int: that seed; a Generator: one draw from
+        it. Episode i draws from a stream seeded by (seed, i): the result does not depend on
+        `threads`; `MonteCarloResult.seed` is the seed used.
     threads : int, optional
         Worker threads in the core, 1 <= threads <= MAX_THREADS (default: all cores).
     estimator : {"sa", "ekf"}
@@ -211,7 +246,7 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = _DEFAULTS.episode
         "none" run every episode noise-free (all identical).
     fall_limit : float
         An episode "fell" if an angle of the model exceeds this [rad] (default pi/2: a pendulum below
-        horizontal; the model's own test, `fallen`: |theta| for the cart-pole, either link for the
+        horizontal; the model's own test, `fallen`: ``|theta|`` for the cart-pole, either link for the
         double pendulum; never for a model without one).
     model : a model, optional
         The plant and the estimator's model, of the problem's sizes (default: `problem.plant()`;
@@ -274,5 +309,5 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = _DEFAULTS.episode
         mean_finite=mean_f, std_finite=std_f, ci95_finite=ci_f, fall_rate=float(out["fell"].mean()),
         nonfinite_rate=(episodes - n_finite) / episodes, x_mean=x_mean, x_std=np.sqrt(x_var), u_mean=u_mean,
         u_std=np.sqrt(u_var), episodes=episodes, threads=settings.threads, fall_limit=settings.fall_limit,
-        estimator=settings.estimator, elapsed_s=elapsed, state_violation=out["state_violation"],
+        estimator=settings.estimator, elapsed_s=elapsed, state_violation=out["state_violation"], seed=settings.seed,
         **{k: out[k] for k in ("mpc_solves", "mpc_iterations", "mpc_fallbacks", "mpc_seconds") if k in out})

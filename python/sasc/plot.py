@@ -20,6 +20,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
+    from .compare import Comparison, MethodRow
     from .monte_carlo import MonteCarloResult
     from .problem import Problem
     from .result import Result
@@ -170,10 +171,12 @@ def figure_output(result: "Result", problem: "Problem | None" = None) -> "Figure
         ax.grid(alpha=0.3)
     if with_residuals:
         assert truth is not None
+        def rms(a: np.ndarray) -> float:
+            return float(np.sqrt(np.mean(a**2)))
+
         for i, ax in enumerate(below[:ny]):
             ax.axhline(0.0, color="0.6", lw=0.8)
             noise, error = result.y[:, i] - truth[:, i], result.y_hat[:, i] - truth[:, i]
-            rms = lambda a: float(np.sqrt(np.mean(a**2)))  # noqa: E731
             ax.plot(t, noise, "o", ms=3.5, mfc="none", mew=0.8, color="0.45",
                     label=f"measurement noise y - h(x_true) (RMS {rms(noise):.2e})", gid="measurement_noise")
             ax.plot(t, error, "-", lw=1.0, color="tab:orange",
@@ -234,7 +237,7 @@ def figure_control(result: "Result") -> "Figure":
     """Figure 4: the applied control u(k) (the cart-pole's force), one panel per input."""
     u = result.u.reshape(len(result.u), -1)
     labels = control_labels(result.model, u.shape[1])
-    unit = lambda lab: f" [{lab[1]}]" if lab[1] else ""  # noqa: E731
+    unit: Callable[[tuple[str, str]], str] = lambda lab: f" [{lab[1]}]" if lab[1] else ""  # noqa: E731
     return _panels(result, FIGURES["fig4_control.png"],
                    [(u[:, j], "", f"u{'' if u.shape[1] == 1 else j + 1}{unit(lab)}") for j, lab in enumerate(labels)],
                    bounds=(result.u_min, result.u_max))
@@ -380,7 +383,7 @@ def figure_convergence(result: "Result", problem: "Problem | None" = None) -> "F
     return fig
 
 
-def _on_scale(comparison: Any) -> tuple[list, list]:
+def _on_scale(comparison: "Comparison") -> tuple[list["MethodRow"], list["MethodRow"]]:
     """Rows to draw and rows left out: a method that mostly fell or costs over ten times the best
     would squash the others onto one bin, so it is named in the title instead."""
     finite = [r for r in comparison.rows if r.mc.finite.any()]
@@ -389,7 +392,7 @@ def _on_scale(comparison: Any) -> tuple[list, list]:
     return shown, [r for r in comparison.rows if r not in shown]
 
 
-def _note_left_out(ax: "Axes", rows: list) -> None:
+def _note_left_out(ax: "Axes", rows: list["MethodRow"]) -> None:
     if rows:
         ax.set_title("off scale, not drawn: " + "; ".join(
             f"{r.name} (mean cost of the finite episodes {r.mc.mean_finite:.3g}, fall rate {r.mc.fall_rate:.2f})"
@@ -401,7 +404,7 @@ def _note_left_out(ax: "Axes", rows: list) -> None:
 LOG_COST_SPAN = 100.0
 
 
-def left_out_episodes(comparison: Any) -> list[str]:
+def left_out_episodes(comparison: "Comparison") -> list[str]:
     """What `figure_cost_distributions` leaves out, one sentence each: the methods drawn off scale
     (as its title says) and, for each method drawn, the episodes that blew up (non-finite: their
     cost is +inf, `MonteCarloResult.finite` is False), e.g. "12 of 10000 LQR episodes blew up (cost
@@ -418,7 +421,7 @@ def left_out_episodes(comparison: Any) -> list[str]:
     return notes
 
 
-def figure_cost_distributions(comparison: Any) -> "Figure":
+def figure_cost_distributions(comparison: "Comparison") -> "Figure":
     """Histograms of the per-episode cost of each method (SA estimator in the loop), finite episodes.
 
     The cost axis is logarithmic, with log-spaced bins and a log count axis (a tail of a few
@@ -437,6 +440,7 @@ def figure_cost_distributions(comparison: Any) -> "Figure":
     if costs:
         lo, hi = min(float(c.min()) for c in costs), max(float(c.max()) for c in costs)
         log = lo > 0 and hi > LOG_COST_SPAN * lo
+        # Any: Axes.hist's stub takes no ndarray
         bins: Any = np.geomspace(lo, hi, 60) if log else (np.linspace(lo, hi, 60) if hi > lo else 10)
         for row, c in zip(shown, costs):
             ax.hist(c, bins=bins, histtype="step", lw=1.5, log=log,
@@ -452,7 +456,7 @@ def figure_cost_distributions(comparison: Any) -> "Figure":
     return fig
 
 
-def figure_mean_trajectories(comparison, tau: float) -> "Figure":
+def figure_mean_trajectories(comparison: "Comparison", tau: float) -> "Figure":
     """Mean +- one standard deviation of theta and x_cart over the episodes, per method."""
     shown, left = _on_scale(comparison)
     fig = _figure(2, 1, "Mean trajectories over Monte Carlo episodes (band: +- 1 std)")
@@ -514,7 +518,7 @@ def figure_closed_loop(episodes: "dict[str, MonteCarloResult]", tau: float, mode
 COMPARISON_FIGURES = ("compare_costs.png", "compare_trajectories.png")
 
 
-def save_comparison_figures(comparison: Any, folder: str | os.PathLike[str], tau: float, *,
+def save_comparison_figures(comparison: "Comparison", folder: str | os.PathLike[str], tau: float, *,
                             dpi: float = DEFAULT_DPI, format: str = DEFAULT_FORMAT) -> list[str]:
     """Write the cost distributions and the mean trajectories into `folder` (`COMPARISON_FIGURES`,
     as PNG or another of `FIGURE_FORMATS`); returns the paths."""
@@ -527,7 +531,7 @@ def save_comparison_figures(comparison: Any, folder: str | os.PathLike[str], tau
             for name, fig in zip(COMPARISON_FIGURES, figures)]
 
 
-def figure_sweep(ds, x: str, y: str, *, select: dict | None = None) -> "Figure":
+def figure_sweep(ds: Any, x: str, y: str, *, select: dict[str, Any] | None = None) -> "Figure":
     """A robustness map of a `sasc.sweep` Dataset: per policy (one row each), the expected cost
     (eq. 25, log colour scale; cells where an episode blew up, +inf, in their own colour) and the
     fall rate, over the grid fields `x` and `y`. Other grid dimensions must have one value, or be
@@ -582,8 +586,8 @@ def figure_sweep(ds, x: str, y: str, *, select: dict | None = None) -> "Figure":
     return fig
 
 
-def save_sweep_figure(ds: Any, path: str | os.PathLike[str], x: str, y: str, *, select: dict | None = None,
-                      dpi: float = DEFAULT_DPI, format: str | None = None) -> str:
+def save_sweep_figure(ds: Any, path: str | os.PathLike[str], x: str, y: str, *,
+                      select: dict[str, Any] | None = None, dpi: float = DEFAULT_DPI, format: str | None = None) -> str:
     """Write `figure_sweep` to `path` (atomically; the format from its extension when `format` is
     None, see `save_figure`); returns the path."""
     return save_figure(figure_sweep(ds, x, y, select=select), path, dpi=dpi, format=format)

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _core
+from . import _core, _display
 from .problem import Problem, _check_array
 
 
@@ -24,6 +24,8 @@ def _controls(name: str, u: Any) -> np.ndarray:
     return arr
 
 
+@_display.summarised(_display.policy_summary)
+@_display.arrays_compared()
 @dataclass(frozen=True)
 class Policy:
     """u(k) = u_ff(k) + K(k) (xhat(k) - x_ref(k)), k = 0..N-1.
@@ -72,6 +74,8 @@ class Policy:
         return cls(name, u_ff, -np.broadcast_to(K, (N,) + K.shape).copy(), np.tile(ref, (N, 1)))
 
 
+@_display.summarised(_display.lqr_summary)
+@_display.arrays_compared()
 @dataclass(frozen=True)
 class Lqr:
     """LQR at the model's equilibrium for stage cost 0.5 dx'Q dx + du'R du (python-control's dlqr
@@ -119,6 +123,7 @@ class Lqr:
         """The LQR law on the estimate, u = u_eq - K (xhat - x_eq) (or with K_t(k), time_varying=True)."""
         if time_varying:
             n = len(self.K_t)
+            assert self.x_eq is not None  # for mypy: __post_init__ sets it
             return Policy("LQR (finite horizon)", self._feedforward(n), -self.K_t, np.tile(self.x_eq, (n, 1)))
         n = len(self.K_t) if N is None else N
         return Policy.feedback("LQR", self._feedforward(n), self.K, self.x_eq)

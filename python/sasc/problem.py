@@ -1,7 +1,7 @@
 """The problem definition: the paper's model, noise and cost parameters, and the solver settings.
 
 `Problem.paper()` gives Tables 1-2 of the article plus the choices the article leaves open, each
-stated in the field's comment and in the README. `Problem.literal()` gives the same tables with the
+stated in the field's comment and in docs/method.md. `Problem.literal()` gives the same tables with the
 iteration of section 3.4 as the article writes it (plain steps (31) and (46) on the force sequence)
 and the values the article leaves open stated. `PRESETS` names both (``sasc run --preset``).
 """
@@ -15,11 +15,11 @@ import os
 import string
 import sys
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
-from . import _core
+from . import _core, _display
 
 try:  # Python >= 3.11
     import tomllib
@@ -97,7 +97,7 @@ def _check_bool(name: str, value: Any) -> bool:
 #: J(u); at the initial control u = 0 (Gauss-Newton Hessian, noise-free, S = Q) lambda_max =
 #: 1.5e5, so a2 < 1.33e-5, and 1e-5 is the largest round gain below it. Near the upright optimum
 #: lambda_max is 1.7e23 (dx(N)/du(0) is 1.6e11 there, the open-loop growth 1.32^100), so no
-#: constant gain is stable along the whole way: see the README for what the iteration then does.
+#: constant gain is stable along the whole way: see docs/fidelity.md for what the iteration then does.
 LITERAL_A1 = 1e-5
 LITERAL_A2 = 1e-5
 
@@ -222,8 +222,8 @@ class Settings:
         paper's eq. (46), with whichever step rule is set (only `Problem.literal()` also takes the
         paper's plain steps). "stabilized" writes u(k) = v(k) - K xhat(k) with K the
         infinite-horizon LQR gain at the model's equilibrium (the cart-pole's upright) and takes the
-        SA steps on v; see the
-        README for why. Default $variant.
+        SA steps on v; see
+        docs/method.md for why. Default $variant.
     step_rule : {$step_rules}
         Control update (eq. 46). "gradient" is the plain step v <- v - a2 dJ/dv (with variant
         "open_loop" that is eq. 46 itself, u <- u - a2 dH/du). "newton" divides each component by
@@ -254,7 +254,7 @@ class Settings:
     a1, a2 : float
         Gain scale of the estimator (eq. 31) and of the control update (eq. 46), > 0 (defaults $a1
         and $a2). The defaults suit the Newton rules; with "gradient" or "adam" pass gains of your
-        own (see the README's table).
+        own (see the step-rule table of docs/method.md).
     spall_A, spall_alpha : float
         Stability constant A >= 0 and decay exponent alpha > 0 of the Spall sequence, for both
         gains (defaults $spall_A and $spall_alpha).
@@ -263,12 +263,12 @@ class Settings:
         $anderson_depth; 0 takes the step rule's own steps unmixed, which are eq. 46's plain steps
         only with step_rule "gradient"). The next v is the least-squares combination of the last
         depth + 1 iterates and their steps (Walker & Ni, 2011); it has the plain iteration's fixed
-        points and reaches them in fewer passes (README, "Step rules"). Applied where the iteration
+        points and reaches them in fewer passes (docs/method.md, "Step rules, measured"). Applied where the iteration
         is a fixed map: noise "none" or "common" with step_rule "newton" or "gradient"; fresh noise
         and Adam take plain steps. It restarts from a plain step whenever the step grows twofold.
     eps : float
-        Tolerance, > 0 (default $eps): stop when max_k |change of xhat(k)|, max_k |change of the
-        applied u(k)| and max_k |step on v(k)| are all below eps (under acceleration both the plain
+        Tolerance, > 0 (default $eps): stop when ``max_k |change of xhat(k)|``, ``max_k |change of the
+        applied u(k)|`` and ``max_k |step on v(k)|`` are all below eps (under acceleration both the plain
         step and the step taken count).
     max_iter : int
         Iteration cap, 1 <= max_iter <= $max_iterations (default $max_iter).
@@ -300,6 +300,10 @@ class Settings:
     penalty_growth: float = _DEFAULTS.constraints.penalty_growth
     penalty_max: float = _DEFAULTS.constraints.penalty_max
     max_outer: int = _DEFAULTS.constraints.max_outer
+
+    def __repr__(self) -> str:
+        """The fields that differ from the defaults, as the call that makes these settings."""
+        return _display.settings_text(self)
 
     def __post_init__(self) -> None:
         # The types here (the core cannot tell a bool from an int, nor say which Python type it got);
@@ -427,6 +431,7 @@ def _model_key(model: Any) -> Any:
     return id(model)
 
 
+@_display.summarised(_display.problem_summary, html_table=True)
 @dataclass(frozen=True, eq=False)
 class Problem:
     """The stochastic optimal control problem (P) of the paper, eqs. (21)-(25) and (41)-(42), for a model.
@@ -510,7 +515,8 @@ class Problem:
     x_max: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen dataclass)
+        # frozen dataclass:
+        set_: Callable[[str, Any], None] = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
         if self.model is not None:
             _check_model(self.model)
             if isinstance(self.model, _core.CartPole):
@@ -686,17 +692,17 @@ class Problem:
         return dataclasses.replace(self, **changes)
 
     def __eq__(self, other: object) -> bool:
+        """Every field equal (arrays as `sasc._display.values_equal` compares them: shape, dtype kind
+        and entries); a built-in model by its type and parameters, a run-time model by identity."""
         if not isinstance(other, Problem):
             return NotImplemented
-        def same(a: Any, b: Any) -> bool:
-            if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-                return a is not None and b is not None and np.array_equal(a, b)
-            return a == b
-
         return all(_model_key(getattr(self, f.name)) == _model_key(getattr(other, f.name)) if f.name == "model"
-                   else same(getattr(self, f.name), getattr(other, f.name)) for f in dataclasses.fields(self))
+                   else _display.values_equal(getattr(self, f.name), getattr(other, f.name))
+                   for f in dataclasses.fields(self))
 
-    __hash__ = None  # type: ignore[assignment]
+    def __hash__(self) -> int:
+        """Not hashable (it holds numpy arrays): a TypeError."""
+        return _display.not_hashable(self)
 
     # --- TOML ---------------------------------------------------------------------------------
 

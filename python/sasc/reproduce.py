@@ -79,7 +79,7 @@ class Hypothesis:
 _Q = np.diag([10.0, 1.0, 100.0, 1.0])  # Table 2's Q, for S = Q
 
 #: The hypotheses, one line each. The first is the default: the article as written plus our
-#: documented choices (README, "Choices").
+#: documented choices (docs/method.md).
 HYPOTHESES: tuple[Hypothesis, ...] = (
     Hypothesis("default", "our defaults: G = I, S = P (DARE), L = 0.5 x'Qx + u'Ru, J on x_bar, common noise, "
                "x(0) = x0_bar, Euler, stabilized"),
@@ -151,6 +151,7 @@ def cost_on(problem: Problem, result: Result, where: str) -> float:
         return float(result.cost_mean)
     x = {"x_bar": result.x_bar, "x_hat": result.x_hat, "x_true": result.x_true}[where]
     S = problem.terminal_weight()
+    assert problem.Q is not None  # for mypy: Problem.__post_init__ sets it
     stage = 0.5 * np.einsum("ki,ij,kj->", x[:-1], problem.Q, x[:-1]) + problem.R * float(np.sum(result.u**2))
     return float(stage + 0.5 * x[-1] @ S @ x[-1])
 
@@ -254,7 +255,7 @@ def study(seeds: int = 100, hypotheses: tuple[Hypothesis, ...] = HYPOTHESES,
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise ValueError(f"seeds must be an integer >= 1, got {seeds!r}")
     base = Problem.paper() if base is None else base
-    cache: dict[str, tuple[Problem, list[Result | None]]] = {}
+    cache: dict[str, tuple[Problem, list[Result]]] = {}
     rows = []
     for h in hypotheses:
         if h.cost_on not in COST_READINGS:
@@ -289,6 +290,11 @@ CSV_COLUMNS = ("name", "seeds", "runs_in_stats", "cost_mean", "cost_std", "cost_
                "mse_min", "mse_max", "mse_true_mean", "iterations_mean", "iterations_min", "iterations_max",
                "share_converged", "share_diverged", "paper_cost_in_range", "paper_cost_quantile",
                "paper_mse_in_range", "figure_seed", "figures_agree", "figures_total", "figures_off", "description")
+
+
+def _md(text: str) -> str:
+    """Text for a Markdown table cell: a "|" in it (|x3|) would end the cell."""
+    return text.replace("|", "\\|")
 
 
 def _cell(v: Any) -> str:
@@ -373,15 +379,16 @@ def report(rows: list[Row], seeds: int, command: str) -> str:
     for name, desc, ref in PAPER_FIGURES:
         cells = []
         for r in shown:
+            assert r.figures is not None  # for mypy: shown holds the rows with figures
             v = r.figures[name]
             mark = "" if abs(v - ref) <= AGREE_RTOL * abs(ref) else " ✗"
             cells.append(f"{v:.3g}{mark}")
-        lines.append(f"| {desc} | {ref:g} | " + " | ".join(cells) + " |")
+        lines.append(f"| {_md(desc)} | {ref:g} | " + " | ".join(cells) + " |")
     for name, desc, bound in PAPER_STEPS:
-        cells = [f"{r.figures[name]}{'' if r.figures[name] <= bound else ' ✗'}" for r in shown]
-        lines.append(f"| {desc} | <= {bound} | " + " | ".join(cells) + " |")
+        cells = [f"{r.figures[name]}{'' if r.figures[name] <= bound else ' ✗'}" for r in shown]  # type: ignore[index]
+        lines.append(f"| {_md(desc)} | <= {bound} | " + " | ".join(cells) + " |")
     lines.append("| agreeing / total | | " + " | ".join(
-        f"{figure_agreement(r.figures)[0]}/{figure_agreement(r.figures)[1]}" for r in shown) + " |")
+        f"{figure_agreement(r.figures)[0]}/{figure_agreement(r.figures)[1]}" for r in shown) + " |")  # type: ignore[arg-type]
     missing = [r.hypothesis.name for r in rows if r.figures is None]
     if missing:
         lines += ["", f"No figure values for {', '.join(missing)}: every seed diverged."]
@@ -401,8 +408,8 @@ def report(rows: list[Row], seeds: int, command: str) -> str:
         "Not consistent: " + (", ".join(s["name"] for s in stats if not s["paper_cost_in_range"]) or "none") + ".",
         "Consistent with Table 3's MSE (2.8634e-6 inside [min, max]): "
         + (", ".join(s["name"] for s in stats if s["paper_mse_in_range"]) or "none") + ".",
-        "Figures 2-5, values agreeing out of " + (str(figure_agreement(shown[0].figures)[1]) if shown else "-")
-        + ": " + ", ".join(f"{r.hypothesis.name} {figure_agreement(r.figures)[0]}" for r in shown) + ".",
+        "Figures 2-5, values agreeing out of " + (str(figure_agreement(shown[0].figures)[1]) if shown else "-")  # type: ignore[arg-type]
+        + ": " + ", ".join(f"{r.hypothesis.name} {figure_agreement(r.figures)[0]}" for r in shown) + ".",  # type: ignore[arg-type]
         "",
         "Data: `results.csv` and `results.json` (one row per hypothesis, the columns above and more), "
         "`runs.csv` (one row per hypothesis and seed: status, cost, MSE, iterations). `timing.txt` holds the "

@@ -8,21 +8,28 @@ import json
 import math
 import os
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 
+from . import _display
 from .labels import LABELS
 from ._io import atomic_write
 from .problem import ESTIMATORS, INITIAL_ESTIMATES, NOISE_MODES, STEP_RULES, VARIANTS, any_finite_bound
 
 if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from ._figures import ResultFigure
     from .policy import Policy
+    from .problem import Problem
 
 #: The paper's Table 3, for comparison only (never used by the solver).
 PAPER_TABLE3 = {"cost": 700.6111, "mse": 2.8634e-6, "iterations": 45, "elapsed_s": 1.439}
 
 
+@_display.summarised(_display.history_summary)
+@_display.arrays_compared()
 @dataclass(frozen=True)
 class History:
     """Per-iteration numbers of a SASC run: one entry per completed iteration.
@@ -33,10 +40,10 @@ class History:
     Attributes
     ----------
     cost : J of eq. (33) after each iteration's forward pass.
-    grad_norm : max_k |dJ/dv(k)| (open loop: max_k |dH/du(k)|).
-    dx : max_k |xhat(k)^(i+1) - xhat(k)^(i)|.
-    du : max_k |u(k)^(i) - u(k)^(i-1)| of the applied control (inf at the first iteration).
-    dv : max_k |step on v(k)| (open loop: on u(k)).
+    grad_norm : ``max_k |dJ/dv(k)|`` (open loop: ``max_k |dH/du(k)|``).
+    dx : ``max_k |xhat(k)^(i+1) - xhat(k)^(i)|``.
+    du : ``max_k |u(k)^(i) - u(k)^(i-1)|`` of the applied control (inf at the first iteration).
+    dv : ``max_k |step on v(k)|`` (open loop: on u(k)).
     a1, a2 : gains used.
     mse : mean squared error of y_hat against the measured y.
     mixing : Anderson acceleration: how many earlier iterates were mixed into the step taken (0: the
@@ -54,11 +61,18 @@ class History:
     mixing: np.ndarray
 
 
+@_display.summarised(_display.result_summary, html_table=True)
+@_display.arrays_compared(untimed=("elapsed_s",), key_hint="id() or result.seed")
 @dataclass(frozen=True)
 class Result:
     """A SASC solve of the paper's problem (P).
 
     Trajectories are time-major: row k is time step k, time k * tau seconds.
+
+    Printed, a Result is a summary of a few lines (a notebook shows it as a table); `plot` draws
+    Figures 2-5. ``==`` compares every field but the wall time `elapsed_s` (arrays entry by entry,
+    `sasc._display`), so two solves with the same seed are equal, and so is a saved Result loaded
+    back; a Result is not hashable (it holds numpy arrays): key on ``id()`` or `seed`.
 
     Attributes
     ----------
@@ -128,6 +142,8 @@ class Result:
         What happened, in words (for "diverged": the iteration and the quantity).
     variant, step_rule, noise : str
     seed : int
+        The seed the noise was drawn with, also when `solve` drew it from fresh entropy
+        (rng=None): ``solve(problem, rng=result.seed)`` repeats the run bit for bit.
     tau : float
     estimator, initial_estimate : str
         The settings of that name the run used ("sa" or "ekf"; "prior" or "measured").
@@ -198,7 +214,7 @@ class Result:
         return any_finite_bound(self.u_min, self.u_max, self.x_min, self.x_max)
 
     def bounds_text(self) -> str:
-        """The finite bounds in words, e.g. "|u| <= 5, x_cart in [-1.2, inf]"."""
+        """The finite bounds in words, e.g. ``"|u| <= 5, x_cart in [-1.2, inf]"``."""
         return describe_bounds(self.model, self.u_min, self.u_max, self.x_min, self.x_max)
 
     @property
@@ -251,6 +267,35 @@ class Result:
             lines.append(f"expected cost (eq. 25), SA estimate over the last half: {self.cost_mean:.4f} "
                          f"+- {self.cost_std:.4f} (std)")
         return "\n".join(lines)
+
+    @overload
+    def plot(self, which: Literal["all"] = "all", *, problem: Problem | None = None) -> list[Figure]: ...
+
+    @overload
+    def plot(self, which: ResultFigure, *, problem: Problem | None = None) -> Figure: ...
+
+    def plot(self, which: str = "all", *, problem: Problem | None = None) -> Figure | list[Figure]:
+        """The paper's Figures 2-5 of this run, drawn by `sasc.plot` (needs matplotlib).
+
+        Parameters
+        ----------
+        which : {"all", "output", "states", "control", "stationary"}
+            "output": Figure 2, y_hat against the measured y, one panel per output; "states":
+            Figure 3, x_hat against x_true, one panel per state; "control": Figure 4, the applied u,
+            one panel per input; "stationary": Figure 5, the stationary condition (dH/du, or dJ/dv
+            for the stabilized variant). "all" (default): the four, in that order.
+        problem : Problem, optional
+            The problem this run solved: adds the paper's dH/du of eq. (45) to Figure 5 for the
+            stabilized variant (`sasc.plot.figure_stationary`).
+
+        Returns
+        -------
+        matplotlib.figure.Figure, or a list of the four for "all"
+            Figures made without pyplot (save them with ``fig.savefig``; a notebook shows them).
+        """
+        from ._figures import result_figures
+
+        return result_figures(self, which, problem)
 
     def summary(self) -> dict[str, Any]:
         """The scalar fields, JSON-ready."""
@@ -356,7 +401,8 @@ def _read_npz(raw: bytes, path: str) -> tuple[dict[str, np.ndarray], Any]:
     return arrays, fields
 
 
-def _check_keys(path: str, what: str, found: set[str], expected: set[str], optional: set[str] = frozenset()) -> None:
+def _check_keys(path: str, what: str, found: set[str], expected: set[str],
+                optional: set[str] | frozenset[str] = frozenset()) -> None:
     missing, unexpected = expected - found - optional, found - expected
     if missing:
         raise ValueError(f"{path}: not a complete result file, {what} missing: {', '.join(sorted(missing))}")
@@ -513,7 +559,8 @@ def _result_from_npz(raw: bytes, path: str) -> Result:
         if np.any(np.isnan(a)):
             raise ValueError(f"{path}: {name} must not contain NaN (+-inf is no bound)")
         fields[name] = a
-    return Result(history=history, **{k: arrays[k] for k in _ARRAY_SHAPES}, **fields)
+    array_fields: dict[str, Any] = {k: arrays[k] for k in _ARRAY_SHAPES}  # Any: mypy matches ** against every field
+    return Result(history=history, **array_fields, **fields)
 
 
 def _check_est_rmse(path: str, arrays: dict[str, np.ndarray], fields: dict[str, Any], *, no_iterate: bool) -> np.ndarray:

@@ -3,16 +3,21 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 
-from . import _core
+from . import _core, _display
 from ._rng import seed_from
 from .policy import Policy
 from .problem import _DEFAULTS as _SASC_DEFAULTS
 from .problem import NOISE_MODES, Problem, _as_int, _as_real, _check_bool
 from .result import History, Result
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from ._figures import IlqrFigure
 
 #: The core's defaults of iLQR's settings, which `ilqr` takes for its own.
 _ILQR_DEFAULTS = _core.IlqrSettings()
@@ -38,7 +43,8 @@ def _check_problem(problem: Any) -> Problem:
     return problem
 
 
-def _sasc_solver(problem: Problem, *, noise: str, random_x0: bool, seed: int) -> _core.SascSolver:
+def _sasc_solver(problem: Problem, *, noise: str, random_x0: bool,
+                 seed: int) -> _core.SascSolverCartPole | _core.SascSolverDoublePendulumCart | _core.SascSolverDynamicModel:
     settings = problem.settings.to_core()
     settings.noise = noise
     settings.random_x0 = random_x0
@@ -48,7 +54,7 @@ def _sasc_solver(problem: Problem, *, noise: str, random_x0: bool, seed: int) ->
                             settings=settings, **problem.bounds)
 
 
-def solve(problem: Problem, rng: int | np.random.Generator = 0, *, noise: bool | str = _SASC_DEFAULTS.noise,
+def solve(problem: Problem, rng: int | np.random.Generator | None = None, *, noise: bool | str = _SASC_DEFAULTS.noise,
           random_x0: bool = _SASC_DEFAULTS.random_x0, v_init: np.ndarray | None = None, **settings: Any) -> Result:
     """Run the SASC algorithm (paper section 3.4) on `problem`.
 
@@ -56,8 +62,11 @@ def solve(problem: Problem, rng: int | np.random.Generator = 0, *, noise: bool |
     ----------
     problem : Problem
         Model, noise, cost and solver settings; `Problem.paper()` is the article's example.
-    rng : int or numpy.random.Generator
-        Seed of the "real" system's noise; the same seed gives the same result bit for bit.
+    rng : int, numpy.random.Generator or None
+        Seed of the "real" system's noise. None: fresh entropy from the OS (SPEC 7); an int: that
+        seed; a Generator: one draw from it. The same seed gives the same result bit for bit, and
+        `result.seed` is the seed used: ``solve(problem, rng=result.seed)`` repeats a run made
+        with fresh entropy.
     noise : bool or {"common", "fresh", "none"}
         True / "common" (default): one realisation of w, eta reused in every iteration (common
         random numbers, so the iteration has a fixed point). "fresh": a new realisation each
@@ -121,6 +130,8 @@ def cost_and_gradient(problem: Problem, v: np.ndarray) -> tuple[float, np.ndarra
     return solver.cost_and_gradient(v)
 
 
+@_display.summarised(_display.estimate_summary)
+@_display.arrays_compared()
 @dataclass(frozen=True)
 class Estimate:
     """SA state estimation alone (eqs. 29-32) on given outputs and controls.
@@ -136,7 +147,7 @@ class Estimate:
     mse : float
         Mean squared error of y_hat against the given y.
     dx : (iterations,) array
-        max_k |change of xhat(k)| per completed iteration ((iterations - 1,) when diverged; empty
+        ``max_k |change of xhat(k)|`` per completed iteration ((iterations - 1,) when diverged; empty
         for `ekf`, one filter pass that is not an iteration of eq. 31).
     iterations : int
         The number of iterations started; a message naming "iteration i" (1-based) names the one
@@ -176,6 +187,7 @@ def estimate(problem: Problem, y: np.ndarray, u: np.ndarray) -> Estimate:
 
 def _process_noise(problem: Problem) -> np.ndarray:
     """G Q_w G', symmetrised; ValueError naming G and Q_w when it is not finite in double precision."""
+    assert problem.G is not None and problem.Q_w is not None  # for mypy: Problem.__post_init__ sets them
     with np.errstate(over="ignore", invalid="ignore"):
         Q_proc = problem.G @ problem.Q_w @ problem.G.T
         Q_proc = 0.5 * Q_proc + 0.5 * Q_proc.T  # not 0.5 (Q + Q'), which overflows near DBL_MAX
@@ -211,6 +223,8 @@ def ekf(problem: Problem, y: np.ndarray, u: np.ndarray, *, model: Any = None) ->
                     dx=np.zeros(0), iterations=1, status="converged", message="one filter pass")
 
 
+@_display.summarised(_display.ilqr_summary, html_table=True)
+@_display.arrays_compared(untimed=("elapsed_s",))
 @dataclass(frozen=True)
 class IlqrResult:
     """iLQR on the noise-free problem.
@@ -254,6 +268,28 @@ class IlqrResult:
     message: str
     control_violation: float = 0.0
     state_violation: float = 0.0
+
+    @overload
+    def plot(self, which: Literal["all"] = "all", *, problem: Problem | None = None) -> list[Figure]: ...
+
+    @overload
+    def plot(self, which: IlqrFigure, *, problem: Problem | None = None) -> Figure: ...
+
+    def plot(self, which: str = "all", *, problem: Problem | None = None) -> Figure | list[Figure]:
+        """Figures of this run (needs matplotlib).
+
+        which : {"all", "trajectories", "cost"}
+            "trajectories": one panel per state of x and per input of u; "cost": `cost_history`
+            over the iterations (0: the initial rollout). "all" (default): both, in that order.
+        problem : Problem, optional
+            The problem solved: the time axis in seconds and the model's names and units (else
+            time steps k and x[i], u[i]).
+
+        Returns a matplotlib Figure, or a list of both for "all".
+        """
+        from ._figures import ilqr_cost, ilqr_trajectories, pick
+
+        return pick(which, {"trajectories": lambda: ilqr_trajectories(self, problem), "cost": lambda: ilqr_cost(self)})
 
     @property
     def converged(self) -> bool:

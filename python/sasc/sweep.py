@@ -94,6 +94,7 @@ def _check_value(key: str, value: Any) -> Any:
 
 def _points(grid: Any) -> tuple[list[str], list[dict[str, Any]], dict[str, list[Any]] | None]:
     """(field names, points in cell order, the axes of a Cartesian grid or None for explicit points)."""
+    names: list[str] | None  # for mypy: None in the points branch until its first point
     if isinstance(grid, dict):
         if not grid:
             raise ValueError("grid must name at least one field")
@@ -256,8 +257,11 @@ def _open_store(store: str, spec: dict[str, Any], fingerprint: str) -> None:
             raise ValueError(f"store: {head} is not a sweep's description ({exc})") from None
         if not isinstance(old, dict) or old.get("fingerprint") != fingerprint:
             differs = [k for k in spec if not isinstance(old, dict) or old.get("spec", {}).get(k) != spec[k]]
+            resume = ""
+            if differs == ["rng"] and isinstance(old, dict):  # e.g. rng=None (fresh entropy) on the rerun
+                resume = f"; to resume it pass rng={old.get('spec', {}).get('rng')}, its root seed"
             raise ValueError(f"store: {store} holds another sweep (it differs in: {', '.join(differs) or 'format'}); "
-                             "use another folder or remove it")
+                             f"use another folder or remove it{resume}")
     else:
         atomic_write_text(head, json.dumps({"fingerprint": fingerprint, "spec": spec}, indent=1) + "\n")
 
@@ -296,7 +300,7 @@ def _bar(total: int, initial: int, enabled: bool | None) -> Any:
 
 
 def sweep(problem: Problem, grid: Any, policies: Any = POLICIES, *, episodes: int = 1000,
-          rng: int | np.random.Generator = 0, client: Any = None, scheduler: str | None = None,
+          rng: int | np.random.Generator | None = None, client: Any = None, scheduler: str | None = None,
           store: str | os.PathLike[str] | None = None, threads: int | None = None,
           estimator: str = _MC_DEFAULTS.estimator, random_x0: bool = _MC_DEFAULTS.random_x0,
           fall_limit: float = _MC_DEFAULTS.fall_limit, progress: bool | None = None) -> Any:
@@ -318,9 +322,11 @@ def sweep(problem: Problem, grid: Any, policies: Any = POLICIES, *, episodes: in
         `status`). Callables must be picklable to run on a cluster.
     episodes : int
         Monte Carlo episodes per cell.
-    rng : int or numpy.random.Generator
-        Root seed; every policy of cell i uses `cell_seed(rng, i)` for the solve and the episodes.
-        A Generator is advanced by one draw (a new root each call): pass an int to resume a store.
+    rng : int, numpy.random.Generator or None
+        Root seed. None: fresh entropy from the OS (SPEC 7); an int: that seed; a Generator: one
+        draw from it. Every policy of cell i uses `cell_seed(seed, i)` for the solve and the
+        episodes, and the Dataset's ``rng`` attribute is the root seed used. None and a Generator
+        give a new root each call: pass an int (or that attribute) to resume a store.
     client : dask.distributed.Client, optional
         Run each cell as a Dask task on this client's cluster. ``scheduler=`` an address instead
         opens (and closes) a client for the sweep. Default: here, cells one after another.
@@ -413,8 +419,8 @@ def sweep(problem: Problem, grid: Any, policies: Any = POLICIES, *, episodes: in
     return _dataset(xr, problem, names, points, axes, [n for n, _ in pols], results, episodes, seed, options)
 
 
-def _run_dask(client: Any, scheduler: str | None, problem: Problem, points: list[dict[str, Any]], todo: list,
-              episodes: int, seed: int, options: dict[str, Any], fingerprint: str,
+def _run_dask(client: Any, scheduler: str | None, problem: Problem, points: list[dict[str, Any]],
+              todo: list[tuple[int, str, Any]], episodes: int, seed: int, options: dict[str, Any], fingerprint: str,
               finished: Callable[[int, str, dict[str, Any]], None], bar: Any) -> None:
     try:
         from distributed import Client, as_completed
@@ -455,8 +461,8 @@ def _run_dask(client: Any, scheduler: str | None, problem: Problem, points: list
 
 
 def _dataset(xr: Any, problem: Problem, names: list[str], points: list[dict[str, Any]],
-             axes: dict[str, list[Any]] | None, policy_names: list[str], results: dict, episodes: int, seed: int,
-             options: dict[str, Any]) -> Any:
+             axes: dict[str, list[Any]] | None, policy_names: list[str],
+             results: dict[tuple[int, str], dict[str, Any]], episodes: int, seed: int, options: dict[str, Any]) -> Any:
     from .problem import _dump_toml
 
     if axes is not None:
@@ -558,8 +564,7 @@ def read_config(path: str | os.PathLike[str]) -> dict[str, Any]:
     out["grid"] = data["grid"]
     if "policies" in data:
         out["policies"] = data["policies"]
-    if "seed" in data:
-        out["rng"] = data["seed"]
+    out["rng"] = data.get("seed", 0)  # a file without a seed means seed 0, as `sasc run --seed` does
     for key in ("episodes", "estimator", "random_x0", "fall_limit"):
         if key in data:
             out[key] = data[key]
