@@ -277,7 +277,7 @@ int main(int argc, char** argv) {
       State B;
       upright_jacobians(model, A, B);
       const RowX K = solve_dare<CartPole>(A, B, p.Q, 2 * p.R).K;
-      AffinePolicy<CartPole> pol{Eigen::VectorXd::Zero(p.N), Trajectory<RowX>(p.N, -K), Trajectory<State>(p.N, State::Zero())};
+      AffinePolicy<CartPole> pol{Eigen::VectorXd::Zero(p.N), Trajectory<RowX>(p.N, K), Trajectory<State>(p.N, State::Zero())};
       MonteCarloSettings s;
       s.episodes = 20000;
       s.threads = threads;

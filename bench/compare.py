@@ -64,18 +64,21 @@ def numpy_dynamics(p: sasc.Problem):
 
 
 def numpy_ilqr(p: sasc.Problem, u0: np.ndarray, iters: int = 100, tol: float = 1e-10) -> tuple[float, np.ndarray]:
-    """A plain numpy iLQR (Levenberg regularisation, backtracking line search)."""
+    """A plain numpy iLQR (Levenberg regularisation, backtracking line search).
+
+    Its feedback `kfb` is local and in the textbook DDP sign, du = kff + kfb dx (sasc's exposed gains
+    are the negative: u = u_ff - K (x - x_ref))."""
     f = numpy_dynamics(p)
     Q, R, S, N = p.Q, p.R, p.terminal_weight(), p.N
 
-    def rollout(u, x_ref=None, kff=None, K=None, alpha=1.0):
+    def rollout(u, x_ref=None, kff=None, kfb=None, alpha=1.0):
         x = np.zeros((N + 1, 4))
         x[0] = p.x0
         un = u.copy()
         J = 0.0
         for k in range(N):
-            if K is not None:
-                un[k] = u[k] + alpha * kff[k] + K[k] @ (x[k] - x_ref[k])
+            if kfb is not None:
+                un[k] = u[k] + alpha * kff[k] + kfb[k] @ (x[k] - x_ref[k])
             J += 0.5 * x[k] @ Q @ x[k] + R * un[k] ** 2
             x[k + 1] = f(x[k], un[k])[0]
         return J + 0.5 * x[N] @ S @ x[N], x, un
@@ -86,19 +89,19 @@ def numpy_ilqr(p: sasc.Problem, u0: np.ndarray, iters: int = 100, tol: float = 1
     for _ in range(iters):
         A, B = zip(*[f(x[k], u[k])[1:] for k in range(N)])
         Vx, Vxx = S @ x[N], S.copy()
-        kff, K = np.zeros(N), np.zeros((N, 4))
+        kff, kfb = np.zeros(N), np.zeros((N, 4))
         for k in reversed(range(N)):
             Qx = Q @ x[k] + A[k].T @ Vx
             Qu = 2 * R * u[k] + B[k] @ Vx
             Quu = 2 * R + B[k] @ Vxx @ B[k]
             Qux = B[k] @ Vxx @ A[k]
             Qxx = Q + A[k].T @ Vxx @ A[k]
-            kff[k], K[k] = -Qu / (Quu + mu), -Qux / (Quu + mu)
-            Vx = Qx + K[k] * (Quu * kff[k] + Qu) + Qux * kff[k]
-            Vxx = Qxx + np.outer(K[k], Quu * K[k] + Qux) + np.outer(Qux, K[k])
+            kff[k], kfb[k] = -Qu / (Quu + mu), -Qux / (Quu + mu)
+            Vx = Qx + kfb[k] * (Quu * kff[k] + Qu) + Qux * kff[k]
+            Vxx = Qxx + np.outer(kfb[k], Quu * kfb[k] + Qux) + np.outer(Qux, kfb[k])
             Vxx = 0.5 * (Vxx + Vxx.T)
         for alpha in 0.5 ** np.arange(12):
-            Jn, xn, un = rollout(u, x, kff, K, alpha)
+            Jn, xn, un = rollout(u, x, kff, kfb, alpha)
             if Jn <= J:
                 break
         else:

@@ -142,7 +142,9 @@ void bind_plant(py::module_& m, const std::string& suffix) {
                                // One input: the row K as an (nx,) vector (u = v - K . (xhat - x_eq)).
                                if (nu_of(s) == 1) return to_array(Eigen::VectorXd(s.K().row(0).transpose()));
                                return matrix_to_array(s.K());
-                             })
+                             },
+                             "Feedback gain of the stabilized variant (zeros for open loop), applied as "
+                             "u = v - K (x_hat - x_eq): (nx,) for one input, else (nu, nx).")
       .def_property_readonly("P", [](const Solver& s) { return matrix_to_array(s.lqr().P); })
       .def_property_readonly("mse_measured", &Solver::mse_measured)
       .def_property_readonly("mse_true", &Solver::mse_true)
@@ -197,9 +199,10 @@ void bind_plant(py::module_& m, const std::string& suffix) {
           py::arg("u_init") = py::none())
       .def_property_readonly("x", [](const Ilqr& s) { return trajectory_to_array(s.x(), s.problem().model.nx()); })
       .def_property_readonly("u", [](const Ilqr& s) { return controls_to_array(s.u(), s.problem().model.nu()); })
-      .def_property_readonly("K", [](const Ilqr& s) {
-        return gains_to_array(s.K(), s.problem().model.nu(), s.problem().model.nx());
-      })
+      .def_property_readonly(
+          "K", [](const Ilqr& s) { return gains_to_array(s.K(), s.problem().model.nu(), s.problem().model.nx()); },
+          "Time-varying feedback gains, applied as u = u(k) - K(k) (x - x(k)) about the returned x, u: (N, nx) for "
+          "one input, else (N, nu, nx).")
       .def_property_readonly("cost", &Ilqr::cost)
       .def_property_readonly("cost_history", &Ilqr::cost_history)
       .def_property_readonly("iterations", &Ilqr::iterations)
@@ -429,8 +432,9 @@ void bind_plant(py::module_& m, const std::string& suffix) {
       py::arg_v("settings", MonteCarloSettings{}, "MonteCarloSettings()"), py::arg("progress") = py::none(),
       py::arg("u_min") = py::none(), py::arg("u_max") = py::none(), py::arg("x_min") = py::none(),
       py::arg("x_max") = py::none(),
-      "Run the episodes in the core with the GIL released; `progress(done)` is called about every 50 ms "
-      "(main thread only) and Ctrl-C raises KeyboardInterrupt within about 0.1 s.");
+      "Run the episodes of the affine policy u(k) = u_ff(k) - K(k) (xhat(k) - x_ref(k)) in the core with the GIL "
+      "released: u_ff (N,) or (N, nu), K (N, nx) or (N, nu, nx), x_ref (N, nx). `progress(done)` is called about "
+      "every 50 ms (main thread only) and Ctrl-C raises KeyboardInterrupt within about 0.1 s.");
 
   m.def(
       "monte_carlo_mpc",

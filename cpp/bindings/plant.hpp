@@ -68,7 +68,8 @@ Trajectory<Vec> read_trajectory(const py::object& obj, const std::string& name, 
   return out;
 }
 
-/// Gains K(k) (nu, nx): (N, nx) when nu == 1, (N, nu, nx) otherwise.
+/// Gains K(k) (nu, nx): (N, nx) when nu == 1, (N, nu, nx) otherwise. Copied as they are, no sign
+/// change: every gain in sasc is applied as u = u_ff - K (x - x_ref).
 template <class MatUX>
 py::array_t<double> gains_to_array(const Trajectory<MatUX>& K, int nu, int nx) {
   const auto N = static_cast<py::ssize_t>(K.size());

@@ -1,4 +1,8 @@
-"""Policies on the state estimate, u(k) = u_ff(k) + K(k) (xhat(k) - x_ref(k)), and the LQR baseline."""
+"""Policies on the state estimate, u(k) = u_ff(k) - K(k) (xhat(k) - x_ref(k)), and the LQR baseline.
+
+Every gain in sasc follows that one sign convention (python-control's dlqr, crocoddyl): `Policy.K`,
+`Lqr.K`, `Lqr.K_t`, `Result.K`, `IlqrResult.K` and the ``K`` of ``sasc._core``.
+"""
 
 from __future__ import annotations
 
@@ -26,7 +30,7 @@ def _controls(name: str, u: Any) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Policy:
-    """u(k) = u_ff(k) + K(k) (xhat(k) - x_ref(k)), k = 0..N-1.
+    """u(k) = u_ff(k) - K(k) (xhat(k) - x_ref(k)), k = 0..N-1.
 
     Attributes
     ----------
@@ -34,7 +38,7 @@ class Policy:
     u_ff : (N,) array, or (N, nu) for a model with several inputs
         Feedforward control (the cart-pole's force [N]).
     K : (N, nx) array, or (N, nu, nx)
-        Feedback gains on the estimate (note the sign: u = u_ff + K (xhat - x_ref)).
+        Feedback gains on the estimate, applied as u(k) = u_ff(k) - K(k) (xhat(k) - x_ref(k)).
     x_ref : (N, nx) array
         Reference states.
     """
@@ -62,14 +66,15 @@ class Policy:
     @classmethod
     def feedback(cls, name: str, u_ff: np.ndarray, K: np.ndarray, x_ref: np.ndarray | None = None) -> "Policy":
         """u(k) = u_ff(k) - K (xhat(k) - x_ref) for a constant gain K ((nx,) for one input, else
-        (nu, nx)) and a constant reference x_ref (nx,) (default: zeros)."""
+        (nu, nx)), applied with the same sign as `Policy.K`, and a constant reference x_ref (nx,)
+        (default: zeros)."""
         u_ff = _controls("u_ff", u_ff)
         K = np.asarray(K)
         K = _check_array("K", K, ("nx",) if u_ff.ndim == 1 else (u_ff.shape[1], "nx"))
         nx = K.shape[-1]
         ref = np.zeros(nx) if x_ref is None else _check_array("x_ref", x_ref, (nx,))
         N = len(u_ff)
-        return cls(name, u_ff, -np.broadcast_to(K, (N,) + K.shape).copy(), np.tile(ref, (N, 1)))
+        return cls(name, u_ff, np.broadcast_to(K, (N,) + K.shape).copy(), np.tile(ref, (N, 1)))
 
 
 @dataclass(frozen=True)
@@ -80,11 +85,12 @@ class Lqr:
     Attributes
     ----------
     K : (nx,) array, or (nu, nx) for a model with several inputs
-        Infinite-horizon gain from the DARE: u = u_eq - K (x - x_eq).
+        Infinite-horizon gain from the DARE, applied as u = u_eq - K (x - x_eq).
     P : (nx, nx) array
         DARE solution: cost-to-go 0.5 dx'P dx.
     K_t : (N, nx) array, or (N, nu, nx)
-        Finite-horizon time-varying gains with terminal weight S(N): u(k) = u_eq - K_t(k) (x(k) - x_eq).
+        Finite-horizon time-varying gains with terminal weight S(N), applied as
+        u(k) = u_eq - K_t(k) (x(k) - x_eq).
     P_t : (N+1, nx, nx) array
         Finite-horizon cost-to-go matrices, P_t(N) = S.
     iterations : int
@@ -119,7 +125,7 @@ class Lqr:
         """The LQR law on the estimate, u = u_eq - K (xhat - x_eq) (or with K_t(k), time_varying=True)."""
         if time_varying:
             n = len(self.K_t)
-            return Policy("LQR (finite horizon)", self._feedforward(n), -self.K_t, np.tile(self.x_eq, (n, 1)))
+            return Policy("LQR (finite horizon)", self._feedforward(n), self.K_t, np.tile(self.x_eq, (n, 1)))
         n = len(self.K_t) if N is None else N
         return Policy.feedback("LQR", self._feedforward(n), self.K, self.x_eq)
 

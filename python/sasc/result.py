@@ -88,7 +88,8 @@ class Result:
     costate : (N+1, nx) array
         Costate p(k), eq. (38).
     K : (nx,) array, or (nu, nx)
-        Feedback gain of the stabilized variant (zeros for open loop).
+        Feedback gain of the stabilized variant (zeros for open loop), applied as
+        u(k) = v(k) - K (x_hat(k) - x_eq).
     history : History
         One entry per completed iteration; ``history.cost[-1] == cost`` when it is not empty.
     cost : float

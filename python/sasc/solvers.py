@@ -220,7 +220,7 @@ class IlqrResult:
     x : (N+1, nx) array
     u : (N,) array, or (N, nu) for a model with several inputs
     K : (N, nx) array, or (N, nu, nx)
-        Feedback gains: u = u(k) + K(k) (x - x(k)).
+        Time-varying feedback gains, applied as u = u(k) - K(k) (x - x(k)) about the returned x, u.
     cost : float
         J of the returned iterate (x, u): the last accepted one, also for a diverged run (never
         a solution's cost then); +inf when there is none (the initial rollout overflowed: x, u, K
@@ -260,7 +260,7 @@ class IlqrResult:
         return self.status == "converged"
 
     def policy(self) -> Policy:
-        """Nominal control plus time-varying feedback: u(k) = u(k) + K(k) (xhat(k) - x(k))."""
+        """Nominal control with time-varying feedback: u(k) = u(k) - K(k) (xhat(k) - x(k))."""
         return Policy("iLQR", self.u, self.K, self.x[:-1])
 
 

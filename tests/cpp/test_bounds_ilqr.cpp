@@ -52,7 +52,7 @@ double rollout_cost(const SascProblem<Model>& p, const Eigen::MatrixXd& S, const
 }
 
 /// dJ/dv (or of the Lagrangian with multipliers) by the adjoint of the rollout, in the coordinates
-/// u(k) = v(k) + G(k) (x(k) - xbar(k)) around the rollout xbar of u (G: nu x nx gains, one per
+/// u(k) = v(k) - G(k) (x(k) - xbar(k)) around the rollout xbar of u (G: nu x nx gains, one per
 /// step, or none for G = 0, dJ/du itself), with each step's Jacobians by central differences of
 /// the model's step() (h = 1e-6, local to one step, error about 1e-10). Differences of the whole
 /// rollout cannot give it: the open-loop cart-pole amplifies a change of u(0) by about
@@ -106,7 +106,7 @@ Eigen::VectorXd adjoint_gradient(const SascProblem<Model>& p, const Eigen::Matri
     const Eigen::VectorXd gk = 2.0 * Eigen::MatrixXd(p.R) * (Eigen::VectorXd(uk) - ue) + B.transpose() * lam;
     g.segment(Eigen::Index(k) * nu, nu) = gk;
     lam = Eigen::MatrixXd(p.Q) * (Eigen::VectorXd(x[k]) - xe) + multiplier_term(k) + A.transpose() * lam;
-    if (G) lam += (*G)[k].transpose() * gk;  // x(k) also moves u(k) by G(k)
+    if (G) lam -= (*G)[k].transpose() * gk;  // x(k) also moves u(k), by -G(k)
   }
   return g;
 }

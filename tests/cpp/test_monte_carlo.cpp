@@ -23,7 +23,7 @@ using Result = MonteCarloResult<CartPole>;
 Policy lqr_policy(const Problem& p, const RowX& K) {
   Policy pol;
   pol.u_ff = Eigen::VectorXd::Zero(p.N);
-  pol.K.assign(p.N, -K);
+  pol.K.assign(p.N, K);  // u = u_ff - K (xhat - x_ref) = -K xhat
   pol.x_ref.assign(p.N, State::Zero());
   return pol;
 }

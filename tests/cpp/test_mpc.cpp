@@ -51,7 +51,7 @@ RowX upright_gain(const Problem& p) {
 }
 
 AffinePolicy<CartPole> lqr_policy(const Problem& p) {
-  return {Eigen::VectorXd::Zero(p.N), Trajectory<RowX>(p.N, -upright_gain(p)), Trajectory<State>(p.N, State::Zero())};
+  return {Eigen::VectorXd::Zero(p.N), Trajectory<RowX>(p.N, upright_gain(p)), Trajectory<State>(p.N, State::Zero())};
 }
 
 TEST(Mpc, FirstControlWithTheFullHorizonIsTheFullSolvesFirstControl) {

@@ -8,13 +8,14 @@
 /// Bounds (problem.bounds, bounds.hpp). Control bounds: box-DDP (Tassa, Mansard & Todorov 2014,
 /// crocoddyl's BoxDDP). The backward pass solves at each k the box QP min 0.5 du'(Q_uu + mu) du +
 /// Q_u'du subject to u_min - u(k) <= du <= u_max - u(k) (a clamp for one input, box_qp.hpp's
-/// projected Newton for several); the feedforward is its solution, the feedback acts on its free
-/// inputs only (clamped rows zero, free rows -Q_uu,FF^-1 Q_ux,F), and V_x, V_xx are formed with
-/// those gains. The line search clamps u(k) + alpha kff + K (x - x(k)) into the box, and the
-/// starting controls (u_init or the LQR rollout's) are clamped too, so every iterate satisfies the
-/// control bounds exactly. At a fixed point (the step below tol) the first-order conditions hold
-/// for each entry of each u(k), with g = dJ/du(k) along the rollout: free (u_min < u < u_max) with
-/// g = 0, or at u = u_max with g <= 0, or at u = u_min with g >= 0.
+/// projected Newton for several); the feedforward is its solution, the feedback Kfb (textbook DDP
+/// sign, du = kff + Kfb dx; K() reports -Kfb) acts on its free inputs only (clamped rows zero, free
+/// rows -Q_uu,FF^-1 Q_ux,F), and V_x, V_xx are formed with those gains. The line search clamps
+/// u(k) + alpha kff + Kfb (x - x(k)) into the box, and the starting controls (u_init or the LQR
+/// rollout's) are clamped too, so every iterate satisfies the control bounds exactly. At a fixed
+/// point (the step below tol) the first-order conditions hold for each entry of each u(k), with
+/// g = dJ/du(k) along the rollout: free (u_min < u < u_max) with g = 0, or at u = u_max with
+/// g <= 0, or at u = u_min with g >= 0.
 /// State bounds: an augmented Lagrangian outer loop (ALTRO, Howell et al. 2019; settings in
 /// IlqrSettings::constraints). Each inner iLQR minimises J + sum_{k=1..N} sum_i psi(c_i(x(k)),
 /// lambda_ki, rho) with psi(c) = (max(0, lambda + rho c)^2 - lambda^2) / (2 rho) for c = x - x_max
@@ -89,8 +90,10 @@ class IlqrSolver {
   const Trajectory<State>& x() const noexcept { return x_; }
   /// The controls, N nu entries, time-major.
   const Eigen::VectorXd& u() const noexcept { return u_; }
-  /// Time-varying feedback gains (nu, nx): u = u(k) + K(k) (x - x(k)).
-  const Trajectory<MatUX>& K() const noexcept { return Kfb_; }
+  /// Time-varying feedback gains, N matrices (nu, nx), applied as u = u(k) - K(k) (x - x(k)) about
+  /// the returned trajectory x(k), u(k) (sasc's one sign convention; the negative of the textbook
+  /// DDP gain the backward pass computes, negated once at the end of solve()).
+  const Trajectory<MatUX>& K() const noexcept { return K_; }
   /// J of the returned iterate (without the state bounds' penalty); +inf when there is none (the
   /// initial rollout overflowed).
   double cost() const noexcept { return cost_; }
@@ -112,7 +115,7 @@ class IlqrSolver {
   double rollout(const Eigen::VectorXd& u, Trajectory<State>& x) const;
   /// A, B (and the curvature for DDP) of f along x_, u_.
   void linearize();
-  /// Writes the gains into Kfb_new_, kff_; returns -1 on success, else the time step k at which
+  /// Writes the (textbook-sign) gains into Kfb_new_, kff_; returns -1 on success, else the time step k at which
   /// Q_uu + mu was not positive definite and finite (N: the value function became non-finite).
   int backward(double mu);
   /// sum_{k=1..N} sum_i psi of the state bounds at x (0 without them).
@@ -144,7 +147,10 @@ class IlqrSolver {
   Trajectory<MatXX> A_, A_new_;
   Trajectory<MatXU> B_, B_new_;
   Trajectory<CurvatureOf<Model>> H_, H_new_;  ///< DDP only: the second derivatives along x_, u_
+  /// The backward pass's feedback in the textbook DDP sign, du = kff + Kfb dx (private; the line
+  /// search applies it so). What K() exposes is K_ = -Kfb_, filled once at the end of solve().
   Trajectory<MatUX> Kfb_, Kfb_new_;
+  Trajectory<MatUX> K_;  ///< -Kfb_ of the returned iterate: u = u(k) - K_(k) (x - x(k))
   Eigen::VectorXd u_, u_new_, kff_;
   double dV1_ = 0.0, dV2_ = 0.0;
   double cost_ = std::numeric_limits<double>::infinity();

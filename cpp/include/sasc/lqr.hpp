@@ -17,7 +17,7 @@ template <class Model>
 struct LqrSolution {
   SASC_MODEL_TYPES(Model);
   MatXX P;  ///< Riccati solution (cost-to-go 0.5 x'Px)
-  MatUX K;  ///< gain: u = -K x
+  MatUX K;  ///< gain (nu, nx), applied as u = -K x (about an operating point: u = u_eq - K (x - x_eq))
   int iterations = 0;
   bool converged = false;
 };
@@ -37,6 +37,8 @@ LqrSolution<Model> solve_dare(const typename Model::MatXX& A, const typename Mod
 /// and cost-to-go matrices P(k), k = 0..N (P(N) = S).
 template <class Model>
 struct FiniteHorizonLqr {
+  /// Gains, N matrices (nu, nx), applied as u(k) = -K(k) x(k) (about an operating point:
+  /// u(k) = u_eq - K(k) (x(k) - x_eq)).
   Trajectory<typename Model::MatUX> K;
   Trajectory<typename Model::MatXX> P;
 };

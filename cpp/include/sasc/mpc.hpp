@@ -25,7 +25,7 @@ namespace sasc {
 /// (settings.warm_start) from the previous step's solution shifted by one step, else cold (SASC
 /// from v = u_eq, iLQR from the LQR rollout). SASC's shift is of v, last entry repeated (with the
 /// stabilised variant v is the feedforward of u = v - K xhat, so the start is closed-loop already);
-/// iLQR's is of its affine policy u(k) + K(k) (x - x(k)), rolled out from x0 (the open-loop shifted
+/// iLQR's is of its affine policy u(k) - K(k) (x - x(k)), rolled out from x0 (the open-loop shifted
 /// controls took eight times the iterations from a noisy estimate; bench/README.md). The control
 /// returned is the solution's first, clamped into the control bounds.
 ///
@@ -66,7 +66,7 @@ class MpcController {
   /// The inner problem (N = horizon, S the DARE solution) and the settings.
   const SascProblem<Model>& problem() const noexcept { return inner_; }
   const MpcSettings& settings() const noexcept { return settings_; }
-  /// The fallback law's gain: u = u_eq - K (x - x_eq).
+  /// The fallback law's gain (nu, nx), applied as u = u_eq - K (x - x_eq).
   const MatUX& fallback_gain() const noexcept { return K_lqr_; }
   /// The inner solvers (only the one of settings.solver exists).
   const SascSolver<Model>* sasc() const noexcept { return sasc_ ? &*sasc_ : nullptr; }

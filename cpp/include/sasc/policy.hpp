@@ -1,9 +1,10 @@
 #pragma once
 /// \file policy.hpp
-/// A control policy on the state estimate: u(k) = u_ff(k) + K(k) (xhat(k) - x_ref(k)). It covers
-/// every solver's result: LQR (u_ff = u_eq, K = -K_lqr, x_ref = x_eq), SASC stabilized (u_ff = v + u_eq,
-/// K = -K_lqr, x_ref = x_eq), SASC open loop (u_ff = u, K = 0) and iLQR (u_ff = u_nom, K = K(k),
-/// x_ref = x_nom).
+/// A control policy on the state estimate: u(k) = u_ff(k) - K(k) (xhat(k) - x_ref(k)), the sign
+/// convention of every gain in sasc (python-control's dlqr, crocoddyl). It covers every solver's
+/// result with its gain as the solver reports it: LQR (u_ff = u_eq, K = K_lqr, x_ref = x_eq), SASC
+/// stabilized (u_ff = v, K = K_lqr, x_ref = x_eq), SASC open loop (u_ff = u, K = 0) and iLQR
+/// (u_ff = u_nom, K = IlqrSolver::K()(k), x_ref = x_nom).
 ///
 /// The Monte Carlo runner (monte_carlo.hpp) takes any policy of this shape: copyable (each worker
 /// thread copies the prototype once; a type that declares `static constexpr bool kStateless = true`
@@ -41,7 +42,8 @@ template <class Model>
 struct AffinePolicy {
   SASC_MODEL_TYPES(Model);
   Eigen::VectorXd u_ff;     ///< feedforward, N nu entries, time-major (u_ff(k nu + j))
-  Trajectory<MatUX> K;      ///< feedback gains, N matrices (nu, nx)
+  /// Feedback gains, N matrices (nu, nx), applied as u(k) = u_ff(k) - K(k) (xhat(k) - x_ref(k)).
+  Trajectory<MatUX> K;
   Trajectory<State> x_ref;  ///< reference states, N entries
 
   int horizon() const noexcept { return static_cast<int>(K.size()); }
@@ -49,15 +51,16 @@ struct AffinePolicy {
   static constexpr bool kStateless = true;
   /// Nothing to forget between episodes.
   void reset() const noexcept {}
+  /// The control at step k for the estimate xhat: u_ff(k) - K(k) (xhat - x_ref(k)).
   Control operator()(int k, const State& xhat) const {
     const Eigen::Index nu = K[k].rows();
     if constexpr (Model::kNu == 1) {
       Control u;
-      u(0) = u_ff(k) + K[k].row(0).dot(xhat - x_ref[k]);
+      u(0) = u_ff(k) - K[k].row(0).dot(xhat - x_ref[k]);
       return u;
     } else {
       Control u = Eigen::Map<const Control>(u_ff.data() + k * nu, nu);
-      u.noalias() += K[k] * (xhat - x_ref[k]);
+      u.noalias() -= K[k] * (xhat - x_ref[k]);
       return u;
     }
   }

@@ -169,7 +169,8 @@ class SascSolver {
   const Eigen::VectorXd& v() const noexcept { return last().v; }
   const std::vector<IterationRecord>& history() const noexcept { return history_; }
   const LqrSolution<Model>& lqr() const noexcept { return lqr_; }
-  /// The feedback gain of the stabilised variant (zero for the open loop): u = v - K (xhat - x_eq).
+  /// The feedback gain (nu, nx) of the stabilised variant (zero for the open loop), applied as
+  /// u = v - K (xhat - x_eq): the feedforward v, the reference x_eq.
   const MatUX& K() const noexcept { return K_; }
   const SascProblem<Model>& problem() const noexcept { return problem_; }
   /// The largest violation of the control bounds by pass().u and of the state bounds by

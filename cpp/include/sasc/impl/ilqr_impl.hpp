@@ -69,6 +69,7 @@ IlqrSolver<Model>::IlqrSolver(const SascProblem<Model>& problem, const IlqrSetti
   }
   Kfb_.assign(N, MatUX::Zero(nu, nx));
   Kfb_new_.assign(N, MatUX::Zero(nu, nx));
+  K_.assign(N, MatUX::Zero(nu, nx));
   u_ = u_new_ = kff_ = Eigen::VectorXd::Zero(Eigen::Index(N) * nu);
   control_bounded_ = problem_.bounds.has_control_bounds();
   state_bounded_ = problem_.bounds.has_state_bounds();
@@ -500,6 +501,9 @@ SascStatus IlqrSolver<Model>::solve(const Eigen::VectorXd* u_init) {
     ++outer_;
   }
   if (state_bounded_ && !history_.empty()) violation = problem_.bounds.state_violation(x_);
+  // The one place the sign changes: the exposed gains follow u = u(k) - K(k) (x - x(k)), the
+  // textbook DDP gain Kfb_ (du = kff + Kfb dx) negated (exactly: the closed loops are unchanged).
+  for (int k = 0; k < N; ++k) K_[k] = -Kfb_[k];
   if (status_ == SascStatus::kConverged && state_bounded_)
     write_message(message_,
                   "converged in %d iterations (%d augmented Lagrangian solves, state-bound violation %.3g <= "

@@ -115,7 +115,7 @@ typename Model::Control MpcController<Model>::operator()(int /*k: the horizon re
 
 template <class Model>
 void MpcController<Model>::shift_ddp_policy(const State& x0) {
-  // iLQR's solution is an affine policy u(k) + K(k) (x - x(k)) about its trajectory: rolled out one
+  // iLQR's solution is an affine policy u(k) - K(k) (x - x(k)) about its trajectory: rolled out one
   // step later from the new x0 it starts the next solve where the previous optimum's feedback would
   // take it, not where the open-loop shifted controls would (which the noise has moved off the
   // optimum: eight times the iterations, bench/README.md). The last entry repeats the last gain's
@@ -131,7 +131,7 @@ void MpcController<Model>::shift_ddp_policy(const State& x0) {
   for (int j = 0; j < H; ++j) {
     const int k = std::min(j + 1, H - 1);
     Control uj = u.segment(Eigen::Index(k) * nu, nu);
-    uj.noalias() += K[k] * (x - xs[std::min(j + 1, H)]);
+    uj.noalias() -= K[k] * (x - xs[std::min(j + 1, H)]);
     if (control_bounds_) uj = inner_.bounds.clamp(uj);
     warm_.segment(Eigen::Index(j) * nu, nu) = uj;
     if (j + 1 < H) x = model.step(x, uj);
