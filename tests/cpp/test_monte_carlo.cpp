@@ -8,6 +8,7 @@
 #include <malloc.h>
 #endif
 
+#include "sasc/dynamic_model.hpp"
 #include "sasc/ekf.hpp"
 #include "sasc/lqr.hpp"
 #include "sasc/monte_carlo.hpp"
@@ -34,6 +35,36 @@ RowX upright_gain(const Problem& p) {
   MatXX A;
   p.model.step_jacobians(State::Zero(), 0.0, next, A, B);
   return solve_dare<CartPole>(A, B, p.Q, 2 * p.R).K;
+}
+
+TEST(MonteCarlo, AffinePolicyAppliesUffMinusKTimesTheDeviation) {
+  // The sign convention of every gain in sasc: u(k) = u_ff(k) - K(k) (xhat - x_ref(k)). Exact
+  // binary numbers, so the controls are exact; the other sign would give 7.5 and 2.
+  Policy pol;
+  pol.u_ff = Eigen::Vector2d(0.5, 3.0);
+  pol.K = {RowX(1.0, 2.0, 3.0, 4.0), RowX(-1.0, 0.5, 0.0, 2.0)};
+  pol.x_ref.assign(2, State(0.5, 0.25, 0.0, -1.0));
+  const State xhat(1.5, 0.25, 2.0, -1.0);  // xhat - x_ref = (1, 0, 2, 0)
+  EXPECT_EQ(pol(0, xhat)(0), 0.5 - 7.0);
+  EXPECT_EQ(pol(1, xhat)(0), 3.0 + 1.0);
+  // Several inputs (the matrix branch): nu = 2, nx = 3, one step.
+  AffinePolicy<DynamicModel> two;
+  two.u_ff = Eigen::Vector2d(1.0, 2.0);
+  Eigen::MatrixXd K(2, 3);
+  K << 1.0, 0.0, 2.0, 0.0, -1.0, 1.0;
+  two.K = {K};
+  two.x_ref = {Eigen::Vector3d(0.5, 0.0, -1.0)};
+  const Eigen::VectorXd u = two(0, Eigen::Vector3d(1.5, 2.0, 2.0));  // deviation (1, 2, 3): K e = (7, 1)
+  EXPECT_TRUE(u == Eigen::Vector2d(1.0 - 7.0, 2.0 - 1.0)) << u.transpose();
+  // And through the runner: a noise-free episode from x0 applies u(0) = u_ff(0) - K(0) (x0 - x_ref(0)).
+  Problem p = paper_problem();
+  p.N = 2;
+  MonteCarloSettings s;
+  s.episodes = 1;
+  s.noise = false;
+  const Result r = run_monte_carlo(p, pol, s);
+  const double u0 = 0.5 - pol.K[0].dot(p.x0bar - pol.x_ref[0]);
+  EXPECT_NEAR(r.sum_u(0), u0, 1e-12 * (1.0 + std::abs(u0)));
 }
 
 TEST(MonteCarlo, ResultDoesNotDependOnThreadCount) {
