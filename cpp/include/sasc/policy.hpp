@@ -38,6 +38,7 @@ struct PolicyCounters {
   }
 };
 
+/// The affine policy u(k) = u_ff(k) - K(k) (xhat(k) - x_ref(k)), k = 0..N-1 (see the file comment).
 template <class Model>
 struct AffinePolicy {
   SASC_MODEL_TYPES(Model);
