@@ -579,7 +579,9 @@ class SascSolverCartPole:
         """
     @property
     def K(self) -> numpy.typing.NDArray[numpy.float64]:
-        ...
+        """
+        Feedback gain of the stabilized variant (zeros for open loop), applied as u = v - K (x_hat - x_eq): (nx,) for one input, else (nu, nx).
+        """
     @property
     def P(self) -> numpy.typing.NDArray[numpy.float64]:
         ...
@@ -669,7 +671,9 @@ class IlqrSolverCartPole:
         ...
     @property
     def K(self) -> numpy.typing.NDArray[numpy.float64]:
-        ...
+        """
+        Time-varying feedback gains, applied as u = u(k) - K(k) (x - x(k)) about the returned x, u: (N, nx) for one input, else (N, nu, nx).
+        """
     @property
     def control_violation(self) -> float:
         """
@@ -841,7 +845,9 @@ class SascSolverDoublePendulumCart:
         """
     @property
     def K(self) -> numpy.typing.NDArray[numpy.float64]:
-        ...
+        """
+        Feedback gain of the stabilized variant (zeros for open loop), applied as u = v - K (x_hat - x_eq): (nx,) for one input, else (nu, nx).
+        """
     @property
     def P(self) -> numpy.typing.NDArray[numpy.float64]:
         ...
@@ -931,7 +937,9 @@ class IlqrSolverDoublePendulumCart:
         ...
     @property
     def K(self) -> numpy.typing.NDArray[numpy.float64]:
-        ...
+        """
+        Time-varying feedback gains, applied as u = u(k) - K(k) (x - x(k)) about the returned x, u: (N, nx) for one input, else (N, nu, nx).
+        """
     @property
     def control_violation(self) -> float:
         """
@@ -1096,7 +1104,9 @@ class SascSolverDynamicModel:
         """
     @property
     def K(self) -> numpy.typing.NDArray[numpy.float64]:
-        ...
+        """
+        Feedback gain of the stabilized variant (zeros for open loop), applied as u = v - K (x_hat - x_eq): (nx,) for one input, else (nu, nx).
+        """
     @property
     def P(self) -> numpy.typing.NDArray[numpy.float64]:
         ...
@@ -1186,7 +1196,9 @@ class IlqrSolverDynamicModel:
         ...
     @property
     def K(self) -> numpy.typing.NDArray[numpy.float64]:
-        ...
+        """
+        Time-varying feedback gains, applied as u = u(k) - K(k) (x - x(k)) about the returned x, u: (N, nx) for one input, else (N, nu, nx).
+        """
     @property
     def control_violation(self) -> float:
         """
@@ -1352,17 +1364,17 @@ def hardware_threads() -> int:
 @typing.overload
 def monte_carlo(*, model: CartPole, G: typing.Any, Q_w: typing.Any, R_eta: typing.Any, M0: typing.Any, x0: typing.Any, N: typing.SupportsInt | typing.SupportsIndex, Q: typing.Any, R: typing.Any, S: typing.Any, u_ff: typing.Any, K: typing.Any, x_ref: typing.Any, settings: MonteCarloSettings = ..., progress: typing.Any = None, u_min: typing.Any = None, u_max: typing.Any = None, x_min: typing.Any = None, x_max: typing.Any = None) -> dict:
     """
-    Run the episodes in the core with the GIL released; `progress(done)` is called about every 50 ms (main thread only) and Ctrl-C raises KeyboardInterrupt within about 0.1 s.
+    Run the episodes of the affine policy u(k) = u_ff(k) - K(k) (xhat(k) - x_ref(k)) in the core with the GIL released: u_ff (N,) or (N, nu), K (N, nx) or (N, nu, nx), x_ref (N, nx). `progress(done)` is called about every 50 ms (main thread only) and Ctrl-C raises KeyboardInterrupt within about 0.1 s.
     """
 @typing.overload
 def monte_carlo(*, model: DoublePendulumCart, G: typing.Any, Q_w: typing.Any, R_eta: typing.Any, M0: typing.Any, x0: typing.Any, N: typing.SupportsInt | typing.SupportsIndex, Q: typing.Any, R: typing.Any, S: typing.Any, u_ff: typing.Any, K: typing.Any, x_ref: typing.Any, settings: MonteCarloSettings = ..., progress: typing.Any = None, u_min: typing.Any = None, u_max: typing.Any = None, x_min: typing.Any = None, x_max: typing.Any = None) -> dict:
     """
-    Run the episodes in the core with the GIL released; `progress(done)` is called about every 50 ms (main thread only) and Ctrl-C raises KeyboardInterrupt within about 0.1 s.
+    Run the episodes of the affine policy u(k) = u_ff(k) - K(k) (xhat(k) - x_ref(k)) in the core with the GIL released: u_ff (N,) or (N, nu), K (N, nx) or (N, nu, nx), x_ref (N, nx). `progress(done)` is called about every 50 ms (main thread only) and Ctrl-C raises KeyboardInterrupt within about 0.1 s.
     """
 @typing.overload
 def monte_carlo(*, model: DynamicModel, G: typing.Any, Q_w: typing.Any, R_eta: typing.Any, M0: typing.Any, x0: typing.Any, N: typing.SupportsInt | typing.SupportsIndex, Q: typing.Any, R: typing.Any, S: typing.Any, u_ff: typing.Any, K: typing.Any, x_ref: typing.Any, settings: MonteCarloSettings = ..., progress: typing.Any = None, u_min: typing.Any = None, u_max: typing.Any = None, x_min: typing.Any = None, x_max: typing.Any = None) -> dict:
     """
-    Run the episodes in the core with the GIL released; `progress(done)` is called about every 50 ms (main thread only) and Ctrl-C raises KeyboardInterrupt within about 0.1 s.
+    Run the episodes of the affine policy u(k) = u_ff(k) - K(k) (xhat(k) - x_ref(k)) in the core with the GIL released: u_ff (N,) or (N, nu), K (N, nx) or (N, nu, nx), x_ref (N, nx). `progress(done)` is called about every 50 ms (main thread only) and Ctrl-C raises KeyboardInterrupt within about 0.1 s.
     """
 def monte_carlo_memory_bytes(*, N: typing.SupportsInt | typing.SupportsIndex, episodes: typing.SupportsInt | typing.SupportsIndex, threads: typing.SupportsInt | typing.SupportsIndex, nx: typing.SupportsInt | typing.SupportsIndex, nu: typing.SupportsInt | typing.SupportsIndex) -> float:
     """
