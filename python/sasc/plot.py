@@ -325,13 +325,13 @@ def figure_convergence(result: "Result", problem: "Problem | None" = None) -> "F
 
     - the cost J of eq. (33) after the iteration (log scale when it spans a decade or more, else
       linear: the paper's example goes from 752 to 745),
-    - the step sizes the stopping test compares with eps (log scale): max_k |change of xhat(k)|
-      (dx), max_k |change of the applied u(k)| (du; none at the first iteration, which has no
-      earlier control) and max_k |step on v(k)| (dv). dx is the largest change over all states,
+    - the step sizes the stopping test compares with eps (log scale): ``max_k |change of xhat(k)|``
+      (dx), ``max_k |change of the applied u(k)|`` (du; none at the first iteration, which has no
+      earlier control) and ``max_k |step on v(k)|`` (dv). dx is the largest change over all states,
       in their own units (the cart-pole's rad, rad/s, m, m/s); du and dv are in the control's unit.
       With `problem`, its tolerance `settings.eps` is drawn dashed: the run converged once all three
       were below it.
-    - the gradient norm max_k |dJ/dv(k)| (open loop: max_k |dH/du(k)|; log scale).
+    - the gradient norm ``max_k |dJ/dv(k)|`` (open loop: ``max_k |dH/du(k)|``; log scale).
 
     A run without a completed iteration (its first diverged) gives empty panels that say so.
     """
@@ -408,7 +408,7 @@ def left_out_episodes(comparison: "Comparison") -> list[str]:
     """What `figure_cost_distributions` leaves out, one sentence each: the methods drawn off scale
     (as its title says) and, for each method drawn, the episodes that blew up (non-finite: their
     cost is +inf, `MonteCarloResult.finite` is False), e.g. "12 of 10000 LQR episodes blew up (cost
-    inf) and are not drawn". Episodes that fell (|theta| past the fall limit) but stayed finite
+    inf) and are not drawn". Episodes that fell (``|theta|`` past the fall limit) but stayed finite
     are drawn."""
     shown, left = _on_scale(comparison)
     notes = [f"{r.name}: off scale, not drawn (mean cost of its finite episodes {r.mc.mean_finite:.3g}, fall rate "
@@ -707,7 +707,7 @@ class AnimationFrames:
         The link lengths drawn [m].
     force_scale : float
         The force arrow's length per unit of u(k) [m per N]: it spans half the links' total length
-        at the largest |u(k)|.
+        at the largest ``|u(k)|``.
     artists : dict
         By name: "cart", "links" (the true state), "cart_estimate", "links_estimate" (the ghost;
         absent without an estimate), "force" (the arrow), "force_text", "time_text", "track_limit"
@@ -892,7 +892,7 @@ def animate(result: Any, path: str | os.PathLike[str] = "cartpole.gif", *, probl
     Each frame shows, at one time step k: the cart (a rectangle) and its rod(s) in the true state,
     solid; the estimated state x_hat(k) as a dashed, translucent ghost (a Result only); an arrow
     from the cart's centre, under it, whose length is proportional to the force u(k) (half the
-    total rod length at the largest |u|; none at k = N), labelled with its value and the force
+    total rod length at the largest ``|u|``; none at k = N), labelled with its value and the force
     limit when the problem has control bounds; the time k * tau; and the track limits (dashed
     red) when the problem bounds the cart position.
 
