@@ -70,7 +70,7 @@ setup: tools
 	  echo "make setup: pip install (the build of sasc._core included) took $$(( $$(date +%s) - start )) s"; exit $$rc
 
 demo: setup
-	$(VENV)/bin/sasc run --out $(OUT)
+	$(VENV)/bin/sasc run --animate --out $(OUT)
 
 # Figures 2-5, convergence.png and cartpole.gif (the animation) come from `sasc run --animate` (the
 # paper preset, seed 0), compare_costs.png and

@@ -47,10 +47,11 @@ def pick(which: Any, makers: Mapping[str, Callable[[], "Figure"]]) -> "Figure | 
 
 
 def result_figures(result: "Result", which: Any, problem: "Problem | None") -> "Figure | list[Figure]":
-    """Figures 2-5 of `sasc.plot` for `result` (`problem` adds eq. (45) to Figure 5, stabilized variant)."""
+    """Figures 2-5 of `sasc.plot` for `result` (`problem` gives Figure 2 the noise-free output of a user's
+    model for its residual panels, and adds eq. (45) to Figure 5, stabilized variant)."""
     from . import plot
 
-    return pick(which, {"output": lambda: plot.figure_output(result), "states": lambda: plot.figure_states(result),
+    return pick(which, {"output": lambda: plot.figure_output(result, problem), "states": lambda: plot.figure_states(result),
                         "control": lambda: plot.figure_control(result),
                         "stationary": lambda: plot.figure_stationary(result, problem)})
 

@@ -22,9 +22,6 @@ import sasc.plot
 ROOT = Path(__file__).resolve().parents[2]
 API = (ROOT / "docs" / "api.md").read_text(encoding="utf-8")
 PAGES = sorted([ROOT / "README.md", *(ROOT / "docs").rglob("*.md")])
-# Written by `make figures` (`sasc run --animate`), which comes with the animation's own change; the
-# README falls back to Figure 3 beside it. Remove from here once the file is committed.
-PENDING = {"docs/figures/cartpole.gif"}
 
 
 def test_every_public_name_is_in_the_api_reference():
@@ -94,4 +91,4 @@ def test_readme_links_point_at_files():
     targets = {t.split("#")[0] for t in re.findall(r"\]\(([^)\s]+)\)", readme) if "://" not in t}
     assert targets
     missing = sorted(t for t in targets if t and not (ROOT / t).exists())
-    assert [t for t in missing if t not in PENDING] == []
+    assert missing == []

@@ -36,6 +36,20 @@ def test_result_plot_gives_figures_2_to_5_of_sasc_plot():
     assert len(r.plot("stationary", problem=SMALL).axes) == 2  # adds eq. (45) for the stabilized variant
 
 
+def test_result_plot_of_a_users_model_draws_the_residuals_only_with_its_problem():
+    # Without the problem the noise-free output h(x_true) of a user's model is unknown: no residual panels.
+    A = np.array([[1.0, 0.1], [0.0, 1.0]])
+    C = np.array([[1.0, 0.0], [0.0, 1.0]])
+    problem = sasc.Problem(model=sasc.LinearModel(A, np.array([0.0, 0.1]), C), N=10, x0=np.ones(2), Q=np.eye(2),
+                           R=0.1)
+    r = sasc.solve(problem, rng=0, max_iter=5)
+    assert len(r.plot("output").axes) == 2
+    with_problem = r.plot("output", problem=problem)
+    assert len(with_problem.axes) == 4
+    noise = next(line for line in with_problem.axes[1].get_lines() if line.get_gid() == "measurement_noise")
+    np.testing.assert_allclose(noise.get_ydata(), r.y[:, 0] - r.x_true[:, 0], atol=1e-15)  # y - C x_true, C = I
+
+
 @pytest.mark.parametrize("which, error", [("fig2", ValueError), ("", ValueError), (2, TypeError), (None, TypeError)])
 def test_plot_refuses_an_unknown_figure_naming_which(which, error):
     r = sasc.solve(SMALL, rng=0, max_iter=2)
