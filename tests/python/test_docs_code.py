@@ -269,3 +269,70 @@ def test_shell_commands_join_continuations_and_read_prompts():
     assert split(shell_commands(block)) == [(2, ["sasc", "run", "--out", "x"]), (5, ["make", "test"])]
     block = Block(10, "sh", "# comment\nsasc run --out a  # note\n\nmake docs\n", None)
     assert split(shell_commands(block)) == [(12, ["sasc", "run", "--out", "a"]), (14, ["make", "docs"])]
+
+
+# Docstrings are docs too (the API reference renders them): their examples run the same way.
+
+def _docstrings():
+    """(where, docstring) of every sasc module and of every class, function and method defined in one."""
+    import importlib
+    import inspect
+    import pkgutil
+
+    import sasc
+
+    for info in pkgutil.iter_modules(sasc.__path__):
+        module = importlib.import_module(f"sasc.{info.name}")
+        yield f"sasc.{info.name}", inspect.getdoc(module) or ""
+        for name, obj in vars(module).items():
+            if not (inspect.isclass(obj) or inspect.isfunction(obj)) or getattr(obj, "__module__", "") != module.__name__:
+                continue
+            yield f"sasc.{info.name}.{name}", inspect.getdoc(obj) or ""
+            if inspect.isclass(obj):
+                for member, value in vars(obj).items():
+                    if inspect.isfunction(value) or isinstance(value, (classmethod, staticmethod, property)):
+                        target = value.fget if isinstance(value, property) else getattr(value, "__func__", value)
+                        yield f"sasc.{info.name}.{name}.{member}", inspect.getdoc(target) or ""
+    yield "sasc", inspect.getdoc(sasc) or ""
+
+
+def docstring_examples(doc: str) -> list[str]:
+    """The literal blocks of a docstring: the indented lines after a paragraph that ends in ``::``
+    (reStructuredText), dedented; doctest (``>>>``) and ``.. code-block::`` are refused by the test."""
+    import textwrap
+
+    lines, blocks, i = doc.splitlines(), [], 0
+    while i < len(lines):
+        if lines[i].rstrip().endswith("::") and not lines[i].lstrip().startswith(".."):
+            j = i + 1
+            while j < len(lines) and not lines[j].strip():
+                j += 1
+            start = j
+            while j < len(lines) and (not lines[j].strip() or lines[j].startswith((" ", "\t"))):
+                j += 1
+            blocks.append(textwrap.dedent("\n".join(lines[start:j])).strip("\n"))
+            i = j
+        else:
+            i += 1
+    return [b for b in blocks if b]
+
+
+def test_docstring_examples_run(tmp_path, monkeypatch, agg):
+    monkeypatch.chdir(tmp_path)
+    ran = 0
+    for where, doc in _docstrings():
+        assert ">>>" not in doc and ".. code-block::" not in doc, (
+            f"{where}: write docstring examples as a `::` literal block (the docs-code test runs those)")
+        for code in docstring_examples(doc):
+            try:
+                exec(compile(code, f"<docstring of {where}>", "exec"), {"__name__": "__docs__"})
+            except Exception as exc:
+                raise AssertionError(f"{where}: the docstring's example failed: {type(exc).__name__}: {exc}\n{code}") from exc
+            ran += 1
+    assert ran >= 1  # sasc's own docstring has one
+
+
+def test_docstring_examples_are_the_indented_blocks_after_double_colons():
+    doc = "Intro::\n\n    a = 1\n    b = a + 1\n\nText after.\n\nMore::\n\n    c = 3\n"
+    assert docstring_examples(doc) == ["a = 1\nb = a + 1", "c = 3"]
+    assert docstring_examples("No example: just prose.") == []
