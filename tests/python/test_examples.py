@@ -102,5 +102,6 @@ def test_tutorial_notebook_executes(tmp_path, python3_kernel):
     assert not [o for o in outputs if o.output_type == "error"]
     text = "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
     assert "SASC, paper (Table 3)" in text and "iLQR" in text
-    assert sum("image/png" in o.get("data", {}) for o in outputs) >= 7  # Figures 2-5, the comparison's two, one more
+    assert sum("image/png" in o.get("data", {}) for o in outputs) >= 8  # Figures 2-5, the convergence figure, the comparison's two, one more
+    assert sum("image/gif" in o.get("data", {}) for o in outputs) == 1  # the animation
     assert list((tmp_path / "cwd").iterdir()) == []  # the notebook writes no files
