@@ -28,7 +28,7 @@ import numpy as np
 if TYPE_CHECKING:
     from .compare import Comparison, MethodRow
     from .monte_carlo import MonteCarloResult
-    from .mpc import MpcPolicy
+    from .mpc import MpcController, MpcPolicy
     from .policy import Lqr, Policy
     from .problem import Problem, Settings
     from .result import History, Result
@@ -360,6 +360,13 @@ def mpc_summary(m: MpcPolicy) -> Summary:
     run = [setting("horizon", m.horizon), setting("solver", m.solver), setting("warm_start", m.warm_start)]
     run += [setting(n, getattr(m, n)) for n in ("max_iter", "eps") if getattr(m, n) is not None]
     return Summary(type(m).__name__, [Group([said("name", clip(m.name))]), Group(run, "settings")])
+
+
+def mpc_controller_summary(c: MpcController) -> Summary:
+    counts = [item("solves", c.solves), item("iterations", c.iterations), item("fallbacks", c.fallbacks)]
+    if c.solves:
+        counts.append(setting("last_status", c.last_status))
+    return Summary(type(c).__name__, [Group([said("name", clip(c.policy.name))]), Group(counts, "counters")])
 
 
 def problem_summary(p: Problem) -> Summary:

@@ -8,6 +8,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from . import _core, _display
 from .problem import Problem, _as_int, _as_real, _check_bool, _check_choice
 
@@ -77,9 +79,101 @@ class MpcPolicy:
         return s
 
 
+    def controller(self, problem: Problem) -> "MpcController":
+        """This receding-horizon law as a controller for your own loop (a simulator of yours, hardware):
+        ``u = controller(x_hat)`` at every step. See `MpcController`."""
+        return MpcController(problem, self)
+
+
+@_display.summarised(_display.mpc_controller_summary)
+class MpcController:
+    """A receding-horizon controller, one step at a time, for a loop you run yourself.
+
+    ``u = controller(x_hat)`` solves the noise-free problem of `policy.horizon` steps from the state
+    estimate `x_hat` (projected into the state bounds) with SASC or DDP, warm-started from the
+    previous call's solution shifted by one step, and returns its first control, within the control
+    bounds. When the inner solve diverges it returns the equilibrium LQR
+    law's control instead, clamped, and counts a fallback. The horizon recedes with constant length:
+    no call knows the time step. The controller `sasc.monte_carlo` runs for an `MpcPolicy` is this one
+    (the C++ ``MpcController``), so a loop of yours that applies ``controller(x_hat(k))`` to the same
+    plant and estimate gets the same controls.
+
+    Parameters
+    ----------
+    problem : Problem
+        The model, Q, R and bounds of the inner problem (its N and S are not used: the inner
+        horizon is `policy.horizon` and its terminal weight the DARE solution P).
+    policy : MpcPolicy
+        The horizon, the inner solver and its settings (`sasc.mpc(...)`).
+
+    Attributes
+    ----------
+    solves, iterations, fallbacks : int
+        Since construction: the inner solves, their iterations summed, and the fallback steps.
+    seconds : float
+        Wall time spent in the calls [s].
+    last_status : str
+        The last inner solve's status ("converged", "max_iterations" or "diverged").
+    last_fallback : bool
+        Whether the last control came from the fallback law.
+    """
+
+    def __init__(self, problem: Problem, policy: MpcPolicy) -> None:
+        if not isinstance(problem, Problem):
+            raise TypeError(f"problem must be a sasc.Problem, got {type(problem).__name__}")
+        if not isinstance(policy, MpcPolicy):
+            raise TypeError(f"policy must be a sasc.MpcPolicy (sasc.mpc(...)), got {type(policy).__name__}")
+        self.policy = policy
+        self._nx, self._nu = int(problem.plant().nx), int(problem.plant().nu)
+        self._core = _core.MpcController(model=problem.plant(), G=problem.G, Q_w=problem.Q_w, R_eta=problem.R_eta,
+                                         M0=problem.M0, x0=problem.x0, N=problem.N, Q=problem.Q, R=problem.R,
+                                         mpc=policy.to_core(problem), **problem.bounds)
+
+    def __call__(self, x_hat: Any) -> Any:
+        """The control to apply for the state estimate `x_hat` (nx,): a float for a model with one
+        input, else an (nu,) array. Raises ValueError naming x_hat for a wrong size or a non-finite
+        entry."""
+        x = np.asarray(x_hat, dtype=float) if not isinstance(x_hat, np.ndarray) else x_hat
+        if x.shape != (self._nx,):
+            raise ValueError(f"x_hat must be a state estimate of shape ({self._nx},), got shape {x.shape}")
+        if not np.isfinite(x).all():
+            raise ValueError(f"x_hat must be finite, got {x}")
+        u = self._core.step(0, x)
+        return float(u[0]) if self._nu == 1 else u
+
+    def reset(self) -> None:
+        """Forget the warm start: the next call solves from scratch (as at the start of an episode)."""
+        self._core.reset()
+
+    @property
+    def solves(self) -> int:
+        return int(self._core.solves)
+
+    @property
+    def iterations(self) -> int:
+        return int(self._core.iterations)
+
+    @property
+    def fallbacks(self) -> int:
+        return int(self._core.fallbacks)
+
+    @property
+    def seconds(self) -> float:
+        return float(self._core.seconds)
+
+    @property
+    def last_status(self) -> str:
+        return str(self._core.last_status)
+
+    @property
+    def last_fallback(self) -> bool:
+        return bool(self._core.last_fallback)
+
+
 def mpc(problem: Problem, horizon: int = _DEFAULTS.horizon, solver: str = _DEFAULTS.solver, *,
         warm_start: bool = _DEFAULTS.warm_start, max_iter: int | None = None, eps: float | None = None) -> MpcPolicy:
-    """A receding-horizon controller for `problem`: pass it to `sasc.monte_carlo` (or `sasc.compare`).
+    """A receding-horizon controller for `problem`: pass it to `sasc.monte_carlo` (or `sasc.compare`),
+    or run it in a loop of your own with ``sasc.mpc(problem).controller(problem)`` (`MpcController`).
 
     At each step k it takes the estimate xhat(k) of the estimator in the loop (the SA estimator or
     the EKF), solves the problem of `horizon` steps from it (xhat projected into the state bounds)

@@ -103,3 +103,59 @@ def test_the_scenarios_are_the_named_ones():
     np.testing.assert_array_equal(chosen["force_limit"][0].u_max, [FORCE_LIMIT])
     np.testing.assert_array_equal(chosen["noisy"][0].Q_w, 10 * sasc.Problem.paper().Q_w)
     assert chosen["noisy"][1]
+
+
+# The controller in a loop of the user's own (MpcPolicy.controller): one call per step.
+
+def _closed_loop(problem, controller, x_of=lambda x: x):
+    """The noise-free plant under u(k) = controller(x(k)): the controls (N,) and the final state."""
+    plant, x, us = problem.plant(), np.asarray(problem.x0, float), []
+    for _ in range(problem.N):
+        us.append(controller(x_of(x)))
+        x = plant.step(x, us[-1])
+    return np.array(us), x
+
+
+@pytest.mark.parametrize("solver", ["ddp", "sasc"])
+def test_controller_first_control_is_that_of_the_horizon_problem_solved_whole(paper, solver):
+    # A cold first call solves the H-step problem from x0 with S = P (the Problem's default S is the
+    # Riccati solution too): its control is the first of that problem's optimum, solved by iLQR.
+    H = 30
+    c = sasc.mpc(paper, horizon=H, solver=solver, warm_start=False).controller(paper)
+    reference = sasc.ilqr(paper.replace(N=H))
+    assert reference.status == "converged"
+    assert c(paper.x0) == pytest.approx(reference.u[0], abs=1e-6)
+    assert (c.solves, c.fallbacks, c.last_status) == (1, 0, "converged")
+
+
+@pytest.mark.parametrize("solver", ["ddp", "sasc"])
+def test_controller_in_a_noise_free_loop_costs_at_least_the_optimum_and_not_much_more(paper, solver):
+    c = sasc.mpc(paper, horizon=30, solver=solver).controller(paper)
+    u, x_end = _closed_loop(paper, c)
+    cost, _ = sasc.cost_and_gradient(paper.replace(variant="open_loop"), u)   # J of eq. (33) of this u
+    optimum = sasc.ilqr(paper).cost
+    assert optimum <= cost <= 1.01 * optimum
+    assert np.abs(x_end).max() < 1e-3 and c.solves == paper.N and c.fallbacks == 0
+
+
+def test_controller_keeps_the_force_limit_and_reset_forgets_the_warm_start(paper):
+    bounded = paper.replace(u_min=-6.0, u_max=6.0)
+    policy = sasc.mpc(bounded, horizon=30, solver="ddp")
+    c = policy.controller(bounded)
+    u, _ = _closed_loop(bounded, c)
+    assert np.abs(u).max() <= 6.0 and np.isclose(np.abs(u).max(), 6.0)   # the limit binds and holds
+    c.reset()
+    assert c(bounded.x0) == policy.controller(bounded)(bounded.x0)   # as a fresh controller, bit for bit
+
+
+def test_controller_errors_name_the_parameter(paper):
+    c = sasc.mpc(paper).controller(paper)
+    with pytest.raises(ValueError, match=r"x_hat must be a state estimate of shape \(4,\)"):
+        c(np.zeros(3))
+    with pytest.raises(TypeError, match="policy must be a sasc.MpcPolicy"):
+        sasc.MpcController(paper, "ddp")
+    with pytest.raises(TypeError, match="problem must be a sasc.Problem"):
+        sasc.mpc(paper).controller("paper")
+    with pytest.raises(ValueError, match="x_hat must be finite"):
+        c(np.array([0.1, np.nan, 0.0, 0.0]))
+    assert c.solves == 0 and "solves 0" in repr(c) and len(repr(c).splitlines()) <= 3
