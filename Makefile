@@ -143,7 +143,7 @@ sanitize: tools
 	  -DSASC_SANITIZE=ON -DSASC_BUILD_BENCH=OFF
 	$(VENV)/bin/cmake --build $(SANITIZE_BUILD) -j 2
 	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-	  $(VENV)/bin/ctest --test-dir $(SANITIZE_BUILD) --output-on-failure
+	  $(VENV)/bin/ctest --test-dir $(SANITIZE_BUILD) --output-on-failure -j 2
 
 # The seed corpus fuzz/corpus is only read; new inputs go to $(FUZZ_BUILD)/corpus, findings to
 # $(FUZZ_BUILD)/crash-* (and the run fails). -O2 without assertions: ASan and UBSan still check
