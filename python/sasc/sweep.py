@@ -258,12 +258,23 @@ def _open_store(store: str, spec: dict[str, Any], fingerprint: str) -> None:
         if not isinstance(old, dict) or old.get("fingerprint") != fingerprint:
             differs = [k for k in spec if not isinstance(old, dict) or old.get("spec", {}).get(k) != spec[k]]
             resume = ""
-            if differs == ["rng"] and isinstance(old, dict):  # e.g. rng=None (fresh entropy) on the rerun
+            if differs == ["rng"] and isinstance(old, dict):  # e.g. a Generator on the rerun
                 resume = f"; to resume it pass rng={old.get('spec', {}).get('rng')}, its root seed"
             raise ValueError(f"store: {store} holds another sweep (it differs in: {', '.join(differs) or 'format'}); "
                              f"use another folder or remove it{resume}")
     else:
         atomic_write_text(head, json.dumps({"fingerprint": fingerprint, "spec": spec}, indent=1) + "\n")
+
+
+def _stored_seed(store: str) -> int | None:
+    """The root seed of the sweep `store` holds, or None when it holds none (yet) or cannot be read
+    (then `_open_store` says what is wrong with it)."""
+    try:
+        with open(os.path.join(store, "sweep.json"), encoding="utf-8") as fh:
+            seed = json.load(fh)["spec"]["rng"]
+        return int(seed)
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 def _read_cell(path: str, fingerprint: str) -> dict[str, Any] | None:
@@ -325,8 +336,9 @@ def sweep(problem: Problem, grid: Any, policies: Any = POLICIES, *, episodes: in
     rng : int, numpy.random.Generator or None
         Root seed. None: fresh entropy from the OS (SPEC 7); an int: that seed; a Generator: one
         draw from it. Every policy of cell i uses `cell_seed(seed, i)` for the solve and the
-        episodes, and the Dataset's ``rng`` attribute is the root seed used. None and a Generator
-        give a new root each call: pass an int (or that attribute) to resume a store.
+        episodes, and the Dataset's ``rng`` attribute is the root seed used. None with a `store`
+        that already holds a sweep takes that sweep's root seed, so a rerun resumes it; otherwise
+        None and a Generator give a new root each call.
     client : dask.distributed.Client, optional
         Run each cell as a Dask task on this client's cluster. ``scheduler=`` an address instead
         opens (and closes) a client for the sweep. Default: here, cells one after another.
@@ -370,7 +382,9 @@ def sweep(problem: Problem, grid: Any, policies: Any = POLICIES, *, episodes: in
     checked = _core_settings(episodes, threads=1 if threads is None else threads, estimator=estimator,
                              random_x0=random_x0, noise=True, fall_limit=fall_limit)
     episodes = checked.episodes
-    seed = seed_from(rng)
+    folder = None if store is None else os.fspath(store)
+    stored = None if rng is not None or folder is None else _stored_seed(folder)
+    seed = seed_from(rng) if stored is None else stored  # None resumes a store with the store's own root seed
     options = {"estimator": checked.estimator, "random_x0": checked.random_x0, "fall_limit": checked.fall_limit}
     if threads is not None:
         options["threads"] = checked.threads
@@ -390,7 +404,6 @@ def sweep(problem: Problem, grid: Any, policies: Any = POLICIES, *, episodes: in
     fingerprint = _fingerprint(spec)
     cells = [(i, name, how) for i in range(len(points)) for name, how in pols]
     results: dict[tuple[int, str], dict[str, Any]] = {}
-    folder = None if store is None else os.fspath(store)
     if folder is not None:
         _open_store(folder, spec, fingerprint)
         for i, name, _ in cells:

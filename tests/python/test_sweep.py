@@ -156,6 +156,19 @@ def test_store_writes_cells_and_a_rerun_reads_them(local, tmp_path, monkeypatch)
     assert np.array_equal(first.solve_s.values, again.solve_s.values)  # read back, not rerun
 
 
+def test_rng_none_draws_a_fresh_root_but_resumes_a_store_with_its_own(tmp_path, monkeypatch):
+    args = dict(problem=sasc.Problem.paper(), grid={"m": [0.2, 0.4]}, policies=["lqr"], episodes=20)
+    a, b = sasc.sweep(**args), sasc.sweep(**args)   # rng=None, no store: two fresh roots
+    assert a.attrs["rng"] != b.attrs["rng"] and not np.array_equal(a.expected_cost, b.expected_cost)
+    first = sasc.sweep(**args, store=tmp_path / "cells")
+    monkeypatch.setattr(sweep_module, "run_cell", lambda *a, **k: pytest.fail("a stored cell was run again"))
+    again = sasc.sweep(**args, store=tmp_path / "cells")   # rng=None again: the store's root, read back
+    assert again.attrs["rng"] == first.attrs["rng"]
+    assert np.array_equal(again.expected_cost, first.expected_cost)
+    with pytest.raises(ValueError, match=r"differs in: rng\).*pass rng="):   # an explicit other root is refused
+        sasc.sweep(**args, rng=int(first.attrs["rng"]) + 1, store=tmp_path / "cells")
+
+
 @pytest.mark.parametrize("change, word", [
     (dict(episodes=21), "episodes"),
     (dict(rng=4), "rng"),
