@@ -110,3 +110,27 @@ def test_the_command_line_refuses_a_bad_bound(tmp_path, capsys):
 def test_bad_constraint_settings_are_refused_naming_the_field(changes, match):
     with pytest.raises(ValueError, match=match):
         sasc.Settings(**changes)
+
+
+def test_sasc_meets_bounds_on_each_of_two_inputs_at_box_ddps_optimum():
+    # A two-input plant (a chain of integrators, both inputs bounded, a state bounded): SASC's
+    # augmented Lagrangian (stabilized variant) and iLQR's box QP (box_qp.hpp, nu > 1) are two
+    # independent solvers of the same bounded problem.
+    A = np.array([[1.0, 0.1, 0.0], [0.0, 1.0, 0.1], [0.0, 0.0, 1.0]])
+    B = np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.1]])
+    free = sasc.Problem(model=sasc.LinearModel(A, B, np.eye(3)[:2]), N=40, x0=np.array([1.0, -0.5, 0.3]),
+                        Q=np.eye(3), R=0.1 * np.eye(2))
+    inputs_only = free.replace(u_min=[-0.3, -0.2], u_max=[0.4, 0.25])
+    bounded = inputs_only.replace(x_min=[-np.inf, -0.51, -np.inf])   # x2 dips to -0.5165 without it
+    r, il = sasc.solve(bounded, rng=0, noise="none"), sasc.ilqr(bounded)
+    assert r.status == il.status == "converged"
+    assert r.cost > sasc.ilqr(inputs_only).cost > sasc.ilqr(free).cost * 1.01   # every kind of bound binds
+    assert r.x_hat[:, 1].min() == pytest.approx(-0.51, abs=1e-6)
+    assert r.cost == pytest.approx(il.cost, rel=1e-7)
+    tol = bounded.settings.constraint_tol
+    assert r.control_violation <= tol and r.state_violation <= tol
+    assert np.all(r.u >= bounded.u_min - tol) and np.all(r.u <= bounded.u_max + tol)
+    for j in range(2):   # each input sits on a bound somewhere
+        assert np.isclose(r.u[:, j], bounded.u_min[j], atol=1e-6).any() or np.isclose(r.u[:, j], bounded.u_max[j],
+                                                                                       atol=1e-6).any()
+    np.testing.assert_allclose(r.u, il.u, atol=1e-4)
