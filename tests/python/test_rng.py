@@ -114,13 +114,15 @@ def test_bad_rng_is_refused_naming_rng(rng, error):
             call()
 
 
-def test_a_store_rerun_with_fresh_entropy_says_which_seed_resumes_it(tmp_path):
+def test_a_store_rerun_with_a_fresh_root_says_which_seed_resumes_it(tmp_path):
     pytest.importorskip("xarray")
     args = dict(grid={"m": [0.3]}, policies=["lqr"], episodes=5, threads=1, progress=False, store=tmp_path)
-    first = sasc.sweep(SMALL, **args)
+    first = sasc.sweep(SMALL, **args)   # rng=None: a fresh root, recorded in the store
     seed = first.attrs["rng"]
     with pytest.raises(ValueError, match=f"differs in: rng\\); use another folder or remove it; to resume it pass "
                                          f"rng={seed}, its root seed"):
-        sasc.sweep(SMALL, **args)
-    resumed = sasc.sweep(SMALL, rng=int(seed), **args)
-    np.testing.assert_array_equal(resumed["expected_cost"].values, first["expected_cost"].values)
+        sasc.sweep(SMALL, rng=np.random.default_rng(), **args)   # a Generator: one draw, another root
+    for rng in (None, int(seed)):   # None takes the store's root; so does that root given explicitly
+        resumed = sasc.sweep(SMALL, rng=rng, **args)
+        assert resumed.attrs["rng"] == seed
+        np.testing.assert_array_equal(resumed["expected_cost"].values, first["expected_cost"].values)
