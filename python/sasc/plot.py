@@ -338,8 +338,8 @@ def figure_convergence(result: "Result", problem: "Problem | None" = None) -> "F
     h = result.history
     n = len(h.cost)
     it = np.arange(1, n + 1)
-    fig = _figure(3, 1, f"SASC iteration ({result.variant}, {result.step_rule}): {result.status}, "
-                        f"{result.iterations} iterations")
+    fig = _figure(3, 1, f"SASC iteration ({result.variant}, {result.step_rule}):\n{result.status}, "
+                        f"{result.iterations} iterations")  # two lines: one is wider than the 5-inch column
     axes = fig.subplots(3, 1, sharex=True)
     unit = control_labels(result.model, 1 if result.u.ndim == 1 else result.u.shape[1])[0][1]
     u_unit = f" [{unit}]" if unit else ""
