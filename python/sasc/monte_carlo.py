@@ -275,14 +275,12 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = _DEFAULTS.episode
         progress = _check_bool("progress", progress)
     settings.seed = seed_from(rng)
     episodes = settings.episodes
-    plant = problem.plant() if model is None else model
     S = problem.terminal_weight()
     bar = _progress(episodes, progress)
     update = None if bar is None else (lambda done: bar.update(done - bar.n))
     t0 = time.perf_counter()
     try:
-        common = dict(model=plant, G=problem.G, Q_w=problem.Q_w, R_eta=problem.R_eta, M0=problem.M0, x0=problem.x0,
-                      N=problem.N, Q=problem.Q, R=problem.R, S=S, settings=settings, progress=update, **problem.bounds)
+        common = dict(S=S, settings=settings, progress=update, **problem.core_arguments(model))
         if not isinstance(policy, Policy):  # an MpcPolicy (_as_policy)
             out = _core.monte_carlo_mpc(mpc=policy.to_core(problem), **common)
         else:

@@ -124,10 +124,9 @@ class MpcController:
         if not isinstance(policy, MpcPolicy):
             raise TypeError(f"policy must be a sasc.MpcPolicy (sasc.mpc(...)), got {type(policy).__name__}")
         self.policy = policy
-        self._nx, self._nu = int(problem.plant().nx), int(problem.plant().nu)
-        self._core = _core.MpcController(model=problem.plant(), G=problem.G, Q_w=problem.Q_w, R_eta=problem.R_eta,
-                                         M0=problem.M0, x0=problem.x0, N=problem.N, Q=problem.Q, R=problem.R,
-                                         mpc=policy.to_core(problem), **problem.bounds)
+        arguments = problem.core_arguments()
+        self._nx, self._nu = int(arguments["model"].nx), int(arguments["model"].nu)
+        self._core = _core.MpcController(mpc=policy.to_core(problem), **arguments)
 
     def __call__(self, x_hat: Any) -> Any:
         """The control to apply for the state estimate `x_hat` (nx,): a float for a model with one

@@ -652,6 +652,14 @@ class Problem:
             return self.model
         return _core.CartPole(M=self.M, m=self.m, l=self.l, g=self.g, tau=self.tau, integrator=self.integrator)
 
+    def core_arguments(self, model: Any = None) -> dict[str, Any]:
+        """The keyword arguments the core's solvers, Monte Carlo runner and MPC controller all take
+        from a problem: the model (`model`, default `plant()`), G, Q_w, R_eta, M0, x0, N, Q, R and the
+        bounds. S is left to each caller (the solver takes `S`, None for the Riccati solution; the
+        Monte Carlo runner `terminal_weight()`; MPC uses neither)."""
+        return dict(model=self.plant() if model is None else model, G=self.G, Q_w=self.Q_w, R_eta=self.R_eta,
+                    M0=self.M0, x0=self.x0, N=self.N, Q=self.Q, R=self.R, **self.bounds)
+
     @property
     def sampling_time(self) -> float:
         """The model's sampling time [s], the time axis of results: the model's own `tau` (the

@@ -49,9 +49,7 @@ def _sasc_solver(problem: Problem, *, noise: str, random_x0: bool,
     settings.noise = noise
     settings.random_x0 = random_x0
     settings.seed = seed
-    return _core.SascSolver(model=problem.plant(), G=problem.G, Q_w=problem.Q_w, R_eta=problem.R_eta,
-                            M0=problem.M0, x0=problem.x0, N=problem.N, Q=problem.Q, R=problem.R, S=problem.S,
-                            settings=settings, **problem.bounds)
+    return _core.SascSolver(S=problem.S, settings=settings, **problem.core_arguments())
 
 
 def solve(problem: Problem, rng: int | np.random.Generator | None = None, *, noise: bool | str = _SASC_DEFAULTS.noise,
