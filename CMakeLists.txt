@@ -45,6 +45,20 @@ if(NOT Eigen3_FOUND)
   message(FATAL_ERROR "Eigen 3.4 was not found. Install the Debian package: apt-get install libeigen3-dev")
 endif()
 
+# Compiler launcher: ccache when it is installed (`make deps` installs it), so that a rebuild of the
+# same sources with the same flags in any tree is a cache hit. Nothing depends on it: CI's clean
+# clone compiles everything anyway. -DSASC_CCACHE=OFF, or a launcher of your own, turns it off.
+option(SASC_CCACHE "Compile through ccache when it is installed" ON)
+if(SASC_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  find_program(SASC_CCACHE_PROGRAM ccache)
+  if(SASC_CCACHE_PROGRAM)
+    set(CMAKE_CXX_COMPILER_LAUNCHER "${SASC_CCACHE_PROGRAM}")
+  endif()
+endif()
+
+# sasc_add_instances: the solvers compiled once per (plant x piece), one generated unit each.
+include(cmake/sasc_instances.cmake)
+
 set(SASC_CORE_SOURCES
   cpp/src/validate.cpp
   cpp/src/cartpole.cpp
@@ -56,19 +70,26 @@ set(SASC_CORE_SOURCES
   cpp/src/monte_carlo.cpp
   cpp/src/dynamic_model.cpp
 )
-# The solvers compiled for each built-in model (instantiate.hpp): one file per plant.
-set(SASC_MODEL_INSTANCES
-  cpp/src/instances/cartpole.cpp
-  cpp/src/instances/double_pendulum.cpp
-  cpp/src/instances/dynamic_model.cpp
-)
-# sasc_add_core(name [instances...]): the core library with the given model instances (all by default).
+# sasc_add_core(name [<plant>[:<piece>,...]]...): the core library (non-template sources) with the
+# solver pieces of the plants given: a plant alone is all of its pieces, plant:piece,piece only
+# those (and the pieces they call). With no plant given, every piece of every built-in plant.
 function(sasc_add_core name)
-  set(instances ${ARGN})
-  if(NOT instances)
-    set(instances ${SASC_MODEL_INSTANCES})
+  set(specs ${ARGN})
+  if(NOT specs)
+    set(specs ${SASC_PLANTS})
   endif()
-  add_library(${name} STATIC ${SASC_CORE_SOURCES} ${instances})
+  add_library(${name} STATIC ${SASC_CORE_SOURCES})
+  foreach(spec IN LISTS specs)
+    string(REPLACE ":" ";" parts "${spec}")
+    list(GET parts 0 plant)
+    set(pieces "")
+    list(LENGTH parts n)
+    if(n GREATER 1)
+      list(GET parts 1 pieces)
+      string(REPLACE "," ";" pieces "${pieces}")
+    endif()
+    sasc_add_instances(${name} PLANT ${plant} PIECES ${pieces})
+  endforeach()
   target_include_directories(${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include)
   find_package(Threads REQUIRED)
   target_link_libraries(${name} PUBLIC Eigen3::Eigen Threads::Threads)
@@ -90,10 +111,14 @@ function(sasc_add_core name)
     target_link_options(${name} PUBLIC -fsanitize=address,undefined)
   endif()
 endfunction()
-# The fuzz target drives the cart-pole's solvers only, so its core holds only the cart-pole's
-# instances (the other two took 110 of the fuzz build's 220 CPU seconds).
+# Each build holds what its targets use. The Release tree (the Python module, the tests, the
+# benchmark, the example) holds every piece of every plant. The fuzz target drives the cart-pole's
+# SASC and iLQR only; the sanitizer build holds what the GoogleTest suite calls: the double
+# pendulum's SASC and iLQR, everything of the cart-pole and of the run-time model.
 if(SASC_FUZZ)
-  sasc_add_core(sasc_core cpp/src/instances/cartpole.cpp)
+  sasc_add_core(sasc_core cartpole:sasc,ilqr)
+elseif(SASC_SANITIZE)
+  sasc_add_core(sasc_core cartpole double_pendulum:sasc,ilqr dynamic_model)
 else()
   sasc_add_core(sasc_core)
 endif()
@@ -156,16 +181,20 @@ if(SASC_BUILD_TESTS)
   if(NOT SASC_SANITIZE)
     # Allocation checks: a second build of the core with Eigen's run-time malloc check on
     # (EIGEN_RUNTIME_NO_MALLOC, assertions enabled), and a test binary that also counts operator new.
-    # Only the cart-pole's instances: the allocation tests run the cart-pole's hot loops.
-    sasc_add_core(sasc_core_malloc_checked cpp/src/instances/cartpole.cpp)
+    # Only the cart-pole's pieces that the allocation tests run (SASC, iLQR, MPC, Monte Carlo, the
+    # estimator: with what they call, all eight).
+    sasc_add_core(sasc_core_malloc_checked cartpole:sasc,ilqr,mpc,monte_carlo,estimator)
     target_compile_definitions(sasc_core_malloc_checked PUBLIC EIGEN_RUNTIME_NO_MALLOC)
     target_compile_options(sasc_core_malloc_checked PUBLIC -UNDEBUG)
     add_executable(sasc_no_alloc_tests tests/cpp/test_no_alloc.cpp)
     target_link_libraries(sasc_no_alloc_tests PRIVATE sasc_core_malloc_checked GTest::gtest GTest::gtest_main)
     gtest_discover_tests(sasc_no_alloc_tests)
 
-    # A model written by a user, in C++ (examples/cpp_model): one header and SASC_INSTANTIATE.
+    # A model written by a user, in C++ (examples/cpp_model): one header, and the pieces its main()
+    # uses (SASC and iLQR, with what they call) compiled by sasc_add_instances.
     add_executable(example_cpp_model examples/cpp_model/pendulum.cpp)
+    target_include_directories(example_cpp_model PRIVATE examples/cpp_model)
+    sasc_add_instances(example_cpp_model PLANT motor_pendulum TYPE MotorPendulum HEADER pendulum.hpp PIECES sasc ilqr)
     target_link_libraries(example_cpp_model PRIVATE sasc_core)
     add_test(NAME ExampleCppModel.SascAndIlqrAgree COMMAND example_cpp_model)
   endif()

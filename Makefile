@@ -4,7 +4,8 @@
 #                 (which runs every code block of README.md and docs/: tests/python/test_docs_code.py)
 #                 and the docs build
 # and two more run the C++ core under the sanitizers (both are run by .ci/run):
-#   make sanitize - the GoogleTest suite built with AddressSanitizer + UndefinedBehaviorSanitizer
+#   make sanitize - the GoogleTest suite built with AddressSanitizer + UndefinedBehaviorSanitizer, in a
+#                   tree of its own that holds only the solver pieces the suite calls
 #                   (Debug, so with assertions, at -O1 -g1: at -O0 the MPC tests alone took over 10 minutes,
 #                   and -g1 keeps the line tables a report needs at two thirds of -g's compile time)
 #   make fuzz     - libFuzzer on the core's entry points for FUZZ_SECONDS (installs clang if missing)
@@ -20,7 +21,11 @@
 #   make stubs-check - fail if python/sasc/_core.pyi is not what the built module gives
 VENV ?= .venv
 PYTHON ?= python3
-BUILD ?= build/cmake
+# The one Release tree: pip builds the Python module in it (make setup), make cpp-test adds the
+# GoogleTest suite, the C++ example and the benchmark to it, so the Release core is compiled once.
+BUILD ?= build/release
+# Every build uses all cores.
+JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 SANITIZE_BUILD ?= build/sanitize
 FUZZ_BUILD ?= build/fuzz
 FUZZ_SECONDS ?= 30
@@ -30,8 +35,10 @@ FIGURES_BUILD ?= build/figures
 DOCS_BUILD ?= build/docs
 # What a minimal Debian 12 lacks for `make demo` and `make test`: a C++ compiler, the headers and
 # venv module of Debian's python3 (python3 -m venv, and Python.h for the extension), Eigen and
-# GoogleTest. cmake and ninja come from PyPI into the venv.
-APT_PACKAGES := g++ python3-dev python3-venv libeigen3-dev libgtest-dev
+# GoogleTest; and ccache, which CMake uses as the compiler launcher when it is there (a rebuild of
+# what was compiled before, in any tree, is a cache hit; nothing needs it). cmake, ninja and the
+# build requirements come from PyPI into the venv.
+APT_PACKAGES := g++ python3-dev python3-venv libeigen3-dev libgtest-dev ccache
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 APT_GET ?= DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get
 
@@ -62,12 +69,18 @@ fuzz-deps:
 $(VENV)/bin/python: | deps
 	$(PYTHON) -m venv $(VENV)
 
+# The build requirements (pyproject's [build-system].requires: scikit-build-core, the pinned pybind11)
+# go into the venv too: pip builds without build isolation (PIP_INSTALL), so that the build tree
+# $(BUILD) persists and the C++ tests and the benchmark are built in it beside the module.
 tools: deps $(VENV)/bin/python
-	$(VENV)/bin/python -m pip install -q cmake ninja
+	$(VENV)/bin/python -m pip install -q cmake ninja $$($(VENV)/bin/python tools/build_requires.py)
+
+PIP_INSTALL = $(VENV)/bin/python -m pip install -q --no-build-isolation -C build-dir=$(BUILD)
 
 setup: tools
-	@start=$$(date +%s); $(VENV)/bin/python -m pip install -q ".[test,docs]"; rc=$$?; \
-	  echo "make setup: pip install (the build of sasc._core included) took $$(( $$(date +%s) - start )) s"; exit $$rc
+	@start=$$(date +%s); $(PIP_INSTALL) ".[test,docs]"; rc=$$?; \
+	  echo "make setup: pip install (the build of sasc._core in $(BUILD) included) took $$(( $$(date +%s) - start )) s"; \
+	  exit $$rc
 
 demo: setup
 	$(VENV)/bin/sasc run --animate --out $(OUT)
@@ -98,16 +111,18 @@ figures: setup
 	  $(FIGURES_BUILD)/bounded/mpc_closed_loop.png $(FIGURES_DIR)/
 
 # Each step of `make test` prints how long it took (.ci/run prints the totals of its stages).
+# cpp-test builds the GoogleTest suite, the C++ example and the benchmark in the tree that pip built
+# the module in (make setup): they link the very core library the module links.
 cpp-test:
 	@start=$$(date +%s); \
-	$(VENV)/bin/cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DSASC_LTO=OFF && \
-	$(VENV)/bin/cmake --build $(BUILD) -j 2 && \
+	$(VENV)/bin/cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DSASC_BUILD_TESTS=ON -DSASC_BUILD_BENCH=ON && \
+	$(VENV)/bin/cmake --build $(BUILD) --parallel $(JOBS) && \
 	echo "make cpp-test: the build took $$(( $$(date +%s) - start )) s" && start=$$(date +%s) && \
 	$(VENV)/bin/ctest --test-dir $(BUILD) --output-on-failure && \
 	echo "make cpp-test: ctest took $$(( $$(date +%s) - start )) s"
 
 py-test:
-	@start=$$(date +%s); $(VENV)/bin/python -m pytest; rc=$$?; \
+	@start=$$(date +%s); SASC_BUILD_DIR=$(BUILD) $(VENV)/bin/python -m pytest; rc=$$?; \
 	  echo "make py-test: pytest took $$(( $$(date +%s) - start )) s"; exit $$rc
 
 # mypy reads python/sasc (its .py files and the _core.pyi stub), not the installed copy; a fresh
@@ -139,19 +154,24 @@ docs-html:
 # its test: ASan reports are fatal, -fno-sanitize-recover=all makes UBSan's fatal too, and
 # LeakSanitizer fails the binary at exit.
 sanitize: tools
+	@start=$$(date +%s); \
 	$(VENV)/bin/cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-g1 -O1" \
-	  -DSASC_SANITIZE=ON -DSASC_BUILD_BENCH=OFF
-	$(VENV)/bin/cmake --build $(SANITIZE_BUILD) -j 2
+	  -DSASC_SANITIZE=ON -DSASC_BUILD_BENCH=OFF && \
+	$(VENV)/bin/cmake --build $(SANITIZE_BUILD) --parallel $(JOBS) && \
+	echo "make sanitize: the build took $$(( $$(date +%s) - start )) s" && start=$$(date +%s) && \
 	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-	  $(VENV)/bin/ctest --test-dir $(SANITIZE_BUILD) --output-on-failure -j 2
+	  $(VENV)/bin/ctest --test-dir $(SANITIZE_BUILD) --output-on-failure -j $(JOBS) && \
+	echo "make sanitize: ctest took $$(( $$(date +%s) - start )) s"
 
 # The seed corpus fuzz/corpus is only read; new inputs go to $(FUZZ_BUILD)/corpus, findings to
 # $(FUZZ_BUILD)/crash-* (and the run fails). -O2 without assertions: ASan and UBSan still check
 # every access, at a speed that lets 30 s mean thousands of inputs. Two workers (-fork=2).
 fuzz: tools fuzz-deps
+	@start=$$(date +%s); \
 	$(VENV)/bin/cmake -S . -B $(FUZZ_BUILD) -G Ninja -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-	  -DSASC_FUZZ=ON -DSASC_BUILD_TESTS=OFF -DSASC_BUILD_BENCH=OFF
-	$(VENV)/bin/cmake --build $(FUZZ_BUILD) -j 2
+	  -DSASC_FUZZ=ON -DSASC_BUILD_TESTS=OFF -DSASC_BUILD_BENCH=OFF && \
+	$(VENV)/bin/cmake --build $(FUZZ_BUILD) --parallel $(JOBS) && \
+	echo "make fuzz: the build took $$(( $$(date +%s) - start )) s"
 	mkdir -p $(FUZZ_BUILD)/corpus
 	ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  $(FUZZ_BUILD)/sasc_fuzz_config -fork=2 -max_total_time=$(FUZZ_SECONDS) -timeout=10 -max_len=512 \
@@ -163,13 +183,13 @@ test: setup
 	$(MAKE) py-test
 	$(MAKE) docs-html
 
-# The C++ benchmark binary and the peer comparison (peers: pip install .[bench]).
-BENCH_BUILD ?= build/bench
+# The C++ benchmark binary (built in the Release tree, beside the module) and the peer comparison
+# (peers: pip install .[bench]).
 bench: setup
-	$(VENV)/bin/python -m pip install -q ".[bench]"
-	$(VENV)/bin/cmake -S . -B $(BENCH_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DSASC_BUILD_TESTS=OFF
-	$(VENV)/bin/cmake --build $(BENCH_BUILD) -j 2 --target sasc_bench
-	$(BENCH_BUILD)/sasc_bench 21
+	$(PIP_INSTALL) ".[bench]"
+	$(VENV)/bin/cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DSASC_BUILD_BENCH=ON
+	$(VENV)/bin/cmake --build $(BUILD) --parallel $(JOBS) --target sasc_bench
+	$(BUILD)/sasc_bench 21
 	$(VENV)/bin/python bench/compare.py --repeats 7
 	$(VENV)/bin/python bench/step_rules.py
 

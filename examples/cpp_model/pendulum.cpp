@@ -1,15 +1,14 @@
-// Compiles the solvers for MotorPendulum and solves its swing-up from 0.5 rad with SASC (the paper's
-// iteration, with noise) and with iLQR; prints both costs. Built and run by ctest
-// (example_cpp_model): the example stays true.
+// Solves MotorPendulum's swing-up from 0.5 rad with SASC (the paper's iteration, with noise) and with
+// iLQR; prints both costs. The solvers for MotorPendulum are compiled in units of their own, only the
+// pieces used here (CMakeLists.txt: sasc_add_instances(... PIECES sasc ilqr)); outside this project's
+// CMake, one .cpp with `#include "sasc/instantiate.hpp"` and `SASC_INSTANTIATE(MotorPendulum)` compiles
+// them all. Built and run by ctest (example_cpp_model): the example stays true.
 
 #include <cstdio>
 
 #include "pendulum.hpp"
 #include "sasc/ilqr.hpp"
-#include "sasc/instantiate.hpp"
 #include "sasc/sasc.hpp"
-
-SASC_INSTANTIATE(MotorPendulum)
 
 int main() {
   sasc::SascProblem<MotorPendulum> p;  // the model with its default parameters

@@ -1,7 +1,7 @@
 #pragma once
 // A plant of your own in C++: a pendulum on a motor shaft, swung to its upright position and held
-// there. One header is the whole model (the concept of sasc/model.hpp); pendulum.cpp compiles the
-// solvers for it with SASC_INSTANTIATE and solves a problem with SASC and with iLQR.
+// there. One header is the whole model (the concept of sasc/model.hpp); pendulum.cpp solves a
+// problem with SASC and with iLQR, and the solvers are compiled for it in units of their own.
 //
 // State x = (phi, omega): the angle from the upright [rad] and its rate [rad/s]; control u: the
 // motor torque [N m]; output y = phi (an encoder). Dynamics: m l^2 phi'' = m g l sin(phi) - b omega + u,
@@ -10,6 +10,7 @@
 #include <cmath>
 #include <string>
 
+#include "sasc/instances.hpp"
 #include "sasc/model.hpp"
 
 struct MotorPendulum : sasc::ModelTypes<2, 1, 1> {
@@ -41,3 +42,7 @@ struct MotorPendulum : sasc::ModelTypes<2, 1, 1> {
   }
   MatYX output_jacobian(const State&) const { return MatYX(1.0, 0.0); }
 };
+
+// The solvers for MotorPendulum are compiled in their own units (sasc_add_instances), not in each
+// unit that includes this header.
+SASC_EXTERN_INSTANCES(MotorPendulum)

@@ -17,8 +17,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 MAKE = shutil.which("make") or "make"  # `make test` runs this file, so make is there
 # What a minimal Debian 12 lacks for `make demo` / `make test` (compiler, Debian python's headers and
-# venv, Eigen, GoogleTest) and for `make fuzz` (clang and the libFuzzer runtime of its version).
-DEPS = ["g++", "python3-dev", "python3-venv", "libeigen3-dev", "libgtest-dev"]
+# venv, Eigen, GoogleTest; ccache, the compiler launcher when present) and for `make fuzz` (clang
+# and the libFuzzer runtime of its version).
+DEPS = ["g++", "python3-dev", "python3-venv", "libeigen3-dev", "libgtest-dev", "ccache"]
 FUZZ_DEPS = ["clang", "libclang-rt-14-dev"]
 TARGETS = ["demo", "test", "deps", "fuzz-deps", "tools", "setup", "cpp-test", "py-test", "typecheck", "stubs",
            "stubs-check", "docs", "docs-html", "sanitize", "fuzz", "bench", "figures", "clean"]

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <string>
 
+#include "sasc/instances.hpp"
 #include "sasc/model.hpp"
 #include "sasc/trig.hpp"
 #include "sasc/types.hpp"
@@ -266,3 +267,6 @@ SASC_ALWAYS_INLINE void CartPole::step_jacobians(const State& x, double u, State
 }
 
 }  // namespace sasc
+
+// The solvers for CartPole are compiled in their own units (cmake/sasc_instances.cmake), not here.
+SASC_EXTERN_INSTANCES(sasc::CartPole)

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "sasc/cartpole.hpp"  // Integrator, parse_integrator, integrator_name
+#include "sasc/instances.hpp"
 #include "sasc/model.hpp"
 
 namespace sasc {
@@ -99,3 +100,6 @@ class DoublePendulumCart : public ModelTypes<6, 1, 3> {
 };
 
 }  // namespace sasc
+
+// The solvers for DoublePendulumCart are compiled in their own units (cmake/sasc_instances.cmake), not here.
+SASC_EXTERN_INSTANCES(sasc::DoublePendulumCart)

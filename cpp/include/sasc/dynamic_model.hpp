@@ -16,6 +16,7 @@
 #include <type_traits>
 #include <utility>
 
+#include "sasc/instances.hpp"
 #include "sasc/model.hpp"
 
 namespace sasc {
@@ -208,3 +209,6 @@ class DynamicModel : public ModelTypes<Eigen::Dynamic, Eigen::Dynamic, Eigen::Dy
 };
 
 }  // namespace sasc
+
+// The solvers for DynamicModel are compiled in their own units (cmake/sasc_instances.cmake), not here.
+SASC_EXTERN_INSTANCES(sasc::DynamicModel)

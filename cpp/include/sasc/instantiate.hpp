@@ -1,8 +1,10 @@
 #pragma once
 /// \file instantiate.hpp
-/// The solvers for one model, compiled once: a plant's instances file (cpp/src/instances/*.cpp, or
-/// a user's own .cpp for a model of their own) includes this header and writes
-/// `SASC_INSTANTIATE(MyModel)`. Everything else includes only the declarations (sasc.hpp, ...).
+/// Every solver for one model, compiled in one unit: for a model of your own built outside this
+/// project's CMake, one .cpp includes the model's header and this one and writes
+/// `SASC_INSTANTIATE(MyModel)`. The built-in plants are compiled piece by piece instead, one unit
+/// per plant and piece (instances.hpp, cmake/sasc_instances.cmake); a model of your own can do the
+/// same, or compile only the pieces it uses with SASC_INSTANTIATE_PIECE (examples/cpp_model).
 
 #include "sasc/impl/estimator_impl.hpp"
 #include "sasc/impl/ilqr_impl.hpp"
@@ -12,35 +14,15 @@
 #include "sasc/impl/noise_impl.hpp"
 #include "sasc/impl/problem_impl.hpp"
 #include "sasc/impl/sasc_impl.hpp"
+#include "sasc/instances.hpp"
 
-/// Explicit instantiations of every solver template for `Model` (at namespace scope, outside any namespace).
-#define SASC_INSTANTIATE(Model)                                                                                \
-  namespace sasc {                                                                                             \
-  template class NoiseModel<Model>;                                                                            \
-  template struct NoiseDraw<Model>;                                                                            \
-  template void simulate<Model>(const Model&, const Model::MatXX&, const NoiseDraw<Model>&,                    \
-                                const Eigen::Ref<const Eigen::VectorXd>&, Trajectory<Model::State>&,           \
-                                Trajectory<Model::Output>&);                                                   \
-  template LqrSolution<Model> solve_dare<Model>(const Model::MatXX&, const Model::MatXU&, const Model::MatXX&, \
-                                                const Model::MatUU&, double, int);                             \
-  template FiniteHorizonLqr<Model> solve_finite_horizon<Model>(const Model::MatXX&, const Model::MatXU&,       \
-                                                               const Model::MatXX&, const Model::MatUU&,       \
-                                                               const Model::MatXX&, int);                      \
-  template LqrSolution<Model> equilibrium_lqr<Model>(const Model&, const Model::MatXX&, const Model::MatUU&,   \
-                                                     bool);                                                    \
-  template void validate_problem<Model>(const SascProblem<Model>&);                                            \
-  template class Estimator<Model>;                                                                             \
-  template EstimateRun<Model> run_estimator<Model>(const Model&, Estimator<Model>&, const Model::State&,       \
-                                                   const Trajectory<Model::Output>&, const Eigen::VectorXd&,   \
-                                                   const GainSequence&, double, int, double,                   \
-                                                   const InterruptCheck&, InitialEstimate);                    \
-  template struct SascPass<Model>;                                                                             \
-  template class SascSolver<Model>;                                                                            \
-  template class IlqrSolver<Model>;                                                                            \
-  template MonteCarloResult<Model> run_monte_carlo<Model>(const SascProblem<Model>&, const AffinePolicy<Model>&, \
-                                                          const MonteCarloSettings&);                          \
-  template class MpcController<Model>;                                                                         \
-  template MonteCarloResult<Model> run_monte_carlo<Model>(const SascProblem<Model>&,                           \
-                                                          const MpcController<Model>&,                         \
-                                                          const MonteCarloSettings&);                          \
-  }
+/// Explicit instantiations of every piece for `Model` (at namespace scope, outside any namespace).
+#define SASC_INSTANTIATE(Model)              \
+  SASC_INSTANTIATE_PIECE(noise, Model)       \
+  SASC_INSTANTIATE_PIECE(lqr, Model)         \
+  SASC_INSTANTIATE_PIECE(problem, Model)     \
+  SASC_INSTANTIATE_PIECE(estimator, Model)   \
+  SASC_INSTANTIATE_PIECE(sasc, Model)        \
+  SASC_INSTANTIATE_PIECE(ilqr, Model)        \
+  SASC_INSTANTIATE_PIECE(mpc, Model)         \
+  SASC_INSTANTIATE_PIECE(monte_carlo, Model)

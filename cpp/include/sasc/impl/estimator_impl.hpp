@@ -1,5 +1,5 @@
 #pragma once
-// Definitions of estimator.hpp's templates; included by instantiate.hpp only.
+// Definitions of estimator.hpp's templates; included by the units that compile them (instances.hpp, instantiate.hpp) only.
 
 #include <Eigen/Cholesky>
 #include <sstream>

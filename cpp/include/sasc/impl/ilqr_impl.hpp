@@ -1,5 +1,5 @@
 #pragma once
-// Definitions of ilqr.hpp's templates; included by instantiate.hpp only.
+// Definitions of ilqr.hpp's templates; included by the units that compile them (instances.hpp, instantiate.hpp) only.
 
 #include <Eigen/Cholesky>
 #include <chrono>
