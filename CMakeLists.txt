@@ -169,6 +169,7 @@ if(SASC_BUILD_TESTS)
     tests/cpp/test_bounds_sasc.cpp
     tests/cpp/test_bounds_ilqr.cpp
     tests/cpp/test_mpc.cpp
+    tests/cpp/test_util.cpp
   )
   target_link_libraries(sasc_tests PRIVATE sasc_core GTest::gtest GTest::gtest_main)
   include(GoogleTest)

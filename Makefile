@@ -69,18 +69,27 @@ fuzz-deps:
 $(VENV)/bin/python: | deps
 	$(PYTHON) -m venv $(VENV)
 
-# The build requirements (pyproject's [build-system].requires: scikit-build-core, the pinned pybind11)
-# go into the venv too: pip builds without build isolation (PIP_INSTALL), so that the build tree
-# $(BUILD) persists and the C++ tests and the benchmark are built in it beside the module.
+# The build requirements (pyproject's [build-system].requires: scikit-build-core, the pinned pybind11;
+# tools/requirements.py reads them) go into the venv too: pip builds without build isolation
+# (PIP_INSTALL), so that the build tree $(BUILD) persists and the C++ tests and the benchmark are
+# built in it beside the module.
 tools: deps $(VENV)/bin/python
-	$(VENV)/bin/python -m pip install -q cmake ninja $$($(VENV)/bin/python tools/build_requires.py)
+	$(VENV)/bin/python tools/requirements.py build > $(VENV)/build-requirements.txt
+	$(VENV)/bin/python -m pip install -q cmake ninja -r $(VENV)/build-requirements.txt
 
 PIP_INSTALL = $(VENV)/bin/python -m pip install -q --no-build-isolation -C build-dir=$(BUILD)
 
+# The package with its test and docs extras. Their requirements are installed while the core
+# compiles (the downloads and the compiler overlap: on 2 cores that was 60-100 s of the set-up),
+# then the package with everything it asks for (the tree is built by then: a no-op build).
 setup: tools
-	@start=$$(date +%s); $(PIP_INSTALL) ".[test,docs]"; rc=$$?; \
-	  echo "make setup: pip install (the build of sasc._core in $(BUILD) included) took $$(( $$(date +%s) - start )) s"; \
-	  exit $$rc
+	@start=$$(date +%s); \
+	$(VENV)/bin/python tools/requirements.py run test docs > $(VENV)/requirements.txt && \
+	{ $(VENV)/bin/python -m pip install -q -r $(VENV)/requirements.txt & fetch=$$!; \
+	  $(PIP_INSTALL) --no-deps "."; built=$$?; wait $$fetch && [ $$built = 0 ]; } && \
+	$(PIP_INSTALL) ".[test,docs]"; rc=$$?; \
+	echo "make setup: pip install (the build of sasc._core in $(BUILD) included) took $$(( $$(date +%s) - start )) s"; \
+	exit $$rc
 
 demo: setup
 	$(VENV)/bin/sasc run --animate --out $(OUT)

@@ -26,6 +26,11 @@ Rng::Rng(std::uint64_t seed) noexcept {
 
 namespace detail {
 
+Eigen::MatrixXd sqrt_factor(const Eigen::MatrixXd& S) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (S + S.transpose()));
+  return es.eigenvectors() * es.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal();
+}
+
 Ziggurat::Ziggurat() {
   double density = std::exp(-0.5 * kR * kR);
   x[0] = kV / density;

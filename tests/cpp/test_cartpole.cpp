@@ -62,7 +62,7 @@ TEST(CartPole, UprightPoleIsSqrtOfGTimesTotalMassOverCartMassTimesLength) {
   MatXX J;
   State Ju;
   model.continuous_jacobians(State::Zero(), 0.0, J, Ju);
-  const Eigen::Vector4cd ev = J.eigenvalues();
+  const Eigen::VectorXcd ev = test::eigenvalues(J);
   double largest = -1e9;
   for (int i = 0; i < 4; ++i) largest = std::max(largest, ev(i).real());
   EXPECT_NEAR(largest, std::sqrt(p.g * (p.M + p.m) / (p.M * p.l)), 1e-10);

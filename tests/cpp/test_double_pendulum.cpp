@@ -172,7 +172,7 @@ std::vector<std::complex<double>> upright_poles(const Dp& model) {
   DpMatXX J;
   DpMatXU Ju;
   model.continuous_jacobians(model.x_eq(), model.u_eq(), J, Ju);
-  const Eigen::VectorXcd ev = J.eigenvalues();
+  const Eigen::VectorXcd ev = test::eigenvalues(J);
   std::vector<std::complex<double>> out(ev.data(), ev.data() + ev.size());
   std::sort(out.begin(), out.end(), [](auto a, auto b) { return a.real() < b.real(); });
   return out;
@@ -229,7 +229,7 @@ TEST(DoublePendulum, UprightLinearisationIsTheLinearisedLagrangian) {
     EXPECT_LT(rel_err(Ju.tail<3>(), M0.inverse().col(0)), 1e-12);
 
     // M0^-1 K is similar to a symmetric positive semi-definite matrix: real eigenvalues mu >= 0.
-    Eigen::Vector3d mu = MK.eigenvalues().real();
+    Eigen::VectorXd mu = test::eigenvalues(MK).real();
     std::sort(mu.data(), mu.data() + 3);
     const std::vector<std::complex<double>> poles = upright_poles(model);
     const double fast = std::sqrt(mu(2)), slow = std::sqrt(mu(1));

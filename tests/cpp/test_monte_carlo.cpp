@@ -13,6 +13,7 @@
 #include "sasc/lqr.hpp"
 #include "sasc/monte_carlo.hpp"
 #include "sasc/paper.hpp"
+#include "test_util.hpp"
 
 namespace sasc {
 namespace {
@@ -226,7 +227,7 @@ TEST(Ekf, CovarianceStaysSymmetricPositiveAndShrinksWithMeasurements) {
   for (int k = 0; k < 50; ++k) ekf.step(CartPole::Control::Zero(), Output(0.01, -1.0));
   const MatXX& P = ekf.covariance();
   EXPECT_LT((P - P.transpose()).cwiseAbs().maxCoeff(), 1e-15);
-  EXPECT_GT(Eigen::SelfAdjointEigenSolver<MatXX>(P).eigenvalues().minCoeff(), 0.0);
+  EXPECT_GT(test::symmetric_eigenvalues(P).minCoeff(), 0.0);
   EXPECT_LT(P.trace(), p.noise.M0.trace() / 100);  // velocities are inferred, not only positions
 }
 

@@ -51,7 +51,7 @@ TEST(Dare, SatisfiesTheRiccatiEquation) {
   EXPECT_LT(residual.cwiseAbs().maxCoeff(), 1e-9 * P.cwiseAbs().maxCoeff());
   // The closed loop is stable.
   const MatXX Acl = A - B * sol.K;
-  EXPECT_LT(Acl.eigenvalues().cwiseAbs().maxCoeff(), 1.0);
+  EXPECT_LT(test::eigenvalues(Acl).cwiseAbs().maxCoeff(), 1.0);
 }
 
 class GradientTest : public ::testing::TestWithParam<Variant> {};

@@ -1,6 +1,7 @@
 #pragma once
 // Shared test helpers: random states, central finite differences.
 
+#include <Eigen/Core>
 #include <functional>
 #include <random>
 #include <stdexcept>
@@ -9,6 +10,12 @@
 #include "sasc/cartpole.hpp"
 
 namespace sasc::test {
+
+/// The eigenvalues of a square matrix (Eigen's EigenSolver), and of a symmetric one in increasing
+/// order (SelfAdjointEigenSolver). Compiled once, in test_util.cpp, for every test that needs them:
+/// instantiated for each fixed size in each test file, the solvers were a third of its build.
+Eigen::VectorXcd eigenvalues(const Eigen::MatrixXd& A);
+Eigen::VectorXd symmetric_eigenvalues(const Eigen::MatrixXd& A);
 
 /// A random state with |theta| <= pi, velocities in [-3, 3], position in [-2, 2].
 inline State random_state(std::mt19937_64& gen) {

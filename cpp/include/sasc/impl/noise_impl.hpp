@@ -1,7 +1,6 @@
 #pragma once
 // Definitions of noise.hpp's templates; included by the units that compile them (instances.hpp, instantiate.hpp) only.
 
-#include <Eigen/Eigenvalues>
 #include <stdexcept>
 #include <string>
 
@@ -9,15 +8,6 @@
 #include "sasc/validate.hpp"
 
 namespace sasc {
-
-namespace detail {
-/// L with L L' = S for a symmetric positive semi-definite S (eigen-decomposition, so singular S works).
-template <class Mat>
-Mat sqrt_factor(const Mat& S) {
-  Eigen::SelfAdjointEigenSolver<Mat> es(0.5 * (S + S.transpose()));
-  return es.eigenvectors() * es.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal();
-}
-}  // namespace detail
 
 template <class Model>
 NoiseModel<Model>::NoiseModel(const NoiseParams<Model>& params, int nx, int ny) : p_(params), nx_(nx), ny_(ny) {
