@@ -52,7 +52,9 @@ option(SASC_CCACHE "Compile through ccache when it is installed" ON)
 if(SASC_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
   find_program(SASC_CCACHE_PROGRAM ccache)
   if(SASC_CCACHE_PROGRAM)
-    set(CMAKE_CXX_COMPILER_LAUNCHER "${SASC_CCACHE_PROGRAM}")
+    # Depend mode: ccache hashes the headers the compiler lists (Ninja asks for them with -MD)
+    # instead of running the preprocessor first, which cost a tenth of a unit's build on a miss.
+    set(CMAKE_CXX_COMPILER_LAUNCHER "${CMAKE_COMMAND};-E;env;CCACHE_DEPEND=true;${SASC_CCACHE_PROGRAM}")
   endif()
 endif()
 
@@ -172,6 +174,15 @@ if(SASC_BUILD_TESTS)
     tests/cpp/test_util.cpp
   )
   target_link_libraries(sasc_tests PRIVATE sasc_core GTest::gtest GTest::gtest_main)
+  # The tests' own code is compiled at -O1, and at -O0 in the sanitizer build (the last -O wins):
+  # it checks the core, which is compiled as it ships; at the build type's level the test files
+  # took half as long again to build, for nothing they check.
+  if(SASC_SANITIZE)
+    set(SASC_TEST_OPTIMIZE -O0)
+  else()
+    set(SASC_TEST_OPTIMIZE -O1)
+  endif()
+  target_compile_options(sasc_tests PRIVATE ${SASC_TEST_OPTIMIZE})
   include(GoogleTest)
   gtest_discover_tests(sasc_tests)
 
@@ -189,6 +200,7 @@ if(SASC_BUILD_TESTS)
     target_compile_options(sasc_core_malloc_checked PUBLIC -UNDEBUG)
     add_executable(sasc_no_alloc_tests tests/cpp/test_no_alloc.cpp)
     target_link_libraries(sasc_no_alloc_tests PRIVATE sasc_core_malloc_checked GTest::gtest GTest::gtest_main)
+    target_compile_options(sasc_no_alloc_tests PRIVATE ${SASC_TEST_OPTIMIZE})
     gtest_discover_tests(sasc_no_alloc_tests)
 
     # A model written by a user, in C++ (examples/cpp_model): one header, and the pieces its main()

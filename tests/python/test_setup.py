@@ -12,7 +12,13 @@ import os
 import shutil
 import stat
 import subprocess
+import sys
 from pathlib import Path
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python < 3.11
+    import tomli as tomllib
 
 ROOT = Path(__file__).resolve().parents[2]
 MAKE = shutil.which("make") or "make"  # `make test` runs this file, so make is there
@@ -93,3 +99,29 @@ def test_makefile_uses_no_undefined_variable_or_function() -> None:
                           *TARGETS], env=env, capture_output=True, text=True, timeout=60)
     warnings = [line for line in (run.stdout + run.stderr).splitlines() if "undefined variable" in line]
     assert warnings == []
+
+
+def _requirements(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, str(ROOT / "tools" / "requirements.py"), *args], capture_output=True,
+                          text=True, timeout=60)
+
+
+def test_requirements_are_read_from_pyproject() -> None:
+    # make tools installs the build requirements and make setup the run requirements from this script's
+    # output: an empty list would make both install nothing, silently.
+    with (ROOT / "pyproject.toml").open("rb") as fh:
+        pyproject = tomllib.load(fh)
+    build = _requirements("build")
+    assert build.returncode == 0, build.stderr
+    assert build.stdout.splitlines() == pyproject["build-system"]["requires"]
+    assert any(r.startswith("pybind11==") for r in build.stdout.splitlines())  # the pin the stub depends on
+    run = _requirements("run", "test", "docs")
+    assert run.returncode == 0, run.stderr
+    extras = pyproject["project"]["optional-dependencies"]
+    assert set(run.stdout.splitlines()) == set(pyproject["project"]["dependencies"] + extras["test"] + extras["docs"])
+
+
+def test_requirements_refuse_an_unknown_kind_or_extra() -> None:
+    for args, needle in [(["run", "tset"], "no extra 'tset'"), (["wheel"], "kind must be"), (["build", "test"], "no extras")]:
+        run = _requirements(*args)
+        assert run.returncode == 2 and needle in run.stderr, (args, run.stderr)
