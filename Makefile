@@ -174,11 +174,12 @@ sanitize: tools
 
 # The seed corpus fuzz/corpus is only read; new inputs go to $(FUZZ_BUILD)/corpus, findings to
 # $(FUZZ_BUILD)/crash-* (and the run fails). -O2 without assertions: ASan and UBSan still check
-# every access, at a speed that lets 30 s mean thousands of inputs. Two workers (-fork=2).
+# every access, at a speed that lets 30 s mean thousands of inputs. Two workers (-fork=2). -g1: the
+# line tables a report needs, at less build than -g.
 fuzz: tools fuzz-deps
 	@start=$$(date +%s); \
 	$(VENV)/bin/cmake -S . -B $(FUZZ_BUILD) -G Ninja -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-	  -DSASC_FUZZ=ON -DSASC_BUILD_TESTS=OFF -DSASC_BUILD_BENCH=OFF && \
+	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG" -DSASC_FUZZ=ON -DSASC_BUILD_TESTS=OFF -DSASC_BUILD_BENCH=OFF && \
 	$(VENV)/bin/cmake --build $(FUZZ_BUILD) --parallel $(JOBS) && \
 	echo "make fuzz: the build took $$(( $$(date +%s) - start )) s"
 	mkdir -p $(FUZZ_BUILD)/corpus

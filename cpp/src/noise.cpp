@@ -1,6 +1,5 @@
 #include "sasc/noise.hpp"
 
-#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -25,11 +24,6 @@ Rng::Rng(std::uint64_t seed) noexcept {
 }
 
 namespace detail {
-
-Eigen::MatrixXd sqrt_factor(const Eigen::MatrixXd& S) {
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (S + S.transpose()));
-  return es.eigenvectors() * es.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal();
-}
 
 Ziggurat::Ziggurat() {
   double density = std::exp(-0.5 * kR * kR);

@@ -5,6 +5,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "sasc/noise.hpp"  // detail::sqrt_factor
+
 namespace sasc {
 
 namespace {
@@ -105,5 +107,17 @@ void require_covariance(const std::string& name, const Eigen::Ref<const Eigen::M
     fail(name, "must be positive semi-definite, smallest eigenvalue " + show(ev.minCoeff()));
   }
 }
+
+namespace detail {
+
+// Declared in noise.hpp; here, so that it shares require_covariance's eigen-solver (the same
+// instantiation, SelfAdjointEigenSolver<MatrixXd>::compute<MatrixXd>) instead of compiling another.
+Eigen::MatrixXd sqrt_factor(const Eigen::MatrixXd& S) {
+  const Eigen::MatrixXd sym = 0.5 * (S + S.transpose());
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(sym);
+  return es.eigenvectors() * es.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal();
+}
+
+}  // namespace detail
 
 }  // namespace sasc

@@ -92,8 +92,9 @@ class Rng {
 
 namespace detail {
 /// L with L L' = S for a symmetric positive semi-definite S (eigen-decomposition, so singular S
-/// works). Not a template (noise.cpp): one eigen-solver, compiled once for every model and size;
-/// instantiated per fixed size in each plant's noise unit, it was most of that unit's build.
+/// works). Not a template: for every model and size it is the one eigen-solver of the core, compiled
+/// once, in validate.cpp beside require_covariance (instantiated per fixed size in each plant's
+/// noise unit, it was most of that unit's build).
 Eigen::MatrixXd sqrt_factor(const Eigen::MatrixXd& S);
 
 /// s I for a fixed-size matrix type (s e_0 for a vector: used with s = 0); an empty matrix for a run-time-sized one (whose size
