@@ -23,10 +23,9 @@ option(SASC_BUILD_BENCH "Build the benchmark binary" ${_sasc_standalone})
 # AddressSanitizer + UndefinedBehaviorSanitizer on the core and everything linking it (`make sanitize`).
 option(SASC_SANITIZE "Build the core and the tests with -fsanitize=address,undefined" OFF)
 # libFuzzer target fuzz/fuzz_config.cpp (`make fuzz`); needs clang.
+# With SASC_SANITIZE too (`make sanitize` and `make fuzz` share that tree, build/sanitize), the fuzz
+# target links the very core the sanitized tests link: the core is compiled once for both.
 option(SASC_FUZZ "Build the libFuzzer target sasc_fuzz_config (clang only)" OFF)
-if(SASC_SANITIZE AND SASC_FUZZ)
-  message(FATAL_ERROR "SASC_SANITIZE and SASC_FUZZ are separate builds: the fuzz build has its own sanitizers")
-endif()
 
 # Link-time optimisation. Off by default: an LTO build of the Python module (GCC 12.2) returned
 # RK4 Jacobians off by 1e-3 relative after an unrelated change to sasc.hpp (tests/python/
@@ -97,30 +96,28 @@ function(sasc_add_core name)
   target_link_libraries(${name} PUBLIC Eigen3::Eigen Threads::Threads)
   set_target_properties(${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
   target_compile_options(${name} PRIVATE -Wall -Wextra)
-  if(SASC_SANITIZE)
-    # PUBLIC: the test sources that include the headers, and the link, get the same flags.
+  if(SASC_SANITIZE OR SASC_FUZZ)
+    # PUBLIC: the test sources and the fuzz harness that include the headers, and the link, get
+    # the same flags.
     set(_flags -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
     target_compile_options(${name} PUBLIC ${_flags})
     target_link_options(${name} PUBLIC ${_flags})
   endif()
   if(SASC_FUZZ)
-    # Edge coverage for libFuzzer plus the sanitizers; the fuzz target links the driver. Comparison
-    # tracing stays on in the harness (it decodes the bytes) but is off here: in Eigen's 4x4
-    # kernels it took 60% of the time, for nothing the fuzzer can use.
-    set(_flags -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-coverage=trace-cmp -fno-omit-frame-pointer
-               -fno-sanitize-recover=all)
-    target_compile_options(${name} PUBLIC ${_flags})
-    target_link_options(${name} PUBLIC -fsanitize=address,undefined)
+    # Edge coverage for libFuzzer (the fuzz target links the driver; other binaries the sanitizer
+    # runtime's own coverage hooks). Comparison tracing is off: in Eigen's 4x4 kernels it took 60%
+    # of the time, for nothing the fuzzer can use.
+    target_compile_options(${name} PUBLIC -fsanitize=fuzzer-no-link -fno-sanitize-coverage=trace-cmp)
   endif()
 endfunction()
 # Each build holds what its targets use. The Release tree (the Python module, the tests, the
-# benchmark, the example) holds every piece of every plant. The fuzz target drives the cart-pole's
-# SASC and iLQR only; the sanitizer build holds what the GoogleTest suite calls: the double
-# pendulum's SASC and iLQR, everything of the cart-pole and of the run-time model.
-if(SASC_FUZZ)
-  sasc_add_core(sasc_core cartpole:sasc,ilqr)
-elseif(SASC_SANITIZE)
+# benchmark, the example) holds every piece of every plant. The sanitizer build holds what the
+# GoogleTest suite calls: the double pendulum's SASC and iLQR, everything of the cart-pole and of
+# the run-time model; a fuzz build alone, what the fuzz target drives: the cart-pole's SASC and iLQR.
+if(SASC_SANITIZE)
   sasc_add_core(sasc_core cartpole double_pendulum:sasc,ilqr dynamic_model)
+elseif(SASC_FUZZ)
+  sasc_add_core(sasc_core cartpole:sasc,ilqr)
 else()
   sasc_add_core(sasc_core)
 endif()

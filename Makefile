@@ -3,12 +3,14 @@
 #   make test   - the same set-up, then every test: mypy (make typecheck), GoogleTest through ctest, pytest
 #                 (which runs every code block of README.md and docs/: tests/python/test_docs_code.py)
 #                 and the docs build
-# and two more run the C++ core under the sanitizers (both are run by .ci/run):
-#   make sanitize - the GoogleTest suite built with AddressSanitizer + UndefinedBehaviorSanitizer, in a
-#                   tree of its own that holds only the solver pieces the suite calls
+# and two more run the C++ core under the sanitizers (both are run by .ci/run, both install clang and
+# its compiler-rt if missing, and they share one tree, $(SANITIZE_BUILD), whose core is compiled once):
+#   make sanitize - the GoogleTest suite built by clang with AddressSanitizer + UndefinedBehaviorSanitizer
+#                   and libFuzzer's coverage, in a tree that holds only the solver pieces the suite calls
 #                   (Debug, so with assertions, at -O1 -g1: at -O0 the MPC tests alone took over 10 minutes,
-#                   and -g1 keeps the line tables a report needs at two thirds of -g's compile time)
-#   make fuzz     - libFuzzer on the core's entry points for FUZZ_SECONDS (installs clang if missing)
+#                   and -g1 keeps the line tables a report needs at two thirds of -g's compile time;
+#                   clang built it in 0.6 of gcc's time)
+#   make fuzz     - libFuzzer on the core's entry points for FUZZ_SECONDS, linking that tree's core
 # one builds the documentation (docs/, Sphinx; `make test` builds it too):
 #   make docs     - HTML into $(DOCS_BUILD)/html, every Sphinx warning an error
 # and one regenerates the committed figures:
@@ -27,6 +29,7 @@ BUILD ?= build/release
 # Every build uses all cores.
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 SANITIZE_BUILD ?= build/sanitize
+# The fuzzer's corpus and findings (its binary is in $(SANITIZE_BUILD)).
 FUZZ_BUILD ?= build/fuzz
 FUZZ_SECONDS ?= 30
 OUT ?= out
@@ -55,14 +58,15 @@ if [ -n "$$missing" ]; then \
 fi
 endef
 
-.PHONY: demo test deps fuzz-deps tools setup cpp-test py-test typecheck stubs stubs-check docs docs-html sanitize fuzz bench \
+.PHONY: demo test deps clang-deps tools setup cpp-test py-test typecheck stubs stubs-check docs docs-html sanitize fuzz bench \
   figures clean
 
 deps:
 	@$(call apt_install,$(APT_PACKAGES))
 
-# clang, then the compiler-rt package of its version, which holds libFuzzer (libclang-rt-14-dev on Debian 12).
-fuzz-deps:
+# clang, then the compiler-rt package of its version, which holds the sanitizers' runtimes and
+# libFuzzer (libclang-rt-14-dev on Debian 12): for make sanitize and make fuzz.
+clang-deps:
 	@$(call apt_install,clang)
 	@$(call apt_install,libclang-rt-$$(clang++ -dumpversion | cut -d. -f1)-dev)
 
@@ -162,10 +166,12 @@ docs-html:
 # Debug keeps Eigen's own index and size assertions on as well. Any ASan or UBSan report fails
 # its test: ASan reports are fatal, -fno-sanitize-recover=all makes UBSan's fatal too, and
 # LeakSanitizer fails the binary at exit.
-sanitize: tools
+SANITIZE_CONFIGURE = $(VENV)/bin/cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_CXX_COMPILER=clang++ \
+  -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-g1 -O1" -DSASC_SANITIZE=ON -DSASC_FUZZ=ON -DSASC_BUILD_BENCH=OFF
+
+sanitize: tools clang-deps
 	@start=$$(date +%s); \
-	$(VENV)/bin/cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-g1 -O1" \
-	  -DSASC_SANITIZE=ON -DSASC_BUILD_BENCH=OFF && \
+	$(SANITIZE_CONFIGURE) && \
 	$(VENV)/bin/cmake --build $(SANITIZE_BUILD) --parallel $(JOBS) && \
 	echo "make sanitize: the build took $$(( $$(date +%s) - start )) s" && start=$$(date +%s) && \
 	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
@@ -173,18 +179,19 @@ sanitize: tools
 	echo "make sanitize: ctest took $$(( $$(date +%s) - start )) s"
 
 # The seed corpus fuzz/corpus is only read; new inputs go to $(FUZZ_BUILD)/corpus, findings to
-# $(FUZZ_BUILD)/crash-* (and the run fails). -O2 without assertions: ASan and UBSan still check
-# every access, at a speed that lets 30 s mean thousands of inputs. Two workers (-fork=2). -g1: the
-# line tables a report needs, at less build than -g.
-fuzz: tools fuzz-deps
+# $(FUZZ_BUILD)/crash-* (and the run fails). The fuzz target is built in the sanitizer tree and
+# links its core: with Eigen's assertions on at -O1 (an assertion that fires is a finding), where
+# a fuzz build of its own ran without them at -O2, with more inputs per second but at the cost of
+# compiling the cart-pole's solvers once more (docs/performance.md has both counts). Two workers
+# (-fork=2).
+fuzz: tools clang-deps
 	@start=$$(date +%s); \
-	$(VENV)/bin/cmake -S . -B $(FUZZ_BUILD) -G Ninja -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-	  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG" -DSASC_FUZZ=ON -DSASC_BUILD_TESTS=OFF -DSASC_BUILD_BENCH=OFF && \
-	$(VENV)/bin/cmake --build $(FUZZ_BUILD) --parallel $(JOBS) && \
+	$(SANITIZE_CONFIGURE) && \
+	$(VENV)/bin/cmake --build $(SANITIZE_BUILD) --parallel $(JOBS) --target sasc_fuzz_config && \
 	echo "make fuzz: the build took $$(( $$(date +%s) - start )) s"
 	mkdir -p $(FUZZ_BUILD)/corpus
 	ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-	  $(FUZZ_BUILD)/sasc_fuzz_config -fork=2 -max_total_time=$(FUZZ_SECONDS) -timeout=10 -max_len=512 \
+	  $(SANITIZE_BUILD)/sasc_fuzz_config -fork=2 -max_total_time=$(FUZZ_SECONDS) -timeout=10 -max_len=512 \
 	  -artifact_prefix=$(FUZZ_BUILD)/ $(FUZZ_BUILD)/corpus fuzz/corpus
 
 test: setup

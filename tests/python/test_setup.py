@@ -27,7 +27,7 @@ MAKE = shutil.which("make") or "make"  # `make test` runs this file, so make is 
 # and the libFuzzer runtime of its version).
 DEPS = ["g++", "python3-dev", "python3-venv", "libeigen3-dev", "libgtest-dev", "ccache"]
 FUZZ_DEPS = ["clang", "libclang-rt-14-dev"]
-TARGETS = ["demo", "test", "deps", "fuzz-deps", "tools", "setup", "cpp-test", "py-test", "typecheck", "stubs",
+TARGETS = ["demo", "test", "deps", "clang-deps", "tools", "setup", "cpp-test", "py-test", "typecheck", "stubs",
            "stubs-check", "docs", "docs-html", "sanitize", "fuzz", "bench", "figures", "clean"]
 
 
@@ -56,12 +56,12 @@ def _run_make(tmp_path: Path, targets: list[str], *, installed: bool) -> tuple[s
 
 
 def test_deps_ask_apt_get_for_every_package_when_dpkg_has_none(tmp_path: Path) -> None:
-    run, calls = _run_make(tmp_path, ["deps", "fuzz-deps"], installed=False)
+    run, calls = _run_make(tmp_path, ["deps", "clang-deps"], installed=False)
     assert run.returncode == 0, run.stderr
     installs = [c.split() for c in calls if c.split()[:1] == ["install"]]
     asked = {p for c in installs for p in c if not p.startswith("-") and p != "install"}
     for package in DEPS + FUZZ_DEPS:
-        assert package in asked, f"make deps fuzz-deps never asked apt-get for {package}: {calls}"
+        assert package in asked, f"make deps clang-deps never asked apt-get for {package}: {calls}"
     assert all("-y" in c for c in installs)  # non-interactive, as CI runs it
     assert "installing Debian packages: " + " ".join(DEPS) in run.stdout  # it says what it installs
 
@@ -84,7 +84,7 @@ def test_deps_retry_after_apt_get_update_when_the_install_fails(tmp_path: Path) 
 
 
 def test_deps_install_nothing_when_everything_is_installed(tmp_path: Path) -> None:
-    run, calls = _run_make(tmp_path, ["deps", "fuzz-deps"], installed=True)
+    run, calls = _run_make(tmp_path, ["deps", "clang-deps"], installed=True)
     assert run.returncode == 0, run.stderr
     assert calls == []
     assert "installing" not in run.stdout
