@@ -171,14 +171,12 @@ if(SASC_BUILD_TESTS)
     tests/cpp/test_util.cpp
   )
   target_link_libraries(sasc_tests PRIVATE sasc_core GTest::gtest GTest::gtest_main)
-  # The tests' own code is compiled at -O1, and at -O0 in the sanitizer build (the last -O wins):
-  # it checks the core, which is compiled as it ships; at the build type's level the test files
-  # took half as long again to build, for nothing they check.
-  if(SASC_SANITIZE)
-    set(SASC_TEST_OPTIMIZE -O0)
-  else()
-    set(SASC_TEST_OPTIMIZE -O1)
-  endif()
+  # The tests' own code is compiled at -O1 (the last -O wins; the sanitizer build is at -O1
+  # already): it checks the core, which the module and the benchmark link as it is compiled; at
+  # -O3 the test files took half as long again to build, for nothing they check. Not lower: the
+  # inline functions the tests and the core share (Eigen's kernels, the models) are linked from
+  # one object, and at -O0 the sanitized suite ran 40 times slower.
+  set(SASC_TEST_OPTIMIZE -O1)
   target_compile_options(sasc_tests PRIVATE ${SASC_TEST_OPTIMIZE})
   include(GoogleTest)
   gtest_discover_tests(sasc_tests)

@@ -189,8 +189,17 @@ TEST(MonteCarlo, AnExceptionInTheWatcherStopsAndJoinsTheWorkers) {
   EXPECT_THROW(run_monte_carlo(p, pol, s), std::runtime_error);  // not std::terminate
 }
 
-// glibc's heap statistics; a sanitizer build has an allocator of its own that they do not see.
-#if defined(__GLIBC__) && (__GLIBC__ > 2 || __GLIBC_MINOR__ >= 33) && !defined(__SANITIZE_ADDRESS__)
+// glibc's heap statistics; a sanitizer build has an allocator of its own that they do not see
+// (gcc says so with __SANITIZE_ADDRESS__, clang 14 only through __has_feature).
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define SASC_TEST_ASAN 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__)
+#define SASC_TEST_ASAN 1
+#endif
+#if defined(__GLIBC__) && (__GLIBC__ > 2 || __GLIBC_MINOR__ >= 33) && !defined(SASC_TEST_ASAN)
 std::size_t heap_in_use() {
   const struct mallinfo2 m = mallinfo2();
   return m.uordblks + m.hblkhd;
