@@ -104,10 +104,10 @@ function(sasc_add_core name)
     target_link_options(${name} PUBLIC ${_flags})
   endif()
   if(SASC_FUZZ)
-    # Edge coverage for libFuzzer (the fuzz target links the driver; other binaries the sanitizer
-    # runtime's own coverage hooks). Comparison tracing is off: in Eigen's 4x4 kernels it took 60%
-    # of the time, for nothing the fuzzer can use.
-    target_compile_options(${name} PUBLIC -fsanitize=fuzzer-no-link -fno-sanitize-coverage=trace-cmp)
+    # Edge coverage for libFuzzer, on the core only (the tests that link it get the sanitizer
+    # runtime's own coverage hooks, and build a fifth faster without it). Comparison tracing is
+    # off here: in Eigen's 4x4 kernels it took 60% of the time, for nothing the fuzzer can use.
+    target_compile_options(${name} PRIVATE -fsanitize=fuzzer-no-link -fno-sanitize-coverage=trace-cmp)
   endif()
 endfunction()
 # Each build holds what its targets use. The Release tree (the Python module, the tests, the
@@ -215,5 +215,7 @@ if(SASC_FUZZ)
   endif()
   add_executable(sasc_fuzz_config fuzz/fuzz_config.cpp)
   target_link_libraries(sasc_fuzz_config PRIVATE sasc_core)
+  # Comparison tracing stays on in the harness: it decodes the bytes.
+  target_compile_options(sasc_fuzz_config PRIVATE -fsanitize=fuzzer-no-link)
   target_link_options(sasc_fuzz_config PRIVATE -fsanitize=fuzzer)
 endif()
