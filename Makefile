@@ -9,7 +9,7 @@
 #                   and libFuzzer's coverage, in a tree that holds only the solver pieces the suite calls
 #                   (Debug, so with assertions, at -O1 -g1: at -O0 the MPC tests alone took over 10 minutes,
 #                   and -g1 keeps the line tables a report needs at two thirds of -g's compile time;
-#                   clang built it in 0.6 of gcc's time)
+#                   clang compiles a sanitized unit in 0.6 of gcc's time: docs/performance.md)
 #   make fuzz     - libFuzzer on the core's entry points for FUZZ_SECONDS, linking that tree's core
 # one builds the documentation (docs/, Sphinx; `make test` builds it too):
 #   make docs     - HTML into $(DOCS_BUILD)/html, every Sphinx warning an error
