@@ -31,8 +31,11 @@ inline unsigned quadrant(double t) noexcept {
 
 /// fdlibm's k_sin.c / k_cos.c kernels on the reduced argument r (|r| <= pi/4), in Estrin form to
 /// shorten the dependency chain. T is double or Eigen::Array2d: the same operations lane by lane.
+/// Always inlined, as its callers are: left to the heuristics, gcc kept the Array2d kernel out of
+/// line in the Monte Carlo unit once each solver had a unit of its own (10% of the episode's
+/// instructions, callgrind).
 template <class T>
-inline void sin_cos_kernel(const T& r, T& sr, T& cr) noexcept {
+SASC_ALWAYS_INLINE void sin_cos_kernel(const T& r, T& sr, T& cr) noexcept {
   const T z = r * r, z2 = z * z;
   const T ps = (-1.66666666666666324348e-01 + z * 8.33333333332248946124e-03) +
                z2 * ((-1.98412698298579493134e-04 + z * 2.75573137070700676789e-06) +
