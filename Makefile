@@ -5,8 +5,8 @@
 #                 and the docs build
 # and two more run the C++ core under the sanitizers (both are run by .ci/run, both install clang and
 # its compiler-rt if missing, and they share one tree, $(SANITIZE_BUILD), whose core is compiled once):
-#   make sanitize - the GoogleTest suite built by clang with AddressSanitizer + UndefinedBehaviorSanitizer
-#                   and libFuzzer's coverage, in a tree that holds only the solver pieces the suite calls
+#   make sanitize - the GoogleTest suite built by clang with AddressSanitizer + UndefinedBehaviorSanitizer,
+#                   on a core (with libFuzzer's coverage too) that holds only the solver pieces the suite calls
 #                   (Debug, so with assertions, at -O1 -g1: at -O0 the MPC tests alone took over 10 minutes,
 #                   and -g1 keeps the line tables a report needs at two thirds of -g's compile time;
 #                   clang compiles a sanitized unit in 0.6 of gcc's time: docs/performance.md)
