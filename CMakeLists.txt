@@ -52,7 +52,7 @@ if(SASC_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
   find_program(SASC_CCACHE_PROGRAM ccache)
   if(SASC_CCACHE_PROGRAM)
     # Depend mode: ccache hashes the headers the compiler lists (Ninja asks for them with -MD)
-    # instead of running the preprocessor first, which cost a tenth of a unit's build on a miss.
+    # instead of running the preprocessor first, which cost a tenth of a small unit's build on a miss.
     set(CMAKE_CXX_COMPILER_LAUNCHER "${CMAKE_COMMAND};-E;env;CCACHE_DEPEND=true;${SASC_CCACHE_PROGRAM}")
   endif()
 endif()
