@@ -76,16 +76,20 @@
   SASC_PIECE_##piece(template, Model)        \
   }
 
+/// Every piece's list, in the order of SASC_PIECES in cmake/sasc_instances.cmake.
+#define SASC_ALL_PIECES(kw, Model) \
+  SASC_PIECE_noise(kw, Model)      \
+  SASC_PIECE_lqr(kw, Model)        \
+  SASC_PIECE_problem(kw, Model)    \
+  SASC_PIECE_estimator(kw, Model)  \
+  SASC_PIECE_sasc(kw, Model)       \
+  SASC_PIECE_ilqr(kw, Model)       \
+  SASC_PIECE_mpc(kw, Model)        \
+  SASC_PIECE_monte_carlo(kw, Model)
+
 /// Explicit instantiation declarations of every piece for `Model` (at namespace scope, outside any
 /// namespace): no unit that sees them instantiates the solvers for Model.
-#define SASC_EXTERN_INSTANCES(Model)           \
-  namespace sasc {                             \
-  SASC_PIECE_noise(extern template, Model)     \
-  SASC_PIECE_lqr(extern template, Model)       \
-  SASC_PIECE_problem(extern template, Model)   \
-  SASC_PIECE_estimator(extern template, Model) \
-  SASC_PIECE_sasc(extern template, Model)      \
-  SASC_PIECE_ilqr(extern template, Model)      \
-  SASC_PIECE_mpc(extern template, Model)       \
-  SASC_PIECE_monte_carlo(extern template, Model) \
+#define SASC_EXTERN_INSTANCES(Model)        \
+  namespace sasc {                          \
+  SASC_ALL_PIECES(extern template, Model)   \
   }

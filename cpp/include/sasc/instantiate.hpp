@@ -17,12 +17,7 @@
 #include "sasc/instances.hpp"
 
 /// Explicit instantiations of every piece for `Model` (at namespace scope, outside any namespace).
-#define SASC_INSTANTIATE(Model)              \
-  SASC_INSTANTIATE_PIECE(noise, Model)       \
-  SASC_INSTANTIATE_PIECE(lqr, Model)         \
-  SASC_INSTANTIATE_PIECE(problem, Model)     \
-  SASC_INSTANTIATE_PIECE(estimator, Model)   \
-  SASC_INSTANTIATE_PIECE(sasc, Model)        \
-  SASC_INSTANTIATE_PIECE(ilqr, Model)        \
-  SASC_INSTANTIATE_PIECE(mpc, Model)         \
-  SASC_INSTANTIATE_PIECE(monte_carlo, Model)
+#define SASC_INSTANTIATE(Model)  \
+  namespace sasc {               \
+  SASC_ALL_PIECES(template, Model) \
+  }
