@@ -71,6 +71,10 @@ set(SASC_CORE_SOURCES
   cpp/src/monte_carlo.cpp
   cpp/src/dynamic_model.cpp
 )
+# The argument checks and the square-root factor of a covariance (validate.cpp) run once per
+# solver set-up, not in the solvers' loops: at -O1 they build in a third of the time (its
+# SelfAdjointEigenSolver<MatrixXd> was the Release core's slowest non-template unit, 22 s).
+set_source_files_properties(cpp/src/validate.cpp PROPERTIES COMPILE_OPTIONS -O1)
 # sasc_add_core(name [<plant>[:<piece>,...]]...): the core library (non-template sources) with the
 # solver pieces of the plants given: a plant alone is all of its pieces, plant:piece,piece only
 # those (and the pieces they call). With no plant given, every piece of every built-in plant.
@@ -193,6 +197,9 @@ if(SASC_BUILD_TESTS)
     sasc_add_core(sasc_core_malloc_checked cartpole:sasc,ilqr,mpc,monte_carlo,estimator)
     target_compile_definitions(sasc_core_malloc_checked PUBLIC EIGEN_RUNTIME_NO_MALLOC)
     target_compile_options(sasc_core_malloc_checked PUBLIC -UNDEBUG)
+    # -O1, as the tests: whether Eigen allocates is decided by the types, not by the optimiser
+    # (the allocation check has side effects, so no allocation is optimised away).
+    target_compile_options(sasc_core_malloc_checked PRIVATE ${SASC_TEST_OPTIMIZE})
     add_executable(sasc_no_alloc_tests tests/cpp/test_no_alloc.cpp)
     target_link_libraries(sasc_no_alloc_tests PRIVATE sasc_core_malloc_checked GTest::gtest GTest::gtest_main)
     target_compile_options(sasc_no_alloc_tests PRIVATE ${SASC_TEST_OPTIMIZE})
@@ -204,6 +211,8 @@ if(SASC_BUILD_TESTS)
     target_include_directories(example_cpp_model PRIVATE examples/cpp_model)
     sasc_add_instances(example_cpp_model PLANT motor_pendulum TYPE MotorPendulum HEADER pendulum.hpp PIECES sasc ilqr)
     target_link_libraries(example_cpp_model PRIVATE sasc_core)
+    # Run as a test (SASC and iLQR must agree): at the tests' optimisation level.
+    target_compile_options(example_cpp_model PRIVATE ${SASC_TEST_OPTIMIZE})
     add_test(NAME ExampleCppModel.SascAndIlqrAgree COMMAND example_cpp_model)
   endif()
 endif()

@@ -58,7 +58,7 @@ if [ -n "$$missing" ]; then \
 fi
 endef
 
-.PHONY: demo test deps clang-deps tools setup cpp-test py-test typecheck stubs stubs-check docs docs-html sanitize fuzz bench \
+.PHONY: demo test deps clang-deps tools setup cpp-test py-test typecheck stubs stubs-check docs docs-html sanitize-build sanitize fuzz bench \
   figures clean
 
 deps:
@@ -169,11 +169,16 @@ docs-html:
 SANITIZE_CONFIGURE = $(VENV)/bin/cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_CXX_COMPILER=clang++ \
   -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-g1 -O1" -DSASC_SANITIZE=ON -DSASC_FUZZ=ON -DSASC_BUILD_BENCH=OFF
 
-sanitize: tools clang-deps
+# sanitize-build is the build alone: .ci/run starts it in the background, at the lowest priority,
+# while make test runs, and then runs make sanitize, whose build is then up to date.
+sanitize-build: tools clang-deps
 	@start=$$(date +%s); \
 	$(SANITIZE_CONFIGURE) && \
 	$(VENV)/bin/cmake --build $(SANITIZE_BUILD) --parallel $(JOBS) && \
-	echo "make sanitize: the build took $$(( $$(date +%s) - start )) s" && start=$$(date +%s) && \
+	echo "make sanitize: the build took $$(( $$(date +%s) - start )) s"
+
+sanitize: sanitize-build
+	@start=$$(date +%s); \
 	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  $(VENV)/bin/ctest --test-dir $(SANITIZE_BUILD) --output-on-failure -j $(JOBS) && \
 	echo "make sanitize: ctest took $$(( $$(date +%s) - start )) s"

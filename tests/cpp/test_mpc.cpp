@@ -225,16 +225,19 @@ TEST(Mpc, NoiseFreeClosedLoopCostIsNearTheOpenLoopOptimum) {
 
 TEST(Mpc, MonteCarloDoesNotDependOnTheThreadCount) {
   Problem p = paper_problem();
-  p.N = 20;  // 130 episodes of 20 re-solves each, twice per solver: affordable under the sanitizers too
+  // 130 episodes (three chunks of 64, so both threads take some and the sums are added across
+  // threads) of 10 re-solves at horizon 10, twice per solver: the sanitized suite runs this test at
+  // -O1 about 70 times slower than Release, and at N = H = 20 it was 60 of the suite's 71 s.
+  p.N = 10;
   p.bounds.u_min(0) = -8.0;
   p.bounds.u_max(0) = 8.0;
   p.bounds.x_max(2) = -0.5;
   for (MpcSolver solver : kBoth) {
     MpcSettings s;
     s.solver = solver;
-    s.horizon = 20;
+    s.horizon = 10;
     MonteCarloSettings mc;
-    mc.episodes = 130;  // three chunks of 64: both threads take some
+    mc.episodes = 130;
     mc.seed = 5;
     mc.random_x0 = true;
     mc.threads = 1;
