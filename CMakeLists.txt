@@ -53,7 +53,9 @@ if(SASC_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
   if(SASC_CCACHE_PROGRAM)
     # Depend mode: ccache hashes the headers the compiler lists (Ninja asks for them with -MD)
     # instead of running the preprocessor first, which cost a tenth of a small unit's build on a miss.
-    set(CMAKE_CXX_COMPILER_LAUNCHER "${CMAKE_COMMAND};-E;env;CCACHE_DEPEND=true;${SASC_CCACHE_PROGRAM}")
+    # The sloppiness lets ccache cache the units that use the tests' precompiled header.
+    set(CMAKE_CXX_COMPILER_LAUNCHER
+        "${CMAKE_COMMAND};-E;env;CCACHE_DEPEND=true;CCACHE_SLOPPINESS=pch_defines,time_macros,include_file_mtime,include_file_ctime;${SASC_CCACHE_PROGRAM}")
   endif()
 endif()
 
@@ -182,6 +184,15 @@ if(SASC_BUILD_TESTS)
   # one object, and at -O0 the sanitized suite ran 40 times slower.
   set(SASC_TEST_OPTIMIZE -O1)
   target_compile_options(sasc_tests PRIVATE ${SASC_TEST_OPTIMIZE})
+  # The headers most test files include, parsed once for the suite (a precompiled header): they
+  # were 1.5-4 s of each test file's build. Each file still includes what it uses.
+  target_precompile_headers(sasc_tests PRIVATE
+    <gtest/gtest.h> <Eigen/Dense> <functional> <random> <string> <vector>
+    ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include/sasc/paper.hpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include/sasc/sasc.hpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include/sasc/ilqr.hpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include/sasc/mpc.hpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include/sasc/monte_carlo.hpp)
   include(GoogleTest)
   gtest_discover_tests(sasc_tests)
 

@@ -58,7 +58,8 @@ struct GilDeleter {
       delete p;
       return;
     }
-    if (python_finalizing()) return;
+    const PythonUse use;
+    if (!use) return;
     py::gil_scoped_acquire gil;
     delete p;
   }
@@ -101,18 +102,22 @@ class PythonCallbackError : public std::runtime_error {
 struct KeptThreadState {
   bool kept = false;
   ~KeptThreadState() {
-    if (!kept || !Py_IsInitialized() || python_finalizing()) return;  // at exit: left to the process
+    if (!kept || !Py_IsInitialized()) return;
+    const PythonUse use;
+    if (!use) return;            // at exit: left to the process
     py::gil_scoped_acquire gil;  // finds the kept state
     gil.dec_ref();               // the reference kept below: the destructor now deletes the state
   }
 };
 
-/// Takes the GIL for a callback. While the interpreter shuts down, a thread that does not hold it
-/// gets an exception instead (asking for the GIL then would end the thread, see gil.hpp).
+/// Takes the GIL for a callback. Once the exit gate is closed (gil.hpp), a thread that does not
+/// hold it gets an exception instead: asking for the GIL during finalization would end the thread
+/// in the middle of the callback.
 class CallbackGil {
  public:
   explicit CallbackGil(const char* fn) {
-    if (!Py_IsInitialized() || (python_finalizing() && !PyGILState_Check()))
+    if (Py_IsInitialized() && !PyGILState_Check()) use_.emplace();  // the exit gate (gil.hpp)
+    if (!Py_IsInitialized() || (use_ && !*use_))
       throw std::runtime_error(std::string("the model's ") + fn + " cannot be called: Python is shutting down");
     thread_local KeptThreadState keeper;
     const bool foreign = !keeper.kept && PyGILState_GetThisThreadState() == nullptr;
@@ -124,6 +129,7 @@ class CallbackGil {
   }
 
  private:
+  std::optional<PythonUse> use_;  // ends after the GIL is released (members end in reverse order)
   std::optional<py::gil_scoped_acquire> gil_;
 };
 

@@ -457,29 +457,36 @@ void bind_plant(py::module_& m, const std::string& suffix) {
       "workers' summed wall time inside the controller). The plant saturates at the control bounds.");
 
   using Mpc = MpcController<Model>;
-  py::class_<Mpc>(m, ("MpcController" + suffix).c_str(),
-                  ("Receding-horizon controller for the " + suffix + " model (one step at a time).").c_str())
-      .def("reset", &Mpc::reset, "Forget the warm start (the next step solves cold).")
+  using Shared = SharedController<Mpc>;
+  py::class_<Shared>(m, ("MpcController" + suffix).c_str(),
+                     ("Receding-horizon controller for the " + suffix +
+                      " model (one step at a time). Its calls are serialised by a lock: several threads may "
+                      "share it without harm, but they share its warm start and counters too.")
+                         .c_str())
+      .def(
+          "reset", [](Shared& c) { c.locked([](Mpc& mpc) { mpc.reset(); }); },
+          "Forget the warm start (the next step solves cold).")
       .def(
           "step",
-          [](Mpc& c, int k, const py::object& xhat) {
-            const State x = read_vector<State>(xhat, "xhat", c.problem().model.nx());
-            Control u;
-            {
-              ReleasedGil released;
-              u = c(k, x);
-            }
-            return to_array(Eigen::VectorXd(u));
+          [](Shared& c, int k, const py::object& xhat) {
+            const State x = read_vector<State>(xhat, "xhat", c.nx());
+            return to_array(Eigen::VectorXd(c.locked([&](Mpc& mpc) { return Control(mpc(k, x)); })));
           },
           py::arg("k"), py::arg("xhat"), "The control (nu,) to apply at step k for the estimate xhat (nx,).")
-      .def_property_readonly("solves", [](const Mpc& c) { return c.counters().solves; })
-      .def_property_readonly("iterations", [](const Mpc& c) { return c.counters().iterations; })
-      .def_property_readonly("fallbacks", [](const Mpc& c) { return c.counters().fallbacks; })
-      .def_property_readonly("seconds", [](const Mpc& c) { return c.counters().seconds; })
-      .def_property_readonly("last_status", [](const Mpc& c) { return std::string(status_name(c.last_status())); })
-      .def_property_readonly("last_fallback", &Mpc::last_fallback)
-      .def_property_readonly("S", [](const Mpc& c) { return matrix_to_array(c.problem().S); },
-                             "The inner problem's terminal weight, the DARE solution P.");
+      .def_property_readonly("solves", [](Shared& c) { return c.locked([](Mpc& mpc) { return mpc.counters().solves; }); })
+      .def_property_readonly("iterations",
+                             [](Shared& c) { return c.locked([](Mpc& mpc) { return mpc.counters().iterations; }); })
+      .def_property_readonly("fallbacks",
+                             [](Shared& c) { return c.locked([](Mpc& mpc) { return mpc.counters().fallbacks; }); })
+      .def_property_readonly("seconds", [](Shared& c) { return c.locked([](Mpc& mpc) { return mpc.counters().seconds; }); })
+      .def_property_readonly(
+          "last_status",
+          [](Shared& c) { return std::string(status_name(c.locked([](Mpc& mpc) { return mpc.last_status(); }))); })
+      .def_property_readonly("last_fallback",
+                             [](Shared& c) { return c.locked([](Mpc& mpc) { return mpc.last_fallback(); }); })
+      .def_property_readonly(
+          "S", [](Shared& c) { return matrix_to_array(c.locked([](Mpc& mpc) { return MatXX(mpc.problem().S); })); },
+          "The inner problem's terminal weight, the DARE solution P.");
 
   m.def(
       "MpcController",
@@ -489,7 +496,7 @@ void bind_plant(py::module_& m, const std::string& suffix) {
          const py::object& x_max) {
         SascProblem<Model> p = read_problem(model, x0, N, Q, R, S, G, Q_w, R_eta, M0);
         read_bounds(p, u_min, u_max, x_min, x_max);
-        return Mpc(p, mpc);
+        return std::make_unique<Shared>(Mpc(p, mpc), p.model.nx());
       },
       py::kw_only(), py::arg("model"), py::arg("G") = py::none(), py::arg("Q_w") = py::none(),
       py::arg("R_eta") = py::none(), py::arg("M0") = py::none(), py::arg("x0"), py::arg("N"), py::arg("Q"),

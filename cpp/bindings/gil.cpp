@@ -1,5 +1,6 @@
 #include "gil.hpp"
 
+#include <atomic>
 #include <chrono>
 #include <thread>
 
@@ -11,6 +12,38 @@ bool python_finalizing() noexcept {
 #else
   return _Py_IsFinalizing() != 0;
 #endif
+}
+
+namespace {
+std::atomic<bool> gate_closed{false};
+std::atomic<long> uses_in_progress{0};
+}  // namespace
+
+PythonUse::PythonUse() noexcept {
+  // Counted first, then the gate read (both sequentially consistent): either this use sees the
+  // gate closed, or the hook sees it counted and waits for it.
+  uses_in_progress.fetch_add(1);
+  admitted_ = !gate_closed.load() && !python_finalizing();
+  if (!admitted_) uses_in_progress.fetch_sub(1);
+}
+
+PythonUse::~PythonUse() {
+  if (admitted_) uses_in_progress.fetch_sub(1);
+}
+
+bool python_exiting() noexcept { return gate_closed.load() || python_finalizing(); }
+
+void register_exit_gate(py::module_&) {
+  const py::cpp_function close([]() {
+    gate_closed.store(true);
+    // With the GIL released, so that a callback in progress can finish. Bounded: a callback that
+    // blocks for ever must not hang the exit (after 10 s the exit goes on as before the gate).
+    py::gil_scoped_release released;
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    while (uses_in_progress.load() > 0 && std::chrono::steady_clock::now() < deadline)
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  });
+  py::module_::import("atexit").attr("register")(close);
 }
 
 namespace {
@@ -32,8 +65,10 @@ bool in_main_thread() { return PyThread_get_thread_ident() == main_thread_ident(
 ReleasedGil::ReleasedGil() : main_(in_main_thread()), state_(PyEval_SaveThread()) {}
 
 ReleasedGil::~ReleasedGil() noexcept(false) {
-  // The main thread is the one that finalizes: it always gets the GIL back.
-  if (!main_ && python_finalizing()) park_until_exit();
+  // The main thread is the one that finalizes: it always gets the GIL back. Another thread parks
+  // once the exit gate is closed: only daemon threads are left then, and none may run Python again
+  // (a computation it ran, stopped by a callback the gate refused, ends here, not in a traceback).
+  if (!main_ && python_exiting()) park_until_exit();
   PyEval_RestoreThread(state_);
 }
 

@@ -13,6 +13,7 @@ void bind_cartpole(py::module_& m);
 void bind_double_pendulum(py::module_& m);
 void bind_dynamic_model(py::module_& m);
 void bind_dynamic_model_solvers(py::module_& m);
+void register_exit_gate(py::module_& m);
 }
 
 PYBIND11_MODULE(_core, m) {
@@ -26,4 +27,5 @@ PYBIND11_MODULE(_core, m) {
   sasc::bind::bind_double_pendulum(m);
   sasc::bind::bind_dynamic_model(m);
   sasc::bind::bind_dynamic_model_solvers(m);
+  sasc::bind::register_exit_gate(m);  // gil.hpp: no worker inside Python when finalization starts
 }

@@ -710,7 +710,7 @@ class IlqrSolverCartPole:
         ...
 class MpcControllerCartPole:
     """
-    Receding-horizon controller for the CartPole model (one step at a time).
+    Receding-horizon controller for the CartPole model (one step at a time). Its calls are serialised by a lock: several threads may share it without harm, but they share its warm start and counters too.
     """
     def reset(self) -> None:
         """
@@ -976,7 +976,7 @@ class IlqrSolverDoublePendulumCart:
         ...
 class MpcControllerDoublePendulumCart:
     """
-    Receding-horizon controller for the DoublePendulumCart model (one step at a time).
+    Receding-horizon controller for the DoublePendulumCart model (one step at a time). Its calls are serialised by a lock: several threads may share it without harm, but they share its warm start and counters too.
     """
     def reset(self) -> None:
         """
@@ -1235,7 +1235,7 @@ class IlqrSolverDynamicModel:
         ...
 class MpcControllerDynamicModel:
     """
-    Receding-horizon controller for the DynamicModel model (one step at a time).
+    Receding-horizon controller for the DynamicModel model (one step at a time). Its calls are serialised by a lock: several threads may share it without harm, but they share its warm start and counters too.
     """
     def reset(self) -> None:
         """

@@ -98,6 +98,12 @@ class MpcController:
     (the C++ ``MpcController``), so a loop of yours that applies ``controller(x_hat(k))`` to the same
     plant and estimate gets the same controls.
 
+    Threads: its calls (and `reset` and the counters) are serialised by a lock, so several threads
+    may share one controller safely; but they then share its warm start and counters, and the
+    controls depend on how their calls interleave. For reproducible controls give each thread its
+    own controller (``policy.controller(problem)``): a controller per thread returns, bit for bit,
+    what a single thread returns for the same states.
+
     Parameters
     ----------
     problem : Problem

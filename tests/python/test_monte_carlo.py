@@ -58,6 +58,36 @@ def test_a_daemon_thread_computing_when_the_interpreter_exits_does_not_abort_it(
     assert "terminate" not in run.stderr
 
 
+def test_daemon_threads_running_a_python_model_when_the_interpreter_exits_do_not_abort_it():
+    # Issue 22: Monte Carlo runs in daemon threads (a built-in model and a Python model, 2 worker
+    # threads each) while the interpreter exits: SIGSEGV or "Fatal Python error: PyEval_SaveThread"
+    # (rc 134/139) in 5 of 8 runs, after a second of running. A worker waiting for the GIL inside a
+    # callback was ended by the interpreter's finalization. Three exits per test, each must be clean.
+    script = """
+        import threading, time, numpy as np, sasc
+        p = sasc.Problem.paper()
+        model = sasc.Model.from_python(lambda x, u: x + 0.01 * np.array([x[1], u[0] - x[0]]), lambda x: x[:1],
+                                       nx=2, nu=1, ny=1)
+        pm = sasc.Problem(model=model, N=50, x0=np.array([0.5, 0.0]), Q=np.eye(2), R=0.1)
+        runs = [(p, sasc.lqr(p).policy(p.N)), (pm, sasc.lqr(pm).policy(pm.N))]
+        started = [threading.Event() for _ in runs]
+        def work(i):
+            started[i].set()
+            sasc.monte_carlo(*runs[i], episodes=5_000_000, rng=0, threads=2, progress=False)
+        for i in range(len(runs)):
+            threading.Thread(target=work, args=(i,), daemon=True).start()
+        for e in started:
+            e.wait()
+        time.sleep(1.0)
+        print("exiting", flush=True)
+    """
+    for _ in range(3):
+        run = _python(script)
+        assert run.returncode == 0, run.stderr[-2000:]
+        assert run.stdout.strip() == "exiting"
+        assert "Fatal" not in run.stderr and "Traceback" not in run.stderr, run.stderr[-2000:]
+
+
 def test_ctrl_c_in_join_on_a_computing_thread_exits_cleanly():
     # Before: once, an abort (rc 134) when Ctrl-C interrupted Thread.join() on such a thread.
     script = textwrap.dedent("""
