@@ -218,11 +218,12 @@ py::array to_numpy(Mat&& m, bool vector) {
 /// The objects the checks look up once. Deliberately leaked: a static py::object would be released
 /// after the interpreter is gone.
 struct Names {
-  py::object real, bool_;
+  py::object real, bool_, timedelta64;
 };
 const Names& names() {
   static const Names* n = [] {
-    return new Names{py::module_::import("numbers").attr("Real"), py::module_::import("numpy").attr("bool_")};
+    const py::module_ np = py::module_::import("numpy");
+    return new Names{py::module_::import("numbers").attr("Real"), np.attr("bool_"), np.attr("timedelta64")};
   }();
   return *n;
 }
@@ -283,7 +284,8 @@ void read_result(py::handle r, const Call& call, const char* part, Eigen::Index 
     for (py::ssize_t i = 0; i < flat.size(); ++i) {
       const py::handle e(items[i]);
       if (PyFloat_Check(e.ptr()) || (PyLong_Check(e.ptr()) && !PyBool_Check(e.ptr()))) continue;
-      if (is_bool(e) || !py::isinstance(e, names().real))
+      // A timedelta64 is an np.integer (a numbers.Real): numpy would cast it to its count.
+      if (is_bool(e) || py::isinstance(e, names().timedelta64) || !py::isinstance(e, names().real))
         call.fail("must return real numbers, got a " + type_name(e) + " (" + py::repr(e).cast<std::string>() + ")" +
                   in + " at index " + index_str(i, arr.ndim() == 2 ? arr.shape(1) : -1));
     }

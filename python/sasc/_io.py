@@ -40,11 +40,17 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) -> 
       is called on `path` itself, with no temporary and no rename, as `cp` and shell redirection
       do; that write is not atomic. Errors are not swallowed: a full device (/dev/full) raises
       OSError (ENOSPC) and the node is left as it was.
-    - a directory: IsADirectoryError.
+    - a directory: IsADirectoryError; a path that ends with a separator ("newdir/") names a
+      folder, not a file: ValueError (it would have written a file named "newdir").
 
     Any other problem (no permission, a symlink loop, a missing folder) raises its OSError.
     """
     path = os.fspath(path)
+    if path.endswith(os.sep) or (os.altsep and path.endswith(os.altsep)):
+        if os.path.isdir(path):
+            raise IsADirectoryError(errno.EISDIR, "Is a directory", path)
+        raise ValueError(f"path {path!r} ends with {path[-1]!r}: it names a folder, give a file name in it "
+                         f"(e.g. {os.path.join(path, 'result.npz')!r})")
     try:
         st = os.stat(path)  # follows symlinks
     except FileNotFoundError:
@@ -88,3 +94,18 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
             fh.write(text)
 
     atomic_write(path, write)
+
+
+def lock_folder(path: str) -> int | None:
+    """An exclusive lock on the folder `path` itself (flock on the folder, no file added), held by
+    the returned descriptor until it is closed (or the process ends); None when another open
+    description holds it (another process, or another call in this one)."""
+    import fcntl
+
+    fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        return None
+    return fd

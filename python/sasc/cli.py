@@ -9,7 +9,7 @@ import os
 import signal
 import sys
 import threading
-from typing import Any
+from typing import Any, NoReturn
 
 from . import __version__
 from .problem import _DEFAULTS as _SASC_DEFAULTS
@@ -27,8 +27,15 @@ class Terminated(BaseException):
     """
 
 
+#: Set by the SIGTERM handler. The exception it raises can be lost: raised while Python runs a
+#: __del__ or a garbage-collector callback, it is printed as "Exception ignored" and the command
+#: goes on; main() then still ends with 143.
+_sigterm_received = threading.Event()
+
+
 def _on_sigterm(signum: int, frame: Any) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: a second SIGTERM does not cut the cleanup short
+    _sigterm_received.set()
     raise Terminated
 
 
@@ -44,6 +51,9 @@ def _drop_stdout() -> None:
     except (OSError, ValueError, AttributeError):
         pass  # no file descriptor behind sys.stdout (an in-process capture): nothing to redirect
 
+
+#: `sasc run`'s exit status when the run ends with a bound violated beyond constraint_tol.
+EXIT_BOUNDS_VIOLATED = 4
 
 def _say(text: str) -> None:
     """Print a line of output; a reader that went away loses the output, not the run."""
@@ -89,6 +99,27 @@ def _add_mpc_arguments(parser: argparse.ArgumentParser, what: str) -> None:
                         help=f"MPC: the steps of each re-solved problem (default {mpc_defaults.horizon})")
 
 
+def _seed(text: str) -> int:
+    """--seed: a whole number in [0, 2**64), the range of numpy's seeds."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if not 0 <= value < 2**64:
+        raise argparse.ArgumentTypeError(f"must be in [0, 2**64), got {value}")
+    return value
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a hint where a bound's value starting with '-' was taken for an option."""
+
+    def error(self, message: str) -> NoReturn:
+        for option in ("--u-min", "--u-max", "--x-min", "--x-max"):
+            if f"argument {option}: expected one argument" in message:
+                message += f" (a value that starts with '-' needs '=': {option}=-inf,-1.2)"
+        super().error(message)
+
+
 def _dpi(text: str) -> int:
     """--dpi: a whole number of dots per inch in [1, MAX_DPI]."""
     try:
@@ -109,6 +140,29 @@ def _add_figure_arguments(parser: argparse.ArgumentParser) -> None:
                              "a PNG's pixel size is its size in inches times N)")
 
 
+#: The output folders this main() holds locked (file descriptors), released when it returns.
+_held_folders: list[int] = []
+
+
+def _output_folder(path: str) -> None:
+    """Create the output folder and lock it (flock on the folder itself, no file added) until main()
+    returns: a second command writing into the same folder at the same time would mix the two runs'
+    files. A folder in use is a ValueError (exit status 2)."""
+    from ._io import lock_folder
+
+    os.makedirs(path, exist_ok=True)
+    fd = lock_folder(path)
+    if fd is None:
+        raise ValueError(f"--out {path}: the folder is in use by another sasc command writing into it; wait for "
+                         f"it to end or choose another folder")
+    _held_folders.append(fd)
+
+
+def _release_folders() -> None:
+    while _held_folders:
+        os.close(_held_folders.pop())
+
+
 def _with_bounds(problem: Problem, args: argparse.Namespace) -> Problem:
     changes = {name: getattr(args, name) for name in ("u_min", "u_max", "x_min", "x_max")
                if getattr(args, name, None) is not None}
@@ -116,7 +170,7 @@ def _with_bounds(problem: Problem, args: argparse.Namespace) -> Problem:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="sasc", description=__doc__)
+    parser = _Parser(prog="sasc", description=__doc__)
     parser.add_argument("--version", action="version", version=f"sasc {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="solve the paper's example and write the table and Figures 2-5")
@@ -127,7 +181,7 @@ def _parser() -> argparse.ArgumentParser:
                         help="paper (default): Tables 1-2 with our defaults (sasc.Problem.paper); literal: the "
                              "iteration as the article writes it, plain steps on u (sasc.Problem.literal); "
                              "double_pendulum: the second built-in plant (sasc.Problem.double_pendulum)")
-    run.add_argument("--seed", type=int, default=0, help="seed of the real system's noise (default 0)")
+    run.add_argument("--seed", type=_seed, default=0, help="seed of the real system's noise (default 0)")
     run.add_argument("--variant", choices=VARIANTS, help="override the configuration's variant")
     run.add_argument("--noise", choices=NOISE_MODES, default=_SASC_DEFAULTS.noise,
                      help=f"noise of the real system: {', '.join(NOISE_MODES)} (default {_SASC_DEFAULTS.noise})")
@@ -145,7 +199,7 @@ def _parser() -> argparse.ArgumentParser:
     cmp.add_argument("--config", metavar="FILE", help="problem as TOML; default: the paper")
     cmp.add_argument("--episodes", type=int, default=_MC_DEFAULTS.episodes,
                      help=f"Monte Carlo episodes per method (default {_MC_DEFAULTS.episodes})")
-    cmp.add_argument("--seed", type=int, default=0, help="seed of the noise (default 0)")
+    cmp.add_argument("--seed", type=_seed, default=0, help="seed of the noise (default 0)")
     cmp.add_argument("--threads", type=int, default=None, help="worker threads (default: all cores)")
     cmp.add_argument("--random-x0", action="store_true", help="draw x(0) from N(x0_bar, M0) (eq. 24)")
     cmp.add_argument("--out", metavar="DIR", default="out", help="output folder (default: out)")
@@ -177,7 +231,7 @@ def sweep_command(args: argparse.Namespace) -> int:
     if args.episodes is not None:
         config["episodes"] = args.episodes
     x, y = config.pop("x"), config.pop("y")
-    os.makedirs(args.out, exist_ok=True)
+    _output_folder(args.out)
     ds = sweep(**config, scheduler=args.scheduler, store=os.path.join(args.out, "cells"))
     written = [save(ds, os.path.join(args.out, "sweep.nc"))]
     frame = table(ds)
@@ -202,7 +256,7 @@ def run(args: argparse.Namespace) -> int:
                          f"{' and '.join(ANIMATED_MODELS)})")
     result = solve(problem, rng=args.seed, noise=args.noise)
     _say(result.table())
-    os.makedirs(args.out, exist_ok=True)
+    _output_folder(args.out)
     problem.to_toml(os.path.join(args.out, "problem.toml"))
     result.save(os.path.join(args.out, "result.npz"))
     written = [os.path.join(args.out, "problem.toml"), os.path.join(args.out, "result.npz")]
@@ -220,7 +274,15 @@ def run(args: argparse.Namespace) -> int:
     if args.mpc:
         written += _run_mpc_episode(problem, result, args)
     _say("wrote " + ", ".join(written))
-    return 0 if result.status != "diverged" else 3
+    if result.status == "diverged":
+        return 3
+    tol = problem.settings.constraint_tol
+    if max(result.control_violation, result.state_violation) > tol:
+        print(f"sasc: the run ended ({result.status}) with its bounds violated: control by "
+              f"{result.control_violation:.3e}, state by {result.state_violation:.3e}, beyond constraint_tol = "
+              f"{tol:g} (exit status {EXIT_BOUNDS_VIOLATED})", file=sys.stderr)
+        return EXIT_BOUNDS_VIOLATED
+    return 0
 
 
 def _run_mpc_episode(problem: Problem, result: Any, args: argparse.Namespace) -> list[str]:
@@ -278,7 +340,7 @@ def compare_command(args: argparse.Namespace) -> int:
         runs = chosen if args.scenario == "all" else {args.scenario: chosen[args.scenario]}
     else:
         runs = {"": (base, args.random_x0)}
-    os.makedirs(args.out, exist_ok=True)
+    _output_folder(args.out)
     written, tables = [], []
     for name, (problem, random_x0) in runs.items():
         comparison = compare(problem, episodes=args.episodes, rng=args.seed, threads=args.threads,
@@ -315,7 +377,9 @@ def reproduce_command(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status.
 
-    0: done; 3: `run` diverged; 2: bad input or a file error (the message on stderr);
+    0: done; 3: `run` diverged; 4: `run` ended with a bound violated beyond constraint_tol (not
+    diverged, but no answer within the bounds; the message on stderr); 2: bad input or a file error
+    (the message on stderr);
     130: interrupted (SIGINT); 143: terminated (SIGTERM). On 130 and 143 no temporary file is left
     and a file being written keeps its old content. A closed stdout is no error: the output is
     dropped and every file is still written.
@@ -327,30 +391,32 @@ def main(argv: list[str] | None = None) -> int:
         raise
     # Signal handlers can only be set from the main thread (a main() in another thread keeps its own).
     handle = threading.current_thread() is threading.main_thread()
+    if handle:
+        _sigterm_received.clear()
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if handle else None
+    commands = {"run": run, "compare": compare_command, "reproduce": reproduce_command, "sweep": sweep_command}
+    rc = 1
     try:
-        if args.command == "run":
-            return run(args)
-        if args.command == "compare":
-            return compare_command(args)
-        if args.command == "reproduce":
-            return reproduce_command(args)
-        if args.command == "sweep":
-            return sweep_command(args)
+        rc = commands[args.command](args)
     except (ValueError, TypeError, OSError, ImportError) as exc:
         print(f"sasc: error: {exc}", file=sys.stderr)
-        return 2
+        rc = 2
     except KeyboardInterrupt:
         print("sasc: interrupted", file=sys.stderr)
-        return 130
+        rc = 130
     except Terminated:
-        print("sasc: terminated", file=sys.stderr)
-        return 143
+        rc = 143
     finally:
         if handle:  # None: a handler installed from C, which Python cannot put back
             signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+        _release_folders()
         _flush_stdout()
-    return 1
+    if handle and _sigterm_received.is_set() and rc != 130:
+        rc = 143  # the exception may have been lost (see _sigterm_received): a SIGTERM always ends with 143
+    if rc == 143:
+        print("sasc: terminated", file=sys.stderr)
+    _flush_stdout()
+    return rc
 
 
 if __name__ == "__main__":

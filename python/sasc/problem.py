@@ -193,13 +193,28 @@ def _check_array(name: str, value: Any, shape: tuple[int | str, ...]) -> np.ndar
     return a
 
 
+#: The largest TOML file read (problem and sweep files are a few kB).
+MAX_TOML_BYTES = 4 * 1024 * 1024
+
+
 def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
     """The tables of a TOML file; invalid TOML, a file that is not UTF-8 and nesting too deep to
-    parse are a ValueError naming the file (problem files and sweep files alike)."""
+    parse are a ValueError naming the file (problem files and sweep files alike). So are a file of
+    more than MAX_TOML_BYTES and one that is neither a regular file nor a pipe (a device such as
+    /dev/zero, a socket): either would be read without bound. A directory is IsADirectoryError."""
+    import stat
+
     path = os.fspath(path)
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            mode = os.fstat(fh.fileno()).st_mode
+            if not (stat.S_ISREG(mode) or stat.S_ISFIFO(mode)):
+                raise ValueError(f"{path}: not a regular file or a pipe; a TOML file is read whole")
+            data = fh.read(MAX_TOML_BYTES + 1)
+        if len(data) > MAX_TOML_BYTES:
+            raise ValueError(f"{path}: larger than {MAX_TOML_BYTES // (1024 * 1024)} MiB, too large for a problem "
+                             f"or sweep file")
+        return tomllib.loads(data.decode("utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: not valid TOML: {exc}") from exc
     except UnicodeDecodeError as exc:

@@ -375,10 +375,46 @@ _SUMMARY_BEFORE_EST = {"estimator": "sa", "initial_estimate": "measured"}
 _EST_RMSE_RTOL = 1e-9
 
 
+def _check_npz_sizes(raw: bytes, path: str) -> None:
+    """Before any array is read: each member of the zip is stored uncompressed (as np.savez writes
+    them), and the array its .npy header declares fits in the member. A compressed member could
+    unpack to far more than the file (a 336 kB file took 669 MB), and a header could claim an array
+    larger than memory (MemoryError) with nothing behind it."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(io.BytesIO(raw)) as zf:
+            for info in zf.infolist():
+                what = f"{path}: not a result file written by Result.save (member {info.filename!r}"
+                if info.compress_type != zipfile.ZIP_STORED:
+                    raise ValueError(f"{what} is compressed; Result.save stores its arrays uncompressed)")
+                if info.file_size > len(raw):
+                    raise ValueError(f"{what} claims {info.file_size} bytes in a file of {len(raw)})")
+                with zf.open(info) as member:
+                    version = np.lib.format.read_magic(member)
+                    if version == (1, 0):
+                        shape, _, dtype = np.lib.format.read_array_header_1_0(member)
+                    elif version == (2, 0):
+                        shape, _, dtype = np.lib.format.read_array_header_2_0(member)
+                    else:
+                        raise ValueError(f"{what} has .npy format version {version})")
+                    header = member.tell()
+                nbytes = math.prod(shape) * dtype.itemsize
+                if dtype.hasobject or nbytes > info.file_size - header:
+                    raise ValueError(f"{what} declares an array of shape {shape} and dtype {dtype}, "
+                                     f"{nbytes} bytes, with {info.file_size - header} bytes behind its header)")
+    except ValueError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - zipfile and numpy raise many types on corrupt bytes
+        raise ValueError(f"{path}: not a result file written by Result.save (corrupt or truncated npz: "
+                         f"{type(exc).__name__}: {exc})") from None
+
+
 def _read_npz(raw: bytes, path: str) -> tuple[dict[str, np.ndarray], Any]:
     """Every array of the npz in `raw`, and the parsed summary (None when absent)."""
     if not raw.startswith(b"PK\x03\x04"):
         raise ValueError(f"{path}: not a result file written by Result.save (not an npz file)")
+    _check_npz_sizes(raw, path)
     try:
         with np.load(io.BytesIO(raw), allow_pickle=False) as data:  # an NpzFile: the bytes start as a zip
             arrays = {k: data[k] for k in data.files}

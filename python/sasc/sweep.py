@@ -223,13 +223,55 @@ def run_cell(problem: Problem, point: dict[str, Any], how: Any, episodes: int, s
 
 # --- the store --------------------------------------------------------------------------------
 
+def _code_digest(code: Any, h: Any) -> None:
+    """Feed a code object into the hash: its bytecode, names and constants (nested code too)."""
+    h.update(code.co_code)
+    h.update(repr((code.co_names, code.co_varnames, code.co_freevars, code.co_argcount)).encode())
+    for c in code.co_consts:
+        if hasattr(c, "co_code"):
+            _code_digest(c, h)
+        elif isinstance(c, frozenset):  # `x in {"a", "b"}`: its order varies with the hash seed
+            h.update(repr(sorted(map(repr, c))).encode())
+        else:
+            h.update(repr(c).encode())
+
+
+def _callable_identity(name: str, how: Any) -> str:
+    """What a store knows a callable policy by: its name and a digest of its code, defaults and
+    closure values (pickled). A callable whose code or closure cannot be read that way cannot be
+    identified, and a store cannot tell it from another of the same name: ValueError."""
+    import pickle
+
+    label = f"{getattr(how, '__module__', '?')}.{getattr(how, '__qualname__', '?')}"
+    func = getattr(how, "__func__", how)  # a bound method: its function (the instance is not identified)
+    code = getattr(func, "__code__", None)
+    if code is None or hasattr(how, "__self__"):
+        raise ValueError(f"store: the policy {name!r} ({label}) is a callable a store cannot identify (only plain "
+                         f"functions and lambdas are, by their code and closure values); run the sweep without a "
+                         f"store, or pass a function")
+    h = hashlib.sha256()
+    _code_digest(code, h)
+    try:
+        h.update(pickle.dumps((func.__defaults__, func.__kwdefaults__,
+                               [c.cell_contents for c in (func.__closure__ or ())]), protocol=4))
+    except Exception as exc:  # noqa: BLE001 - pickle raises many types for what it cannot pickle
+        raise ValueError(f"store: the policy {name!r} ({label}) cannot be identified: its defaults or closure "
+                         f"values cannot be pickled ({type(exc).__name__}: {exc}); run the sweep without a store, "
+                         f"or give the function those values another way") from None
+    return f"{label} code+closure sha256 {h.hexdigest()[:16]}"
+
+
 def _spec(problem: Problem, names: list[str], points: list[dict[str, Any]], policies: list[tuple[str, Any]],
-          episodes: int, seed: int, options: dict[str, Any]) -> dict[str, Any]:
-    def describe(how: Any) -> str:
-        return how if isinstance(how, str) else f"{getattr(how, '__module__', '?')}.{getattr(how, '__qualname__', '?')}"
+          episodes: int, seed: int, options: dict[str, Any], identify: bool = False) -> dict[str, Any]:
+    def describe(name: str, how: Any) -> str:
+        if isinstance(how, str):
+            return how
+        if identify:
+            return _callable_identity(name, how)
+        return f"{getattr(how, '__module__', '?')}.{getattr(how, '__qualname__', '?')}"
 
     return {"format": _FORMAT, "problem": problem.to_dict(), "fields": names, "points": points,
-            "policies": [[n, describe(h)] for n, h in policies], "episodes": episodes, "rng": str(seed),
+            "policies": [[n, describe(n, h)] for n, h in policies], "episodes": episodes, "rng": str(seed),
             "options": {k: v for k, v in options.items() if k != "threads"}}
 
 
@@ -400,10 +442,37 @@ def sweep(problem: Problem, grid: Any, policies: Any = POLICIES, *, episodes: in
         except (TypeError, ValueError) as exc:
             raise type(exc)(f"grid point {i} {point}: {exc}") from None
 
-    spec = _spec(problem, names, points, pols, episodes, seed, options)
+    spec = _spec(problem, names, points, pols, episodes, seed, options, identify=folder is not None)
     fingerprint = _fingerprint(spec)
     cells = [(i, name, how) for i in range(len(points)) for name, how in pols]
     results: dict[tuple[int, str], dict[str, Any]] = {}
+    lock = None
+    if folder is not None:
+        if os.path.exists(folder) and not os.path.isdir(folder):
+            raise ValueError(f"store: {folder} exists and is not a folder")
+        os.makedirs(folder, exist_ok=True)
+        from ._io import lock_folder
+
+        # Held until the sweep ends: two sweeps started together on one store each wrote their own
+        # description and cells into it, and then neither could resume.
+        lock = lock_folder(folder)
+        if lock is None:
+            raise ValueError(f"store: {folder} is in use by another sweep running now; wait for it to end or use "
+                             f"another folder")
+    try:
+        return _sweep_cells(xr, problem, names, points, axes, pols, cells, results, folder, spec, fingerprint,
+                            episodes, seed, options, client, scheduler, progress)
+    finally:
+        if lock is not None:
+            os.close(lock)
+
+
+def _sweep_cells(xr: Any, problem: Problem, names: list[str], points: list[dict[str, Any]], axes: Any,
+                 pols: list[tuple[str, Any]], cells: list[tuple[int, str, Any]],
+                 results: dict[tuple[int, str], dict[str, Any]], folder: str | None, spec: dict[str, Any],
+                 fingerprint: str, episodes: int, seed: int, options: dict[str, Any], client: Any,
+                 scheduler: str | None, progress: Any) -> Any:
+    """The cells of `sweep`: those the store holds read back, the others run (and stored)."""
     if folder is not None:
         _open_store(folder, spec, fingerprint)
         for i, name, _ in cells:

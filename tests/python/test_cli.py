@@ -11,6 +11,28 @@ import sasc
 from sasc.cli import main
 
 
+def test_a_run_that_ends_with_a_bound_violated_exits_4(tmp_path, capsys):
+    # Issue 22: this run ends at max_iterations with |u| > 1 and exited 0.
+    out = tmp_path / "out"
+    rc = main(["run", "--u-max", "1", "--u-min=-1", "--no-figures", "--out", str(out)])
+    err = capsys.readouterr().err
+    saved = sasc.Result.load(out / "result.npz")
+    tol = sasc.Problem.from_toml(out / "problem.toml").settings.constraint_tol
+    # Independently of the run's own numbers: the saved controls leave the bounds by more than tol.
+    assert np.abs(saved.u).max() - 1.0 > tol
+    assert saved.status != "diverged"
+    assert rc == 4
+    assert "bounds violated" in err and "constraint_tol" in err
+
+
+def test_a_bounded_run_within_its_bounds_exits_0(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["run", "--u-max", "6", "--u-min=-6", "--no-figures", "--out", str(out)]) == 0
+    saved = sasc.Result.load(out / "result.npz")
+    assert np.abs(saved.u).max() <= 6.0 + sasc.Problem.paper().settings.constraint_tol
+    assert capsys.readouterr().err == ""
+
+
 def test_run_writes_table_figures_and_result(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["run", "--out", str(out), "--seed", "3"]) == 0
@@ -230,3 +252,79 @@ def test_the_defaults_and_choices_are_sasc_plots():
         args = _parser().parse_args(command)
         assert (args.format, args.dpi) == (plot.DEFAULT_FORMAT, plot.DEFAULT_DPI) == ("png", 120)
     assert plot.FIGURE_FORMATS == ("png", "pdf", "svg")
+
+
+def test_a_config_that_is_a_device_or_too_large_is_refused_without_reading_it_all(tmp_path, capsys):
+    # Issue 22: --config /dev/zero read without bound.
+    assert main(["run", "--config", "/dev/zero", "--no-figures", "--out", str(tmp_path / "a")]) == 2
+    assert "/dev/zero: not a regular file or a pipe" in capsys.readouterr().err
+    from sasc.problem import MAX_TOML_BYTES
+
+    big = tmp_path / "big.toml"
+    with open(big, "wb") as fh:
+        fh.truncate(MAX_TOML_BYTES + 1)   # sparse: nothing written
+    assert main(["run", "--config", str(big), "--no-figures", "--out", str(tmp_path / "b")]) == 2
+    assert "too large for a problem or sweep file" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_a_negative_seed_is_named_as_the_option(capsys):
+    # Issue 22: reported as "rng must be in [0, 2**64)".
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--seed", "-1"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "argument --seed: must be in [0, 2**64), got -1" in err and "rng" not in err
+
+
+def test_a_bound_value_taken_for_an_option_gets_the_equals_hint(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--x-min", "-inf,-inf,-1.2,-inf"])
+    assert exc.value.code == 2
+    assert "needs '=': --x-min=-inf,-1.2" in capsys.readouterr().err
+
+
+def test_a_sigterm_whose_exception_is_lost_still_ends_the_command_with_143(monkeypatch, capsys):
+    # Issue 22: in 2 of about 28 signal storms `sasc run` finished with rc 0. The handler's
+    # exception is lost when it is raised inside a __del__ (Python prints "Exception ignored").
+    import signal
+
+    from sasc import cli
+
+    class RaisesInDel:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(10000):   # the handler runs here, inside __del__
+                pass
+
+    def command(args):
+        RaisesInDel()
+        return 0
+
+    lost = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: lost.append(u.exc_type))
+    monkeypatch.setattr(cli, "run", command)
+    assert cli.main(["run", "--no-figures"]) == 143
+    assert lost == [cli.Terminated]   # the exception was lost, and the exit status says so anyway
+    assert "sasc: terminated" in capsys.readouterr().err
+
+
+def test_a_second_command_writing_into_a_folder_in_use_is_refused(tmp_path, capsys):
+    # Issue 22: two `sasc run --out SAME` at once mixed their files (result.npz of one seed, the
+    # figures of the other). The folder is locked while a command writes into it.
+    import fcntl
+
+    out = tmp_path / "out"
+    out.mkdir()
+    fd = os.open(out, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)   # as another sasc command holds it
+        assert main(["run", "--no-figures", "--out", str(out)]) == 2
+        assert "the folder is in use by another sasc command" in capsys.readouterr().err
+        assert main(["compare", "--episodes", "10", "--out", str(out)]) == 2
+        assert os.listdir(out) == []
+    finally:
+        os.close(fd)
+    assert main(["run", "--no-figures", "--out", str(out)]) == 0   # free again
+    assert sorted(os.listdir(out)) == ["problem.toml", "result.npz"]
+    capsys.readouterr()

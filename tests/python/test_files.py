@@ -398,3 +398,68 @@ def test_from_dict_nested_too_deeply():
         sasc.Problem.from_dict({"settings": {"step_rule": value}})
     with pytest.raises(ValueError, match="configuration: .*nested too deeply"):
         sasc.Problem.from_dict({"tau": 0.05, "integrator": value})
+
+
+def test_saving_to_a_path_that_ends_with_a_separator_is_refused(tmp_path):
+    # Issue 22: Result.save('newdir/') wrote a file named newdir.
+    r = sasc.solve(sasc.Problem.paper().replace(N=10), rng=0)
+    target = str(tmp_path / "newdir") + os.sep
+    with pytest.raises(ValueError, match="ends with '/': it names a folder"):
+        r.save(target)
+    assert not (tmp_path / "newdir").exists()
+    with pytest.raises(ValueError, match="names a folder"):
+        sasc.Problem.paper().to_toml(str(tmp_path / "other") + "/")
+    assert os.listdir(tmp_path) == []
+
+
+def _npz_with(tmp_path, name, member, payload, compress):
+    import zipfile
+
+    good = tmp_path / "good.npz"
+    sasc.solve(sasc.Problem.paper().replace(N=10), rng=0).save(good)
+    bad = tmp_path / name
+    with zipfile.ZipFile(good) as src, zipfile.ZipFile(bad, "w") as dst:
+        for info in src.infolist():
+            data = payload if info.filename == member else src.read(info)
+            dst.writestr(info.filename, data, compress_type=zipfile.ZIP_DEFLATED if compress and
+                         info.filename == member else zipfile.ZIP_STORED)
+    return bad
+
+
+def test_a_compressed_member_is_refused_before_it_is_unpacked(tmp_path):
+    # Issue 22: a 336 kB file made Result.load peak at 669 MB. Here 200 MB of zeros, deflated.
+    import tracemalloc
+
+    huge = io_bytes_of(np.zeros(25_000_000))
+    bad = _npz_with(tmp_path, "bomb.npz", "x_hat.npy", huge, compress=True)
+    assert bad.stat().st_size < 1_000_000
+    tracemalloc.start()
+    try:
+        with pytest.raises(ValueError, match="'x_hat.npy' is compressed"):
+            sasc.Result.load(bad)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 20_000_000
+
+
+def test_a_header_claiming_a_huge_array_is_a_value_error_not_a_memory_error(tmp_path):
+    # Issue 22: a 29 kB file whose u.npy header claims 80 TB gave MemoryError.
+    import io as _io
+
+    fake = np.lib.format.header_data_from_array_1_0(np.zeros(2))
+    fake["shape"] = (10**13,)
+    buf = _io.BytesIO()
+    np.lib.format.write_array_header_1_0(buf, fake)
+    bad = _npz_with(tmp_path, "claims.npz", "u.npy", buf.getvalue() + b"\0" * 16, compress=False)
+    assert bad.stat().st_size < 100_000
+    with pytest.raises(ValueError, match=r"'u.npy' declares an array of shape \(10000000000000,\)"):
+        sasc.Result.load(bad)
+
+
+def io_bytes_of(a):
+    import io as _io
+
+    buf = _io.BytesIO()
+    np.save(buf, a)
+    return buf.getvalue()

@@ -250,6 +250,11 @@ RESULT_ERRORS = [
     ({"f": lambda x, u: np.array([1.0, "a", 0, 0], dtype=object)}, "step",
      "f(x, u) must return real numbers, got a str ('a') at index 1"),
     ({"f": lambda x, u: ["1", "2", "3", "4"]}, "step", "f(x, u) must return real numbers, got an array of dtype <U1"),
+    # issue 22: a timedelta64 among floats (an object array) was cast to its count
+    ({"f": lambda x, u: np.array([1.0, np.timedelta64(5, "s"), 0.0, 0.0], dtype=object)}, "step",
+     "f(x, u) must return real numbers, got a timedelta64 (np.timedelta64(5,'s')) at index 1"),
+    ({"f": lambda x, u: [1.0, np.timedelta64(5, "s"), 0.0, 0.0]}, "step",
+     "f(x, u) must return real numbers, got a timedelta64 (np.timedelta64(5,'s')) at index 1"),
     ({"f": lambda x, u: [1.0, [2.0, 3.0], 0.0, 0.0]}, "step",
      "f(x, u) must return an array of shape (4,), got a list that is not an array of numbers ("),
     ({"jacobians": lambda x, u: (np.eye(4), np.zeros((4, 1), complex))}, "jacobians",

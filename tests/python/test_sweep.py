@@ -185,6 +185,62 @@ def test_store_of_another_sweep_is_refused(tmp_path, change, word):
         sasc.sweep(**{**args, **change})
 
 
+def _gain_policy(scale):
+    def scaled(problem):   # the same name whatever the scale: the closure value tells them apart
+        return sasc.Policy.feedback("scaled", np.zeros(problem.N), scale * sasc.lqr(problem).K)
+    return scaled
+
+
+def test_a_store_tells_callables_of_the_same_name_apart_by_code_and_closure(tmp_path):
+    # Issue 22: rerunning with another closure of the same name returned the first one's numbers.
+    args = dict(problem=sasc.Problem.paper(), grid={"m": [0.2]}, episodes=20, rng=3, store=tmp_path / "cells")
+    first = sasc.sweep(**args, policies={"p": _gain_policy(1.0)})
+    again = sasc.sweep(**args, policies={"p": _gain_policy(1.0)})   # an equal closure: resumed
+    np.testing.assert_array_equal(first.expected_cost.values, again.expected_cost.values)
+    with pytest.raises(ValueError, match="another sweep .*differs in: policies"):
+        sasc.sweep(**args, policies={"p": _gain_policy(0.5)})
+    other_code = lambda problem: sasc.Policy.feedback("x", np.zeros(problem.N), 2.0 * sasc.lqr(problem).K)  # noqa: E731
+    with pytest.raises(ValueError, match="another sweep .*differs in: policies"):
+        sasc.sweep(**args, policies={"p": other_code})
+    # The true numbers of the other closure differ: what the store would have returned was wrong.
+    fresh = sasc.sweep(**{**args, "store": None}, policies={"p": _gain_policy(0.5)})
+    assert float(fresh.expected_cost.values.ravel()[0]) != float(first.expected_cost.values.ravel()[0])
+
+
+def test_a_callable_a_store_cannot_identify_is_refused_with_a_store_only(tmp_path):
+    class Builder:
+        def __call__(self, problem):
+            return sasc.lqr(problem).policy(problem.N)
+
+    args = dict(problem=sasc.Problem.paper(), grid={"m": [0.2]}, episodes=20, rng=3, policies={"b": Builder()})
+    sasc.sweep(**args)   # without a store it runs
+    with pytest.raises(ValueError, match="'b' .* is a callable a store cannot identify"):
+        sasc.sweep(**args, store=tmp_path / "cells")
+    lock = __import__("threading").Lock()
+    unpicklable = {"u": lambda problem, _lock=lock: sasc.lqr(problem).policy(problem.N)}
+    with pytest.raises(ValueError, match="'u' .* cannot be identified: its defaults or closure values cannot be "
+                                         "pickled"):
+        sasc.sweep(**{**args, "policies": unpicklable}, store=tmp_path / "cells")
+
+
+def test_a_store_in_use_by_a_running_sweep_is_refused(tmp_path):
+    # Issue 22: two different sweeps started together on one store both "succeeded"; neither could
+    # resume, and every stored cell was lost. The store is locked while a sweep runs.
+    from sasc._io import lock_folder
+
+    store = tmp_path / "cells"
+    store.mkdir()
+    held = lock_folder(str(store))   # as a sweep running in another process holds it
+    assert held is not None
+    try:
+        with pytest.raises(ValueError, match="is in use by another sweep running now"):
+            sasc.sweep(sasc.Problem.paper(), {"m": [0.2]}, ["lqr"], episodes=20, rng=3, store=store)
+        assert os.listdir(store) == []
+    finally:
+        os.close(held)
+    sasc.sweep(sasc.Problem.paper(), {"m": [0.2]}, ["lqr"], episodes=20, rng=3, store=store)   # free again
+
+
 def test_foreign_cell_file_is_refused(tmp_path):
     args = dict(grid={"m": [0.2]}, policies=["lqr"], episodes=20, rng=0, store=tmp_path)
     sasc.sweep(sasc.Problem.paper(), **args)
