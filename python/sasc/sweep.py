@@ -295,12 +295,14 @@ def _open_store(store: str, spec: dict[str, Any], fingerprint: str) -> None:
         try:
             with open(head, encoding="utf-8") as fh:
                 old = json.load(fh)
-        except (OSError, ValueError) as exc:
-            raise ValueError(f"store: {head} is not a sweep's description ({exc})") from None
-        if not isinstance(old, dict) or old.get("fingerprint") != fingerprint:
-            differs = [k for k in spec if not isinstance(old, dict) or old.get("spec", {}).get(k) != spec[k]]
+        except (OSError, ValueError, RecursionError) as exc:
+            raise ValueError(f"store: {head} is not a sweep's description ({type(exc).__name__}: {exc})") from None
+        if not isinstance(old, dict) or not isinstance(old.get("spec", {}), dict):
+            raise ValueError(f"store: {head} is not a sweep's description (not a JSON object with a 'spec' object)")
+        if old.get("fingerprint") != fingerprint:
+            differs = [k for k in spec if old.get("spec", {}).get(k) != spec[k]]
             resume = ""
-            if differs == ["rng"] and isinstance(old, dict):  # e.g. a Generator on the rerun
+            if differs == ["rng"]:  # e.g. a Generator on the rerun
                 resume = f"; to resume it pass rng={old.get('spec', {}).get('rng')}, its root seed"
             raise ValueError(f"store: {store} holds another sweep (it differs in: {', '.join(differs) or 'format'}); "
                              f"use another folder or remove it{resume}")
@@ -315,21 +317,50 @@ def _stored_seed(store: str) -> int | None:
         with open(os.path.join(store, "sweep.json"), encoding="utf-8") as fh:
             seed = json.load(fh)["spec"]["rng"]
         return int(seed)
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError, KeyError, TypeError, RecursionError):
         return None
 
 
-def _read_cell(path: str, fingerprint: str) -> dict[str, Any] | None:
+#: What each stored number may be (run_cell's values): costs and their spread are >= 0 or +inf (an
+#: episode blew up), the interval's ends real or +inf, rates in [0, 1], times finite and >= 0.
+_CELL_RANGES = {"expected_cost": "cost", "std": "cost", "mean_finite": "cost", "std_finite": "cost",
+                "ci95_finite_low": "end", "ci95_finite_high": "end", "fall_rate": "rate", "nonfinite_rate": "rate",
+                "est_rmse": "cost", "solve_s": "time", "mc_s": "time"}
+
+
+def _check_cell_result(path: str, result: dict[str, Any]) -> None:
+    for key, kind in _CELL_RANGES.items():
+        v = result[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"store: {path}: {key} must be a number, got {v!r}; the cell file is damaged")
+        ok = {"cost": v >= 0.0, "end": v == v and v != -math.inf, "rate": 0.0 <= v <= 1.0,
+              "time": 0.0 <= v < math.inf}[kind]
+        if not ok:
+            expected = {"cost": ">= 0 or inf", "end": "real or inf", "rate": "in [0, 1]", "time": "finite and >= 0"}
+            raise ValueError(f"store: {path}: {key} = {v!r} is not a value a sweep writes ({expected[kind]}); "
+                             f"the cell file is damaged")
+    if not isinstance(result["solve_status"], str):
+        raise ValueError(f"store: {path}: solve_status must be a string, got {result['solve_status']!r}")
+
+
+def _read_cell(path: str, fingerprint: str, index: int, policy: str) -> dict[str, Any] | None:
+    """The stored result of cell (index, policy), None when it is not stored yet. A file that is
+    not a cell of this sweep, or of another cell (copied under this one's name), or whose numbers a
+    sweep cannot have written (null, NaN, a negative cost), is a ValueError naming it."""
     try:
         with open(path, encoding="utf-8") as fh:
             data = json.load(fh)
     except FileNotFoundError:
         return None
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"store: {path} is not a sweep cell ({exc})") from None
-    if not isinstance(data, dict) or data.get("fingerprint") != fingerprint or set(data.get("result", {})) != set(
-            VARIABLES):
+    except (OSError, ValueError, RecursionError) as exc:
+        raise ValueError(f"store: {path} is not a sweep cell ({type(exc).__name__}: {exc})") from None
+    if not isinstance(data, dict) or data.get("fingerprint") != fingerprint or not isinstance(
+            data.get("result"), dict) or set(data["result"]) != set(VARIABLES):
         raise ValueError(f"store: {path} belongs to another sweep or is not a sweep cell")
+    if data.get("index") != index or data.get("policy") != policy:
+        raise ValueError(f"store: {path} holds cell {data.get('index')!r} of policy {data.get('policy')!r}, not cell "
+                         f"{index} of {policy!r}: a cell file under another cell's name")
+    _check_cell_result(path, data["result"])
     return data["result"]
 
 
@@ -476,7 +507,7 @@ def _sweep_cells(xr: Any, problem: Problem, names: list[str], points: list[dict[
     if folder is not None:
         _open_store(folder, spec, fingerprint)
         for i, name, _ in cells:
-            done = _read_cell(os.path.join(folder, _cell_name(i, name)), fingerprint)
+            done = _read_cell(os.path.join(folder, _cell_name(i, name)), fingerprint, i, name)
             if done is not None:
                 results[(i, name)] = done
     todo = [c for c in cells if (c[0], c[1]) not in results]

@@ -3,6 +3,7 @@
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -239,6 +240,42 @@ def test_a_store_in_use_by_a_running_sweep_is_refused(tmp_path):
     finally:
         os.close(held)
     sasc.sweep(sasc.Problem.paper(), {"m": [0.2]}, ["lqr"], episodes=20, rng=3, store=store)   # free again
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("expected_cost", None, "expected_cost must be a number, got None"),
+    ("expected_cost", float("nan"), "expected_cost = nan is not a value a sweep writes"),
+    ("mean_finite", -5.0, "mean_finite = -5.0 is not a value a sweep writes (>= 0 or inf)"),
+    ("fall_rate", 1.5, "fall_rate = 1.5 is not a value a sweep writes (in [0, 1])"),
+    ("mc_s", float("inf"), "mc_s = inf is not a value a sweep writes (finite and >= 0)"),
+])
+def test_a_stored_number_no_sweep_writes_is_refused(tmp_path, key, value, message):
+    # Issue 22: null became NaN, and NaN or a negative cost was taken as is.
+    args = dict(grid={"m": [0.2]}, policies=["lqr"], episodes=20, rng=0, store=tmp_path)
+    sasc.sweep(sasc.Problem.paper(), **args)
+    (cell,) = [f for f in os.listdir(tmp_path) if f.startswith("cell-")]
+    data = json.loads((tmp_path / cell).read_text())
+    data["result"][key] = value
+    (tmp_path / cell).write_text(json.dumps(data))
+    with pytest.raises(ValueError, match=re.escape(message)):
+        sasc.sweep(sasc.Problem.paper(), **args)
+
+
+def test_a_cell_file_copied_under_another_cells_name_is_refused(tmp_path):
+    args = dict(grid={"m": [0.2, 0.4]}, policies=["lqr"], episodes=20, rng=0, store=tmp_path)
+    sasc.sweep(sasc.Problem.paper(), **args)
+    first, second = sorted(f for f in os.listdir(tmp_path) if f.startswith("cell-"))
+    (tmp_path / second).write_text((tmp_path / first).read_text())
+    with pytest.raises(ValueError, match="holds cell 0 of policy 'lqr', not cell 1 of 'lqr'"):
+        sasc.sweep(sasc.Problem.paper(), **args)
+
+
+@pytest.mark.parametrize("content", ["[" * 100000, '{"fingerprint": "x", "spec": 3}'])
+def test_a_corrupt_store_description_is_a_value_error(tmp_path, content):
+    # Issue 22: RecursionError or AttributeError instead of ValueError.
+    (tmp_path / "sweep.json").write_text(content)
+    with pytest.raises(ValueError, match="is not a sweep's description"):
+        sasc.sweep(sasc.Problem.paper(), {"m": [0.2]}, ["lqr"], episodes=20, rng=0, store=tmp_path)
 
 
 def test_foreign_cell_file_is_refused(tmp_path):
