@@ -320,7 +320,8 @@ def estimate_summary(e: Estimate) -> Summary:
 def monte_carlo_summary(mc: MonteCarloResult) -> Summary:
     head = [said("episodes", plural(mc.episodes, "episode"))]
     if math.isfinite(mc.mean):
-        head.append(item("expected cost", f"{number(mc.mean)} [95% CI {number(mc.ci95[0])}, {number(mc.ci95[1])}]"))
+        how = "95% CI" if mc.ci95_method == "normal" else f"95% CI, {mc.ci95_method}"
+        head.append(item("expected cost", f"{number(mc.mean)} [{how} {number(mc.ci95[0])}, {number(mc.ci95[1])}]"))
         head.append(item("std", number(mc.std, 4)))
     else:
         head.append(item("expected cost", f"inf ({mc.nonfinite_rate:.1%} of the episodes blew up)"))

@@ -73,12 +73,13 @@ class Comparison:
         lines = []
         for r in self.rows:
             def ci(mc: MonteCarloResult) -> str:
+                mark = " (bootstrap)" if mc.ci95_method == "bootstrap" else ""
                 if math.isfinite(mc.mean):
-                    return f"{mc.mean:.2f} [{mc.ci95[0]:.2f}, {mc.ci95[1]:.2f}]"
+                    return f"{mc.mean:.2f} [{mc.ci95[0]:.2f}, {mc.ci95[1]:.2f}]{mark}"
                 if not math.isfinite(mc.mean_finite):
                     return "inf"
                 return (f"inf; finite: {mc.mean_finite:.2f} [{mc.ci95_finite[0]:.2f}, "
-                        f"{mc.ci95_finite[1]:.2f}]")
+                        f"{mc.ci95_finite[1]:.2f}]{mark}")
 
             def rmse(mc: MonteCarloResult) -> str:
                 ok = mc.est_rmse[mc.finite]
@@ -105,6 +106,10 @@ class Comparison:
         if any(not (r.mc.finite.all() and r.mc_ekf.finite.all()) for r in self.rows):
             out.append("Expected cost (eq. 25): the mean over all episodes, inf when any episode blew up (non-finite); "
                        "'finite:' is the mean over finite episodes only, E[J | no blow-up], not the expected cost.")
+        if any(mc.ci95_method == "bootstrap" for r in self.rows for mc in (r.mc, r.mc_ekf)):
+            out.append("(bootstrap): the costs have a heavy tail (the normal interval, mean +- 1.96 std/sqrt(n), "
+                       "reached below zero, where no cost is); the interval is a percentile bootstrap of the mean "
+                       "instead (sasc.monte_carlo.BOOTSTRAP_RESAMPLES resamples, seeded by the run's seed).")
         return "\n".join(out)
 
 

@@ -76,12 +76,17 @@ class MonteCarloResult:
         episodes; +inf when any episode is non-finite.
     ci95 : (float, float)
         95% confidence interval of the expected cost, mean +- 1.96 std / sqrt(episodes); (inf, inf)
-        when any episode is non-finite.
+        when any episode is non-finite. When that interval reaches below zero (non-negative costs
+        with a heavy tail), a percentile bootstrap interval instead (`ci95_method`).
     mean_finite, std_finite : float
         The same over the finite episodes only (the conditional mean given no blow-up); +inf when
         no episode is finite.
     ci95_finite : (float, float)
-        mean_finite +- 1.96 std_finite / sqrt(number of finite episodes).
+        mean_finite +- 1.96 std_finite / sqrt(number of finite episodes), or its bootstrap.
+    ci95_method : str
+        "normal", or "bootstrap": the 2.5% and 97.5% quantiles of the means of
+        BOOTSTRAP_RESAMPLES resamples of the finite costs (seeded by `seed`), used when the normal
+        interval of non-negative costs reaches below zero.
     fall_rate, nonfinite_rate : float
         Fractions of all episodes.
     x_mean, x_std : (N+1, nx) arrays
@@ -134,6 +139,7 @@ class MonteCarloResult:
     mpc_fallbacks: int = 0
     mpc_seconds: float = 0.0
     seed: int | None = None
+    ci95_method: str = "normal"
 
     def __post_init__(self) -> None:
         if self.state_violation is None:
@@ -164,15 +170,26 @@ class MonteCarloResult:
                             "trajectories": lambda: monte_carlo_trajectories(self, problem)})
 
 
-def _statistics(costs: np.ndarray) -> tuple[float, float, tuple[float, float]]:
+#: Resamples of the bootstrap interval (used when the normal interval reaches below zero).
+BOOTSTRAP_RESAMPLES = 2000
+
+
+def _statistics(costs: np.ndarray, seed: int | None = None) -> tuple[float, float, tuple[float, float], str]:
     """Mean, standard deviation and 95% interval of finite costs, scaled by their largest magnitude
-    so that huge finite costs neither overflow the sums nor give NaN; +inf when there are none."""
+    so that huge finite costs neither overflow the sums nor give NaN; +inf when there are none; and
+    how the interval was made.
+
+    The interval is mean +- 1.96 std / sqrt(n) ("normal"), unless the costs are non-negative and
+    that interval reaches below zero, where no cost is: a heavy tail, for which the normal
+    approximation fails (e.g. a few falls among many balanced episodes). Then it is the 2.5% and
+    97.5% quantiles of the means of BOOTSTRAP_RESAMPLES resamples ("bootstrap"), drawn from a
+    generator seeded by the run's seed: the same run gives the same interval, inside [min, max]."""
     n = costs.size
     if n == 0:
-        return math.inf, math.inf, (math.inf, math.inf)
+        return math.inf, math.inf, (math.inf, math.inf), "normal"
     scale = float(np.max(np.abs(costs)))
     if scale == 0.0:
-        return 0.0, 0.0, (0.0, 0.0)
+        return 0.0, 0.0, (0.0, 0.0), "normal"
     z = costs / scale
     mean = float(np.mean(z)) * scale  # |mean(z)| <= 1: finite
     sd = float(np.std(z, ddof=1)) if n > 1 else 0.0
@@ -180,7 +197,16 @@ def _statistics(costs: np.ndarray) -> tuple[float, float, tuple[float, float]]:
     # except within a factor 1.5 of DBL_MAX, and the interval's ends are then explicitly infinite.
     std = sd * scale
     half = 1.96 * (sd / math.sqrt(n)) * scale
-    return mean, std, (mean - half, mean + half)
+    if mean - half >= 0.0 or float(np.min(costs)) < 0.0:
+        return mean, std, (mean - half, mean + half), "normal"
+    rng = np.random.default_rng(np.random.SeedSequence(0 if seed is None else seed, spawn_key=(0xB0075,)))
+    means = np.empty(BOOTSTRAP_RESAMPLES)
+    rows = max(1, 10_000_000 // n)  # at most 1e7 indices at a time
+    for start in range(0, BOOTSTRAP_RESAMPLES, rows):
+        b = min(rows, BOOTSTRAP_RESAMPLES - start)
+        means[start:start + b] = z[rng.integers(0, n, size=(b, n))].mean(axis=1)
+    lo, hi = np.quantile(means, [0.025, 0.975])
+    return mean, std, (float(lo) * scale, float(hi) * scale), "bootstrap"
 
 
 def _progress(total: int, enabled: bool | None) -> Any:
@@ -293,7 +319,7 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = _DEFAULTS.episode
     elapsed = time.perf_counter() - t0
     ok = out["finite"]
     n_finite = int(out["finite_count"])
-    mean_f, std_f, ci_f = _statistics(out["cost"][ok])
+    mean_f, std_f, ci_f, ci_method = _statistics(out["cost"][ok], settings.seed)
     if n_finite == episodes:
         mean, std, ci = mean_f, std_f, ci_f
     else:  # an episode without a finite cost: the expected cost is not finite either
@@ -308,4 +334,5 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = _DEFAULTS.episode
         nonfinite_rate=(episodes - n_finite) / episodes, x_mean=x_mean, x_std=np.sqrt(x_var), u_mean=u_mean,
         u_std=np.sqrt(u_var), episodes=episodes, threads=settings.threads, fall_limit=settings.fall_limit,
         estimator=settings.estimator, elapsed_s=elapsed, state_violation=out["state_violation"], seed=settings.seed,
+        ci95_method=ci_method,
         **{k: out[k] for k in ("mpc_solves", "mpc_iterations", "mpc_fallbacks", "mpc_seconds") if k in out})

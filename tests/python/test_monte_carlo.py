@@ -258,3 +258,23 @@ def test_compare_does_not_call_a_mean_over_finite_episodes_the_expected_cost(pap
     row = next(r for r in comparison.rows if r.name == "LQR")
     assert f"{row.mc.mean_finite:.2f}" in lqr_line  # and the conditional mean beside it, labelled
     assert "mean over finite episodes" in table.lower()
+
+
+def test_the_interval_of_non_negative_heavy_tailed_costs_never_goes_below_zero():
+    # Issue 22: `sasc compare --mpc --scenario force_limit --episodes 200` printed iLQR with the EKF
+    # as 57785.67 [-53964.19, 169535.53]. The same shape: 198 balanced episodes and 2 falls.
+    from sasc.monte_carlo import _statistics
+
+    costs = np.concatenate([np.full(198, 100.0) + np.linspace(0, 1, 198), np.full(2, 6e6)])
+    mean, std, (lo, hi), method = _statistics(costs, seed=7)
+    assert mean - 1.96 * std / math.sqrt(costs.size) < 0   # the normal interval would go below zero
+    assert method == "bootstrap"
+    assert costs.min() <= lo < mean < hi <= costs.max()
+    # Independent of the code under test: a bootstrap written out here, with its own generator.
+    rng = np.random.default_rng(123)
+    means = np.array([rng.choice(costs, costs.size).mean() for _ in range(4000)])
+    ref_lo, ref_hi = np.quantile(means, [0.025, 0.975])
+    assert lo == pytest.approx(ref_lo, rel=0.25) and hi == pytest.approx(ref_hi, rel=0.1)
+    assert _statistics(costs, seed=7) == (mean, std, (lo, hi), method)   # same seed, same interval
+    # Light tails keep the normal interval.
+    assert _statistics(np.linspace(90.0, 110.0, 200), seed=7)[3] == "normal"
