@@ -69,9 +69,9 @@ py::dict run_monte_carlo_from_python(const SascProblem<Model>& p, const Policy& 
   d["fell"] = fell;
   d["finite"] = finite;
   d["sum_x"] = trajectory_to_array(r.sum_x, nx);
-  d["sum_x2"] = trajectory_to_array(r.sum_x2, nx);
+  d["ssd_x"] = trajectory_to_array(r.ssd_x, nx);
   d["sum_u"] = controls_to_array(r.sum_u, nu);
-  d["sum_u2"] = controls_to_array(r.sum_u2, nu);
+  d["ssd_u"] = controls_to_array(r.ssd_u, nu);
   d["finite_count"] = r.finite_count;
   d["state_violation"] = state_violation_array(r, s.episodes);
   if constexpr (!std::is_same_v<Policy, AffinePolicy<Model>>) {

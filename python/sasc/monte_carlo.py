@@ -326,8 +326,8 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = _DEFAULTS.episode
         mean, std, ci = math.inf, math.inf, (math.inf, math.inf)
     denom = max(n_finite, 1)
     x_mean, u_mean = out["sum_x"] / denom, out["sum_u"] / denom
-    x_var = np.maximum(out["sum_x2"] / denom - x_mean**2, 0.0)
-    u_var = np.maximum(out["sum_u2"] / denom - u_mean**2, 0.0)
+    x_var = out["ssd_x"] / denom   # sums of squared deviations (Welford and Chan in the core): no cancellation
+    u_var = out["ssd_u"] / denom
     return MonteCarloResult(
         cost=out["cost"], est_rmse=out["est_rmse"], fell=out["fell"], finite=ok, mean=mean, std=std, ci95=ci,
         mean_finite=mean_f, std_finite=std_f, ci95_finite=ci_f, fall_rate=float(out["fell"].mean()),

@@ -144,6 +144,10 @@ class MpcController:
         if not np.isfinite(x).all():
             raise ValueError(f"x_hat must be finite, got {x}")
         u = self._core.step(0, x)
+        if not np.isfinite(u).all():   # without control bounds nothing keeps an overflowed law finite
+            raise ValueError(f"x_hat: the control law overflows for this estimate (largest |entry| "
+                             f"{float(np.abs(x).max()):.3g}): no finite control; set control bounds to get "
+                             f"one within them")
         return float(u[0]) if self._nu == 1 else u
 
     def reset(self) -> None:

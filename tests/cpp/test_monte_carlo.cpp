@@ -150,7 +150,7 @@ TEST(MonteCarlo, WatchedRunsGiveTheSameNumbersAndReportProgress) {
   EXPECT_FALSE(watched.interrupted);
   EXPECT_EQ(plain.cost, watched.cost);
   EXPECT_EQ(plain.finite_count, watched.finite_count);
-  for (int k = 0; k <= p.N; ++k) EXPECT_EQ(plain.sum_x2[k], watched.sum_x2[k]);
+  for (int k = 0; k <= p.N; ++k) EXPECT_EQ(plain.ssd_x[k], watched.ssd_x[k]);
   ASSERT_GE(seen.size(), 2u);
   EXPECT_EQ(seen.front(), 0);
   EXPECT_EQ(seen.back(), s.episodes);

@@ -278,3 +278,25 @@ def test_the_interval_of_non_negative_heavy_tailed_costs_never_goes_below_zero()
     assert _statistics(costs, seed=7) == (mean, std, (lo, hi), method)   # same seed, same interval
     # Light tails keep the normal interval.
     assert _statistics(np.linspace(90.0, 110.0, 200), seed=7)[3] == "normal"
+
+
+@pytest.mark.parametrize("offset", [1e3, 1e5])
+def test_the_spread_of_states_with_a_large_offset_keeps_its_precision(offset):
+    # Issue 22: an offset of 1e3-1e5 with a spread of 1e-5 gave x_std 0 or 500 times too large (the
+    # sum of squares minus the squared mean cancelled). The same run without the offset moves every
+    # state by exactly -offset in the first entry (x1 only integrates x2), so it is the reference.
+    A = np.array([[1.0, 0.1], [0.0, 1.0]])
+    B = np.array([0.0, 0.1])
+    def problem(x0):
+        return sasc.Problem(model=sasc.LinearModel(A, B), N=20, x0=np.array(x0), Q=np.eye(2), R=1.0,
+                            G=np.eye(2), Q_w=1e-10 * np.eye(2), M0=1e-10 * np.eye(2))
+    zero = sasc.Policy.feedback("zero", np.zeros(20), np.zeros(2))
+    run = dict(rng=1, progress=False, threads=2, random_x0=True)   # x(0) ~ N(x0, M0)
+    near = sasc.monte_carlo(problem([0.0, 0.0]), zero, 500, **run)
+    far = sasc.monte_carlo(problem([offset, 0.0]), zero, 500, **run)
+    assert near.x_std[1:, 0].min() > 1e-6   # the spread: about 1e-5
+    np.testing.assert_allclose(far.x_mean[:, 0] - offset, near.x_mean[:, 0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(far.x_std, near.x_std, rtol=1e-4, atol=1e-12)
+    # and the reference itself against the closed form of the random walk x2(k) = x2(0) + k noises
+    k = np.arange(21)
+    np.testing.assert_allclose(near.x_std[:, 1], np.sqrt(1e-10 * (k + 1)), rtol=0.15)

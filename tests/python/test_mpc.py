@@ -159,3 +159,17 @@ def test_controller_errors_name_the_parameter(paper):
     with pytest.raises(ValueError, match="x_hat must be finite"):
         c(np.array([0.1, np.nan, 0.0, 0.0]))
     assert c.solves == 0 and "solves 0" in repr(c) and len(repr(c).splitlines()) <= 3
+
+
+def test_a_finite_estimate_near_the_largest_double_gives_a_control_within_the_bounds(paper):
+    # Issue 22: NaN or inf for x_hat near 1e308, even with control bounds (NaN passes the clamp).
+    bounded = paper.replace(u_min=-6.0, u_max=6.0)
+    for solver in ("sasc", "ddp"):
+        c = sasc.mpc(bounded, horizon=10, solver=solver).controller(bounded)
+        for x in ([1e308, 0, 0, 0], [0, -1e308, 1e308, 0], [1e300, 1e300, 1e300, 1e300]):
+            u = c(np.array(x, dtype=float))
+            assert np.isfinite(u) and -6.0 <= u <= 6.0, (solver, x, u)
+        assert c.fallbacks == 3 and c.last_fallback
+    free = sasc.mpc(paper, horizon=10).controller(paper)
+    with pytest.raises(ValueError, match="x_hat: the control law overflows for this estimate"):
+        free(np.array([1e308, 0.0, 0.0, 0.0]))

@@ -28,8 +28,10 @@ struct MonteCarloResult {
   /// them; +inf for an episode that went non-finite). Empty when the problem has no state bounds
   /// (every violation is then 0; the bindings return zeros): the default run keeps its 18 bytes per episode.
   Eigen::VectorXd state_violation;
-  Trajectory<typename Model::State> sum_x, sum_x2;  ///< sums over finite episodes of x(k) and x(k)^2 (N+1 entries)
-  Eigen::VectorXd sum_u, sum_u2;  ///< sums of u(k) and u(k)^2 (N nu entries, time-major)
+  /// Over the finite episodes: the sums of x(k) (N+1 entries) and the sums of the squared
+  /// deviations of x(k) from their mean (variance = ssd_x / finite_count, without cancellation).
+  Trajectory<typename Model::State> sum_x, ssd_x;
+  Eigen::VectorXd sum_u, ssd_u;  ///< the same for u(k) (N nu entries, time-major)
   long finite_count = 0;
   /// The policy's solves, inner iterations, fallbacks and time, summed over the threads (zeros for
   /// an AffinePolicy). Each episode starts from reset(), so the counts do not depend on the thread count.

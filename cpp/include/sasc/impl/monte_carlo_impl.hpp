@@ -41,9 +41,13 @@ struct Workspace {
       : x(N + 1, Model::State::Zero(nx)), u(Eigen::VectorXd::Zero(Eigen::Index(N) * nu)) {}
 };
 
+/// A chunk's finite episodes: per step, the sum of x(k) and u(k) and the sum of squared deviations
+/// from their running mean (Welford's update per episode, Chan's formula to merge chunks), so that
+/// the spread of states with a large offset keeps its precision (the sum of squares lost it all:
+/// an offset of 1e5 with a spread of 1e-5 gave a standard deviation of 0 or 500 times too large).
 template <class Model>
 struct ChunkSums {
-  Trajectory<typename Model::State> x, x2;
+  Trajectory<typename Model::State> x, x2;  ///< x2: the squared deviations' sum
   Eigen::VectorXd u, u2;
   long finite = 0;
   ChunkSums(int N, int nx, int nu)
@@ -58,13 +62,30 @@ struct ChunkSums {
     u2.setZero();
     finite = 0;
   }
-  void add(const ChunkSums& s) {
-    for (std::size_t k = 0; k < x.size(); ++k) {
-      x[k] += s.x[k];
-      x2[k] += s.x2[k];
+  /// One finite episode: M2 += n/(n+1) (v - mean)^2, with mean = sum/n before v is added.
+  void add_episode(const Trajectory<typename Model::State>& xs, const Eigen::VectorXd& us) {
+    if (finite > 0) {
+      const double n = static_cast<double>(finite), w = n / (n + 1.0);
+      for (std::size_t k = 0; k < x.size(); ++k) x2[k] += w * (xs[k] - x[k] / n).cwiseAbs2();
+      u2 += w * (us - u / n).cwiseAbs2();
     }
+    for (std::size_t k = 0; k < x.size(); ++k) x[k] += xs[k];
+    u += us;
+    ++finite;
+  }
+  /// Another chunk (Chan et al.): M2 = M2a + M2b + (mean_b - mean_a)^2 na nb / (na + nb).
+  void add(const ChunkSums& s) {
+    if (s.finite == 0) return;
+    if (finite > 0) {
+      const double na = static_cast<double>(finite), nb = static_cast<double>(s.finite), w = na * nb / (na + nb);
+      for (std::size_t k = 0; k < x.size(); ++k) x2[k] += s.x2[k] + w * (s.x[k] / nb - x[k] / na).cwiseAbs2();
+      u2 += s.u2 + w * (s.u / nb - u / na).cwiseAbs2();
+    } else {
+      for (std::size_t k = 0; k < x.size(); ++k) x2[k] = s.x2[k];
+      u2 = s.u2;
+    }
+    for (std::size_t k = 0; k < x.size(); ++k) x[k] += s.x[k];
     u += s.u;
-    u2 += s.u2;
     finite += s.finite;
   }
 };
@@ -372,13 +393,7 @@ MonteCarloResult<Model> run_monte_carlo(const SascProblem<Model>& problem, const
           if (state_bounds)  // of the true states x(0..N); an episode that went non-finite: +inf
             out.state_violation(i) = ok ? bounds.state_violation(ws.x) : std::numeric_limits<double>::infinity();
           if (!ok) continue;
-          ++s->finite;
-          for (int k = 0; k <= N; ++k) {
-            s->x[k] += ws.x[k];
-            s->x2[k] += ws.x[k].cwiseAbs2();
-          }
-          s->u += ws.u;
-          s->u2 += ws.u.cwiseAbs2();
+          s->add_episode(ws.x, ws.u);
         }
         sums.release(c);
         episodes_done.fetch_add(last - c * detail::kChunk, std::memory_order_relaxed);
@@ -417,9 +432,9 @@ MonteCarloResult<Model> run_monte_carlo(const SascProblem<Model>& problem, const
 
   auto& total = sums.total();
   out.sum_x = std::move(total.x);
-  out.sum_x2 = std::move(total.x2);
+  out.ssd_x = std::move(total.x2);
   out.sum_u = std::move(total.u);
-  out.sum_u2 = std::move(total.u2);
+  out.ssd_u = std::move(total.u2);
   out.finite_count = total.finite;
   out.policy = counters;
   return out;

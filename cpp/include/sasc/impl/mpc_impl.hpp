@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
@@ -108,7 +109,12 @@ typename Model::Control MpcController<Model>::operator()(int /*k: the horizon re
     have_warm_ = settings_.warm_start;
   }
   last_fallback_ = failed;
-  if (control_bounds_) u = inner_.bounds.clamp(u);
+  if (control_bounds_) {
+    // A finite estimate so large that the fallback law overflows (|xhat| near 1e308) gives inf or
+    // NaN: inf is clamped to its bound, NaN (which would pass the clamp) is taken as 0 first.
+    if (!u.allFinite() && xhat.allFinite()) u = u.unaryExpr([](double v) { return std::isnan(v) ? 0.0 : v; });
+    u = inner_.bounds.clamp(u);
+  }
   counters_.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return u;
 }
