@@ -672,6 +672,15 @@ class Problem:
         from a problem: the model (`model`, default `plant()`), G, Q_w, R_eta, M0, x0, N, Q, R and the
         bounds. S is left to each caller (the solver takes `S`, None for the Riccati solution; the
         Monte Carlo runner `terminal_weight()`; MPC uses neither)."""
+        if model is not None:
+            own = self.plant()
+            sizes = [(k, int(getattr(model, k)), int(getattr(own, k))) for k in ("nx", "nu", "ny")
+                     if hasattr(model, k) and int(getattr(model, k)) != int(getattr(own, k))]
+            if sizes:
+                raise ValueError("model: " + ", ".join(f"{k} = {got}" for k, got, _ in sizes) +
+                                 f", but the problem's model ({own.name}) has " +
+                                 ", ".join(f"{k} = {want}" for k, _, want in sizes) +
+                                 "; the model must be of the problem's sizes")
         return dict(model=self.plant() if model is None else model, G=self.G, Q_w=self.Q_w, R_eta=self.R_eta,
                     M0=self.M0, x0=self.x0, N=self.N, Q=self.Q, R=self.R, **self.bounds)
 
@@ -699,7 +708,9 @@ class Problem:
         lqr = self.lqr()
         if not lqr["converged"]:
             raise ValueError("S: S is None, which means the Riccati solution P, but the Riccati equation at the model's "
-                             "equilibrium did not converge for this model and Q, R; pass S explicitly")
+                             "equilibrium did not converge for this model and Q, R (the model's parameters count too: "
+                             "a time step tau too large for the plant can make its discretisation impossible to "
+                             "stabilise); pass S explicitly")
         return lqr["P"]
 
     def replace(self, **changes: Any) -> "Problem":

@@ -137,7 +137,8 @@ TEST(Boundary, SascSolver) {
   params = CartPoleParams{};
   params.tau = 1e10;  // finite, but the Riccati iteration overflows
   p.model = CartPole(params);
-  EXPECT_MESSAGE(SascSolver<CartPole>(p, s), "Q, R: the Riccati equation at the cartpole model's equilibrium did not converge");
+  // tau broke it: the message names the model's parameters, tau among them, beside Q and R (issue 22)
+  EXPECT_MESSAGE(SascSolver<CartPole>(p, s), "Q, R, M, m, l, g, tau: the Riccati equation at the cartpole model's equilibrium did not converge");
 }
 
 TEST(Boundary, IlqrSolver) {

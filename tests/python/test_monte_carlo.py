@@ -300,3 +300,11 @@ def test_the_spread_of_states_with_a_large_offset_keeps_its_precision(offset):
     # and the reference itself against the closed form of the random walk x2(k) = x2(0) + k noises
     k = np.arange(21)
     np.testing.assert_allclose(near.x_std[:, 1], np.sqrt(1e-10 * (k + 1)), rtol=0.15)
+
+
+def test_a_model_of_other_sizes_is_named_as_the_culprit():
+    # Issue 22: the error blamed x0.
+    p = sasc.Problem.paper()
+    with pytest.raises(ValueError, match=r"model: nx = 6, ny = 3, but the problem's model \(cartpole\) has nx = 4, "
+                                         r"ny = 2"):
+        sasc.monte_carlo(p, sasc.lqr(p).policy(p.N), 10, rng=0, model=sasc.DoublePendulumCart())

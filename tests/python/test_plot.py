@@ -221,7 +221,7 @@ def mc_result(costs, fell=None):
     costs = np.asarray(costs, dtype=float)
     finite = np.isfinite(costs)
     n = costs.size
-    mean_f, std_f, ci_f = _statistics(costs[finite])
+    mean_f, std_f, ci_f, method = _statistics(costs[finite])
     mean, std, ci = (mean_f, std_f, ci_f) if finite.all() else (np.inf, np.inf, (np.inf, np.inf))
     fell = np.zeros(n, dtype=bool) if fell is None else fell
     zeros = np.zeros((11, 4))
@@ -229,7 +229,7 @@ def mc_result(costs, fell=None):
                                  mean=mean, std=std, ci95=ci, mean_finite=mean_f, std_finite=std_f, ci95_finite=ci_f,
                                  fall_rate=float(fell.mean()), nonfinite_rate=float(1 - finite.mean()),
                                  x_mean=zeros, x_std=zeros, u_mean=np.zeros(10), u_std=np.zeros(10), episodes=n,
-                                 threads=1, fall_limit=np.pi / 2, estimator="sa", elapsed_s=0.0)
+                                 threads=1, fall_limit=np.pi / 2, estimator="sa", elapsed_s=0.0, ci95_method=method)
 
 
 def comparison(**methods):

@@ -115,8 +115,10 @@ LqrSolution<Model> equilibrium_lqr(const Model& model, const typename Model::Mat
   const MatUU r = 2.0 * R;
   LqrSolution<Model> sol = solve_dare<Model>(A, B, Q, r);
   if (require_converged && (!sol.converged || !sol.K.allFinite()))
-    throw std::invalid_argument("Q, R: the Riccati equation at the " + model.name() +
-                                " model's equilibrium did not converge for this model and Q, R");
+    throw std::invalid_argument("Q, R, " + model_parameter_names(model) + ": the Riccati equation at the " +
+                                model.name() +
+                                " model's equilibrium did not converge for this model and Q, R (a time step too "
+                                "large for the plant can make its discretisation impossible to stabilise)");
   return sol;
 }
 
