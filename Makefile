@@ -169,8 +169,7 @@ docs-html:
 SANITIZE_CONFIGURE = $(VENV)/bin/cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_CXX_COMPILER=clang++ \
   -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-g1 -O1" -DSASC_SANITIZE=ON -DSASC_FUZZ=ON -DSASC_BUILD_BENCH=OFF
 
-# sanitize-build is the build alone: .ci/run starts it in the background, at the lowest priority,
-# while make test runs, and then runs make sanitize, whose build is then up to date.
+# sanitize-build is the build alone (make sanitize builds, then runs the suite).
 sanitize-build: tools clang-deps
 	@start=$$(date +%s); \
 	$(SANITIZE_CONFIGURE) && \
