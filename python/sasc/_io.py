@@ -99,7 +99,9 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
 def lock_folder(path: str) -> int | None:
     """An exclusive lock on the folder `path` itself (flock on the folder, no file added), held by
     the returned descriptor until it is closed (or the process ends); None when another open
-    description holds it (another process, or another call in this one)."""
+    description holds it (another process, or another call in this one). On a file system that
+    does not support flock the descriptor is returned unlocked: the lock is a safeguard, not a
+    requirement."""
     import fcntl
 
     fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
@@ -108,4 +110,8 @@ def lock_folder(path: str) -> int | None:
     except BlockingIOError:
         os.close(fd)
         return None
+    except OSError as exc:  # a file system without flock (some network ones): no lock, as before
+        if exc.errno not in (errno.ENOLCK, errno.EOPNOTSUPP, errno.ENOTSUP, errno.EINVAL):
+            os.close(fd)
+            raise
     return fd

@@ -73,7 +73,7 @@ class Comparison:
         lines = []
         for r in self.rows:
             def ci(mc: MonteCarloResult) -> str:
-                mark = " (bootstrap)" if mc.ci95_method == "bootstrap" else ""
+                mark = "" if mc.ci95_method == "normal" else f" ({mc.ci95_method})"
                 if math.isfinite(mc.mean):
                     return f"{mc.mean:.2f} [{mc.ci95[0]:.2f}, {mc.ci95[1]:.2f}]{mark}"
                 if not math.isfinite(mc.mean_finite):
@@ -106,10 +106,11 @@ class Comparison:
         if any(not (r.mc.finite.all() and r.mc_ekf.finite.all()) for r in self.rows):
             out.append("Expected cost (eq. 25): the mean over all episodes, inf when any episode blew up (non-finite); "
                        "'finite:' is the mean over finite episodes only, E[J | no blow-up], not the expected cost.")
-        if any(mc.ci95_method == "bootstrap" for r in self.rows for mc in (r.mc, r.mc_ekf)):
+        if any(mc.ci95_method != "normal" for r in self.rows for mc in (r.mc, r.mc_ekf)):
             out.append("(bootstrap): the costs have a heavy tail (the normal interval, mean +- 1.96 std/sqrt(n), "
                        "reached below zero, where no cost is); the interval is a percentile bootstrap of the mean "
-                       "instead (sasc.monte_carlo.BOOTSTRAP_RESAMPLES resamples, seeded by the run's seed).")
+                       "instead (sasc.monte_carlo.BOOTSTRAP_RESAMPLES resamples, seeded by the run's seed; over "
+                       "BOOTSTRAP_MAX_EPISODES episodes, the normal interval clipped at 0).")
         return "\n".join(out)
 
 

@@ -86,7 +86,8 @@ class MonteCarloResult:
     ci95_method : str
         "normal", or "bootstrap": the 2.5% and 97.5% quantiles of the means of
         BOOTSTRAP_RESAMPLES resamples of the finite costs (seeded by `seed`), used when the normal
-        interval of non-negative costs reaches below zero.
+        interval of non-negative costs reaches below zero; over BOOTSTRAP_MAX_EPISODES finite
+        costs, "normal, clipped at 0" instead.
     fall_rate, nonfinite_rate : float
         Fractions of all episodes.
     x_mean, x_std : (N+1, nx) arrays
@@ -170,8 +171,10 @@ class MonteCarloResult:
                             "trajectories": lambda: monte_carlo_trajectories(self, problem)})
 
 
-#: Resamples of the bootstrap interval (used when the normal interval reaches below zero).
+#: Resamples of the bootstrap interval (used when the normal interval reaches below zero), and the
+#: most episodes it resamples (beyond, the normal interval's lower end is clipped at 0 instead).
 BOOTSTRAP_RESAMPLES = 2000
+BOOTSTRAP_MAX_EPISODES = 100_000
 
 
 def _statistics(costs: np.ndarray, seed: int | None = None) -> tuple[float, float, tuple[float, float], str]:
@@ -183,7 +186,9 @@ def _statistics(costs: np.ndarray, seed: int | None = None) -> tuple[float, floa
     that interval reaches below zero, where no cost is: a heavy tail, for which the normal
     approximation fails (e.g. a few falls among many balanced episodes). Then it is the 2.5% and
     97.5% quantiles of the means of BOOTSTRAP_RESAMPLES resamples ("bootstrap"), drawn from a
-    generator seeded by the run's seed: the same run gives the same interval, inside [min, max]."""
+    generator seeded by the run's seed: the same run gives the same interval, inside [min, max].
+    Over BOOTSTRAP_MAX_EPISODES costs, the normal interval with its lower end clipped at 0
+    ("normal, clipped at 0")."""
     n = costs.size
     if n == 0:
         return math.inf, math.inf, (math.inf, math.inf), "normal"
@@ -199,6 +204,8 @@ def _statistics(costs: np.ndarray, seed: int | None = None) -> tuple[float, floa
     half = 1.96 * (sd / math.sqrt(n)) * scale
     if mean - half >= 0.0 or float(np.min(costs)) < 0.0:
         return mean, std, (mean - half, mean + half), "normal"
+    if n > BOOTSTRAP_MAX_EPISODES:  # resampling would cost BOOTSTRAP_RESAMPLES x n draws
+        return mean, std, (0.0, mean + half), "normal, clipped at 0"
     rng = np.random.default_rng(np.random.SeedSequence(0 if seed is None else seed, spawn_key=(0xB0075,)))
     means = np.empty(BOOTSTRAP_RESAMPLES)
     rows = max(1, 10_000_000 // n)  # at most 1e7 indices at a time

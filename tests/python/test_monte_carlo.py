@@ -278,6 +278,13 @@ def test_the_interval_of_non_negative_heavy_tailed_costs_never_goes_below_zero()
     assert _statistics(costs, seed=7) == (mean, std, (lo, hi), method)   # same seed, same interval
     # Light tails keep the normal interval.
     assert _statistics(np.linspace(90.0, 110.0, 200), seed=7)[3] == "normal"
+    # Too many costs to resample: the normal interval, clipped at 0.
+    from sasc.monte_carlo import BOOTSTRAP_MAX_EPISODES
+
+    many = np.full(BOOTSTRAP_MAX_EPISODES + 1, 100.0)
+    many[0] = 1e12
+    mean, std, (lo, hi), method = _statistics(many, seed=7)
+    assert method == "normal, clipped at 0" and lo == 0.0 and hi == pytest.approx(mean + 1.96 * std / math.sqrt(many.size))
 
 
 @pytest.mark.parametrize("offset", [1e3, 1e5])
