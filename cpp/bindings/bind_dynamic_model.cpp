@@ -218,13 +218,10 @@ py::array to_numpy(Mat&& m, bool vector) {
 /// The objects the checks look up once. Deliberately leaked: a static py::object would be released
 /// after the interpreter is gone.
 struct Names {
-  py::object real, bool_, timedelta64;
+  py::object bool_;
 };
 const Names& names() {
-  static const Names* n = [] {
-    const py::module_ np = py::module_::import("numpy");
-    return new Names{py::module_::import("numbers").attr("Real"), np.attr("bool_"), np.attr("timedelta64")};
-  }();
+  static const Names* n = [] { return new Names{py::module_::import("numpy").attr("bool_")}; }();
   return *n;
 }
 
@@ -283,11 +280,10 @@ void read_result(py::handle r, const Call& call, const char* part, Eigen::Index 
     const auto* items = static_cast<PyObject* const*>(flat.data());
     for (py::ssize_t i = 0; i < flat.size(); ++i) {
       const py::handle e(items[i]);
-      if (PyFloat_Check(e.ptr()) || (PyLong_Check(e.ptr()) && !PyBool_Check(e.ptr()))) continue;
-      // A timedelta64 is an np.integer (a numbers.Real): numpy would cast it to its count.
-      if (is_bool(e) || py::isinstance(e, names().timedelta64) || !py::isinstance(e, names().real))
-        call.fail("must return real numbers, got a " + type_name(e) + " (" + py::repr(e).cast<std::string>() + ")" +
-                  in + " at index " + index_str(i, arr.ndim() == 2 ? arr.shape(1) : -1));
+      const std::string why = not_real(items[i]);  // convert.hpp: the arguments' check
+      if (!why.empty())
+        call.fail("must return real numbers, got " + why + " (" + py::repr(e).cast<std::string>() + ")" + in +
+                  " at index " + index_str(i, arr.ndim() == 2 ? arr.shape(1) : -1));
     }
   } else if (kind != 'f' && kind != 'i' && kind != 'u') {
     call.fail("must return real numbers, got " + (part ? std::string(part) + " as " : std::string()) +

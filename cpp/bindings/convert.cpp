@@ -62,17 +62,6 @@ std::string path_str(const std::vector<py::ssize_t>& path) {
   return s + "]";
 }
 
-/// Why an entry of an object array is not a real number ("a bool", "a str", ...), or "". numpy
-/// would cast bools, numeric strings, dates and durations (an np.integer) to float.
-std::string not_real(PyObject* e) {
-  if (PyFloat_CheckExact(e) || PyLong_CheckExact(e)) return "";  // the common case, first
-  const py::handle h(e);
-  const PyNames& n = names();
-  if (PyBool_Check(e) || py::isinstance(h, n.bool_) || py::isinstance(h, n.timedelta64) || !py::isinstance(h, n.real))
-    return "a " + type_name(h);
-  return "";
-}
-
 /// A bool (Python or numpy, or a bool array) inside nested lists and tuples, which numpy reads
 /// as 1.0 or 0.0 when the other entries are numbers, or "". The nesting is as deep as the array's
 /// ndim (numpy allows 64), so the recursion is bounded.
@@ -114,6 +103,15 @@ std::string hidden_entry(const py::object& obj, const py::array& raw) {
 }
 
 }  // namespace
+
+std::string not_real(PyObject* e) {
+  if (PyFloat_CheckExact(e) || PyLong_CheckExact(e)) return "";  // the common case, first
+  const py::handle h(e);
+  const PyNames& n = names();
+  if (PyBool_Check(e) || py::isinstance(h, n.bool_) || py::isinstance(h, n.timedelta64) || !py::isinstance(h, n.real))
+    return "a " + type_name(h);
+  return "";
+}
 
 Array as_array(const py::object& obj, const std::string& name) {
   if (obj.is_none()) throw std::invalid_argument(name + " must be an array of floats, got None");

@@ -40,6 +40,9 @@ std::string as_choice(const py::object& obj, const std::string& name, const char
 std::string shape_str(const py::array& a);
 /// "(0.1, 2, ...)" for messages.
 std::string values_str(const double* v, int n);
+/// Why an entry of an object array is not a real number ("a bool", "a timedelta64", "a str", ...),
+/// or "". numpy would cast bools, numeric strings, dates and durations (an np.integer) to float.
+std::string not_real(PyObject* e);
 
 /// Copies a trajectory of fixed-size vectors into a new (T, n) array.
 template <class Vec>

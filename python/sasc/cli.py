@@ -55,6 +55,7 @@ def _drop_stdout() -> None:
 #: `sasc run`'s exit status when the run ends with a bound violated beyond constraint_tol.
 EXIT_BOUNDS_VIOLATED = 4
 
+
 def _say(text: str) -> None:
     """Print a line of output; a reader that went away loses the output, not the run."""
     try:

@@ -24,6 +24,7 @@ checking that the folder belongs to the same sweep.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import itertools
@@ -34,7 +35,7 @@ import os
 import sys
 import time
 import zlib
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -236,13 +237,18 @@ def _code_digest(code: Any, h: Any) -> None:
             h.update(repr(c).encode())
 
 
+def _label(how: Any) -> str:
+    """A callable's module.qualname."""
+    return f"{getattr(how, '__module__', '?')}.{getattr(how, '__qualname__', '?')}"
+
+
 def _callable_identity(name: str, how: Any) -> str:
     """What a store knows a callable policy by: its name and a digest of its code, defaults and
     closure values (pickled). A callable whose code or closure cannot be read that way cannot be
     identified, and a store cannot tell it from another of the same name: ValueError."""
     import pickle
 
-    label = f"{getattr(how, '__module__', '?')}.{getattr(how, '__qualname__', '?')}"
+    label = _label(how)
     func = getattr(how, "__func__", how)  # a bound method: its function (the instance is not identified)
     code = getattr(func, "__code__", None)
     if code is None or hasattr(how, "__self__"):
@@ -266,9 +272,7 @@ def _spec(problem: Problem, names: list[str], points: list[dict[str, Any]], poli
     def describe(name: str, how: Any) -> str:
         if isinstance(how, str):
             return how
-        if identify:
-            return _callable_identity(name, how)
-        return f"{getattr(how, '__module__', '?')}.{getattr(how, '__qualname__', '?')}"
+        return _callable_identity(name, how) if identify else _label(how)
 
     return {"format": _FORMAT, "problem": problem.to_dict(), "fields": names, "points": points,
             "policies": [[n, describe(n, h)] for n, h in policies], "episodes": episodes, "rng": str(seed),
@@ -284,12 +288,33 @@ def _cell_name(index: int, policy: str) -> str:
     return f"cell-{index:06d}-{safe}-{zlib.crc32(policy.encode('utf-8')):08x}.json"
 
 
+@contextlib.contextmanager
+def _locked_store(folder: str | None) -> Iterator[None]:
+    """The store folder, created if need be and locked while the sweep runs (nothing without a
+    store): two sweeps started together on one store each wrote their own description and cells
+    into it, and then neither could resume."""
+    if folder is None:
+        yield
+        return
+    from ._io import lock_folder
+
+    if os.path.exists(folder) and not os.path.isdir(folder):
+        raise ValueError(f"store: {folder} exists and is not a folder")
+    os.makedirs(folder, exist_ok=True)
+    lock = lock_folder(folder)
+    if lock is None:
+        raise ValueError(f"store: {folder} is in use by another sweep running now; wait for it to end or use "
+                         f"another folder")
+    try:
+        yield
+    finally:
+        os.close(lock)
+
+
 def _open_store(store: str, spec: dict[str, Any], fingerprint: str) -> None:
+    """Check the description of the sweep the (created, locked) store holds, or write it."""
     from ._io import atomic_write_text
 
-    if os.path.exists(store) and not os.path.isdir(store):
-        raise ValueError(f"store: {store} exists and is not a folder")
-    os.makedirs(store, exist_ok=True)
     head = os.path.join(store, "sweep.json")
     if os.path.exists(head):
         try:
@@ -477,59 +502,33 @@ def sweep(problem: Problem, grid: Any, policies: Any = POLICIES, *, episodes: in
     fingerprint = _fingerprint(spec)
     cells = [(i, name, how) for i in range(len(points)) for name, how in pols]
     results: dict[tuple[int, str], dict[str, Any]] = {}
-    lock = None
-    if folder is not None:
-        if os.path.exists(folder) and not os.path.isdir(folder):
-            raise ValueError(f"store: {folder} exists and is not a folder")
-        os.makedirs(folder, exist_ok=True)
-        from ._io import lock_folder
-
-        # Held until the sweep ends: two sweeps started together on one store each wrote their own
-        # description and cells into it, and then neither could resume.
-        lock = lock_folder(folder)
-        if lock is None:
-            raise ValueError(f"store: {folder} is in use by another sweep running now; wait for it to end or use "
-                             f"another folder")
-    try:
-        return _sweep_cells(xr, problem, names, points, axes, pols, cells, results, folder, spec, fingerprint,
-                            episodes, seed, options, client, scheduler, progress)
-    finally:
-        if lock is not None:
-            os.close(lock)
-
-
-def _sweep_cells(xr: Any, problem: Problem, names: list[str], points: list[dict[str, Any]], axes: Any,
-                 pols: list[tuple[str, Any]], cells: list[tuple[int, str, Any]],
-                 results: dict[tuple[int, str], dict[str, Any]], folder: str | None, spec: dict[str, Any],
-                 fingerprint: str, episodes: int, seed: int, options: dict[str, Any], client: Any,
-                 scheduler: str | None, progress: Any) -> Any:
-    """The cells of `sweep`: those the store holds read back, the others run (and stored)."""
-    if folder is not None:
-        _open_store(folder, spec, fingerprint)
-        for i, name, _ in cells:
-            done = _read_cell(os.path.join(folder, _cell_name(i, name)), fingerprint, i, name)
-            if done is not None:
-                results[(i, name)] = done
-    todo = [c for c in cells if (c[0], c[1]) not in results]
-
-    def finished(i: int, name: str, result: dict[str, Any]) -> None:
-        results[(i, name)] = result
+    with _locked_store(folder):
         if folder is not None:
-            _write_cell(os.path.join(folder, _cell_name(i, name)), fingerprint, i, name, result)
+            _open_store(folder, spec, fingerprint)
+            for i, name, _ in cells:
+                done = _read_cell(os.path.join(folder, _cell_name(i, name)), fingerprint, i, name)
+                if done is not None:
+                    results[(i, name)] = done
+        todo = [c for c in cells if (c[0], c[1]) not in results]
 
-    bar = _bar(len(cells), len(cells) - len(todo), progress)
-    try:
-        if client is None and scheduler is None:
-            for i, name, how in todo:
-                finished(i, name, run_cell(problem, points[i], how, episodes, cell_seed(seed, i), options))
-                if bar is not None:
-                    bar.update(1)
-        else:
-            _run_dask(client, scheduler, problem, points, todo, episodes, seed, options, fingerprint, finished, bar)
-    finally:
-        if bar is not None:
-            bar.close()
-    return _dataset(xr, problem, names, points, axes, [n for n, _ in pols], results, episodes, seed, options)
+        def finished(i: int, name: str, result: dict[str, Any]) -> None:
+            results[(i, name)] = result
+            if folder is not None:
+                _write_cell(os.path.join(folder, _cell_name(i, name)), fingerprint, i, name, result)
+
+        bar = _bar(len(cells), len(cells) - len(todo), progress)
+        try:
+            if client is None and scheduler is None:
+                for i, name, how in todo:
+                    finished(i, name, run_cell(problem, points[i], how, episodes, cell_seed(seed, i), options))
+                    if bar is not None:
+                        bar.update(1)
+            else:
+                _run_dask(client, scheduler, problem, points, todo, episodes, seed, options, fingerprint, finished, bar)
+        finally:
+            if bar is not None:
+                bar.close()
+        return _dataset(xr, problem, names, points, axes, [n for n, _ in pols], results, episodes, seed, options)
 
 
 def _run_dask(client: Any, scheduler: str | None, problem: Problem, points: list[dict[str, Any]],
