@@ -197,22 +197,14 @@ if(SASC_BUILD_TESTS)
   gtest_discover_tests(sasc_tests)
 
   # The sanitizer build (`make sanitize`) leaves out the two targets below: the allocation checks
-  # are about the Release hot loops and rebuild the cart-pole's instances a second time, and the
-  # C++ example instantiates the same solver templates once more for its own model; together they
-  # were 150 of the sanitizer build's 800 CPU seconds. ctest in `make test` runs both.
+  # are about the Release hot loops, and the C++ example instantiates the same solver templates
+  # once more for its own model. ctest in `make test` runs both.
   if(NOT SASC_SANITIZE)
-    # Allocation checks: a second build of the core with Eigen's run-time malloc check on
-    # (EIGEN_RUNTIME_NO_MALLOC, assertions enabled), and a test binary that also counts operator new.
-    # Only the cart-pole's pieces that the allocation tests run (SASC, iLQR, MPC, Monte Carlo, the
-    # estimator: with what they call, all eight).
-    sasc_add_core(sasc_core_malloc_checked cartpole:sasc,ilqr,mpc,monte_carlo,estimator)
-    target_compile_definitions(sasc_core_malloc_checked PUBLIC EIGEN_RUNTIME_NO_MALLOC)
-    target_compile_options(sasc_core_malloc_checked PUBLIC -UNDEBUG)
-    # -O1, as the tests: whether Eigen allocates is decided by the types, not by the optimiser
-    # (the allocation check has side effects, so no allocation is optimised away).
-    target_compile_options(sasc_core_malloc_checked PRIVATE ${SASC_TEST_OPTIMIZE})
+    # Allocation checks on the Release core itself: the test binary replaces malloc and its
+    # siblings with counting ones (tests/cpp/test_no_alloc.cpp), so no second build of the core is
+    # needed (a core compiled with Eigen's EIGEN_RUNTIME_NO_MALLOC was one, 8 more units).
     add_executable(sasc_no_alloc_tests tests/cpp/test_no_alloc.cpp)
-    target_link_libraries(sasc_no_alloc_tests PRIVATE sasc_core_malloc_checked GTest::gtest GTest::gtest_main)
+    target_link_libraries(sasc_no_alloc_tests PRIVATE sasc_core GTest::gtest GTest::gtest_main)
     target_compile_options(sasc_no_alloc_tests PRIVATE ${SASC_TEST_OPTIMIZE})
     gtest_discover_tests(sasc_no_alloc_tests)
 

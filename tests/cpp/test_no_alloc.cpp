@@ -1,15 +1,18 @@
-// Proves the solver iterations allocate nothing, two ways: a counting global operator new (solves
-// whose iteration counts differ by a factor of ten must allocate the same number of times; the few
-// left are the status message written once at the end), and Eigen's run-time malloc check, which
-// aborts on any Eigen heap allocation inside solve() (this binary is built with
-// EIGEN_RUNTIME_NO_MALLOC and assertions on).
+// Proves the solver iterations allocate nothing, on the very Release core the module links: this
+// binary defines malloc, calloc, realloc and the aligned allocators (forwarding to glibc's
+// __libc_* entry points) and counts every call. Eigen's heap buffers (aligned_malloc is std::malloc
+// on this platform), operator new (libstdc++'s calls malloc) and the containers all go through them.
+// Solves whose iteration counts differ by a factor of ten must allocate the same number of times;
+// the few left are the status message written once at the end.
 
 #include <gtest/gtest.h>
 
 #include <atomic>
-#include <functional>
+#include <cerrno>
+#include <cstddef>
 #include <cstdlib>
-#include <new>
+#include <functional>
+#include <string>
 
 #include "sasc/ilqr.hpp"
 #include "sasc/monte_carlo.hpp"
@@ -19,38 +22,90 @@
 
 namespace {
 std::atomic<long> g_allocations{0};
-}
+void count_allocation() noexcept { g_allocations.fetch_add(1, std::memory_order_relaxed); }
+}  // namespace
 
-void* operator new(std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
+// glibc's own allocator, under the names it exports for this purpose (free is not replaced: every
+// block below comes from the same allocator).
+extern "C" {
+void* __libc_malloc(std::size_t n) noexcept;
+void* __libc_calloc(std::size_t count, std::size_t n) noexcept;
+void* __libc_realloc(void* p, std::size_t n) noexcept;
+void* __libc_memalign(std::size_t alignment, std::size_t n) noexcept;
+
+void* malloc(std::size_t n) noexcept {
+  count_allocation();
+  return __libc_malloc(n);
 }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void* calloc(std::size_t count, std::size_t n) noexcept {
+  count_allocation();
+  return __libc_calloc(count, n);
+}
+void* realloc(void* p, std::size_t n) noexcept {
+  count_allocation();
+  return __libc_realloc(p, n);
+}
+void* memalign(std::size_t alignment, std::size_t n) noexcept {
+  count_allocation();
+  return __libc_memalign(alignment, n);
+}
+void* aligned_alloc(std::size_t alignment, std::size_t n) noexcept {
+  count_allocation();
+  return __libc_memalign(alignment, n);
+}
+int posix_memalign(void** out, std::size_t alignment, std::size_t n) noexcept {
+  if (alignment < sizeof(void*) || (alignment & (alignment - 1)) != 0) return EINVAL;
+  count_allocation();
+  void* p = __libc_memalign(alignment, n);
+  if (p == nullptr) return ENOMEM;
+  *out = p;
+  return 0;
+}
+}
 
 namespace sasc {
 namespace {
 
 long allocations_during(const std::function<void()>& fn) {
   const long before = g_allocations.load();
-#ifdef EIGEN_RUNTIME_NO_MALLOC
-  Eigen::internal::set_is_malloc_allowed(false);
-#endif
   fn();
-#ifdef EIGEN_RUNTIME_NO_MALLOC
-  Eigen::internal::set_is_malloc_allowed(true);
-#endif
   return g_allocations.load() - before;
 }
 
-#ifdef EIGEN_RUNTIME_NO_MALLOC
-TEST(NoAllocation, EigenMallocCheckIsActive) {
-  Eigen::internal::set_is_malloc_allowed(false);
-  EXPECT_DEATH({ Eigen::VectorXd v(100); v.setZero(); }, "");
-  Eigen::internal::set_is_malloc_allowed(true);
+void* volatile g_escape = nullptr;  // keeps the probes' buffers from being optimised away
+
+TEST(NoAllocation, TheCountSeesEveryAllocator) {
+  // The check itself: each way the core could allocate is counted (a count that stayed at zero
+  // would pass every test below).
+  EXPECT_EQ(allocations_during([] {
+              Eigen::VectorXd v(100);
+              v.setZero();
+              g_escape = v.data();
+            }),
+            1);
+  EXPECT_EQ(allocations_during([] {
+              std::string s(200, 'x');
+              g_escape = &s[0];
+            }),
+            1);
+  EXPECT_EQ(allocations_during([] {
+              void* p = std::malloc(64);
+              g_escape = p;
+              p = std::realloc(p, 4096);
+              g_escape = p;
+              std::free(p);
+              p = std::calloc(8, 8);
+              g_escape = p;
+              std::free(p);
+              p = std::aligned_alloc(64, 128);
+              g_escape = p;
+              std::free(p);
+            }),
+            4);
+  // and the core library's own allocations (its workspaces, sized at construction) are seen too.
+  const SascProblem<CartPole> p = paper_problem();
+  EXPECT_GT(allocations_during([&] { SascSolver<CartPole> solver(p, SascSettings{}); }), 10);
 }
-#endif
 
 TEST(NoAllocation, SascIterationsDoNotAllocate) {
   const SascProblem<CartPole> p = paper_problem();
@@ -96,7 +151,7 @@ TEST(NoAllocation, IlqrIterationsDoNotAllocate) {
 
 TEST(NoAllocation, MonteCarloEpisodesDoNotAllocate) {
   // 5 and 60 episodes both fit one reduction chunk: any per-episode allocation would show as a
-  // difference. (Counts operator new only: the set-up's Eigen buffers are sized per call.)
+  // difference (the set-up's buffers are sized by the horizon, not by the episode count).
   const SascProblem<CartPole> p = paper_problem();
   AffinePolicy<CartPole> pol{Eigen::VectorXd::Zero(p.N), Trajectory<RowX>(p.N, RowX::Zero()), Trajectory<State>(p.N, State::Zero())};
   for (EstimatorKind est : {EstimatorKind::kSa, EstimatorKind::kEkf}) {
@@ -104,12 +159,9 @@ TEST(NoAllocation, MonteCarloEpisodesDoNotAllocate) {
     few.estimator = many.estimator = est;
     few.episodes = 5;
     many.episodes = 60;
-    const long before_few = g_allocations.load();
-    run_monte_carlo(p, pol, few);
-    const long n_few = g_allocations.load() - before_few;
-    const long before_many = g_allocations.load();
-    run_monte_carlo(p, pol, many);
-    EXPECT_EQ(n_few, g_allocations.load() - before_many);
+    const long n_few = allocations_during([&] { run_monte_carlo(p, pol, few); });
+    const long n_many = allocations_during([&] { run_monte_carlo(p, pol, many); });
+    EXPECT_EQ(n_few, n_many) << "estimator " << int(est);
   }
 }
 
@@ -150,12 +202,9 @@ TEST(NoAllocation, MonteCarloMpcEpisodesDoNotAllocate) {
   MonteCarloSettings few, many;
   few.episodes = 2;
   many.episodes = 20;
-  const long before_few = g_allocations.load();
-  run_monte_carlo(p, controller, few);
-  const long n_few = g_allocations.load() - before_few;
-  const long before_many = g_allocations.load();
-  run_monte_carlo(p, controller, many);
-  EXPECT_EQ(n_few, g_allocations.load() - before_many);
+  const long n_few = allocations_during([&] { run_monte_carlo(p, controller, few); });
+  const long n_many = allocations_during([&] { run_monte_carlo(p, controller, many); });
+  EXPECT_EQ(n_few, n_many);
 }
 
 }  // namespace

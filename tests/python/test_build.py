@@ -77,10 +77,14 @@ def test_the_installed_module_is_the_one_built_in_the_release_tree(module: Path)
 
 def test_the_cpp_tests_link_the_core_library_the_module_links(tree: Path) -> None:
     core = "libsasc_core.a"
-    for target in [r"_core[^/]*\.so", "sasc_tests", "sasc_bench", "example_cpp_model"]:
+    for target in [r"_core[^/]*\.so", "sasc_tests", "sasc_no_alloc_tests", "sasc_bench", "example_cpp_model"]:
         assert core in _link_inputs(tree, target), f"{target} does not link this tree's {core}"
-    # The malloc-checked core is the one other library of the tree, for the allocation tests only.
-    assert "libsasc_core_malloc_checked.a" in _link_inputs(tree, "sasc_no_alloc_tests")
+    # The allocation tests count malloc in their own binary: no second core is built for them (the
+    # only static libraries the tree builds are the core's).
+    libraries = {o for line in (tree / "build.ninja").read_text().splitlines()
+                 if line.startswith("build ") and "STATIC_LIBRARY_LINKER" in line
+                 for o in line[len("build "):].split(": ", 1)[0].split()}
+    assert libraries == {core}, libraries
 
 
 def test_the_release_core_was_compiled_once_before_the_module_was_linked(tree: Path, module: Path) -> None:
