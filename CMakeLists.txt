@@ -22,6 +22,13 @@ option(SASC_BUILD_TESTS "Build the GoogleTest suite" ${_sasc_standalone})
 option(SASC_BUILD_BENCH "Build the benchmark binary" ${_sasc_standalone})
 # AddressSanitizer + UndefinedBehaviorSanitizer on the core and everything linking it (`make sanitize`).
 option(SASC_SANITIZE "Build the core and the tests with -fsanitize=address,undefined" OFF)
+# A tree that is built from scratch and never rebuilt piece by piece (the sanitizer tree, made anew
+# by every CI run) can compile each plant's pieces as one unit instead (CMake's unity build, one
+# group per plant): the pieces of one plant share their model's functions and Eigen's kernels for
+# its sizes, which one unit instruments and optimises once. Sanitized, the cart-pole's 8 units took
+# 56 s one by one and 32 s as one (docs/performance.md). Off elsewhere: an edit to one piece's
+# header would recompile the plant's whole unit.
+option(SASC_UNITY_INSTANCES "Compile each plant's solver pieces as one unit (default: on with SASC_SANITIZE)" ${SASC_SANITIZE})
 # libFuzzer target fuzz/fuzz_config.cpp (`make fuzz`); needs clang.
 # With SASC_SANITIZE too (`make sanitize` and `make fuzz` share that tree, build/sanitize), the fuzz
 # target links the very core the sanitized tests link: the core is compiled once for both.
@@ -95,8 +102,14 @@ function(sasc_add_core name)
       list(GET parts 1 pieces)
       string(REPLACE "," ";" pieces "${pieces}")
     endif()
-    sasc_add_instances(${name} PLANT ${plant} PIECES ${pieces})
+    sasc_add_instances(${name} PLANT ${plant} PIECES ${pieces} UNITS units)
+    if(SASC_UNITY_INSTANCES)
+      set_source_files_properties(${units} PROPERTIES UNITY_GROUP ${plant})
+    endif()
   endforeach()
+  if(SASC_UNITY_INSTANCES)
+    set_target_properties(${name} PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE GROUP)
+  endif()
   target_include_directories(${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include)
   find_package(Threads REQUIRED)
   target_link_libraries(${name} PUBLIC Eigen3::Eigen Threads::Threads)

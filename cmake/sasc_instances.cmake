@@ -49,14 +49,16 @@ function(sasc_piece_closure out)
   set(${out} ${ordered} PARENT_SCOPE)
 endfunction()
 
-# sasc_add_instances(<target> PLANT <name> [PIECES <piece>...])
-# sasc_add_instances(<target> PLANT <name> TYPE <C++ type> HEADER <include> [PIECES <piece>...])
+# sasc_add_instances(<target> PLANT <name> [PIECES <piece>...] [UNITS <out-var>])
+# sasc_add_instances(<target> PLANT <name> TYPE <C++ type> HEADER <include> [PIECES <piece>...]
+#                    [UNITS <out-var>])
 # Adds to <target> one generated unit per piece of the plant (all pieces by default; with the
 # pieces they call). A built-in plant is named alone; a plant of your own gives its type and the
 # header that defines it (as #include "<header>" finds it from <target>'s include directories).
 # Targets that compile the same (plant, piece) share its generated file, each with its own flags.
+# UNITS names a variable that receives the generated files' paths.
 function(sasc_add_instances target)
-  cmake_parse_arguments(PARSE_ARGV 1 arg "" "PLANT;TYPE;HEADER" "PIECES")
+  cmake_parse_arguments(PARSE_ARGV 1 arg "" "PLANT;TYPE;HEADER;UNITS" "PIECES")
   if(NOT arg_PLANT)
     message(FATAL_ERROR "sasc_add_instances(${target}): PLANT is required")
   endif()
@@ -77,10 +79,15 @@ function(sasc_add_instances target)
     set(pieces ${SASC_PIECES})
   endif()
   sasc_piece_closure(pieces ${pieces})
+  set(units "")  # a function sees its caller's variables: start this list empty
   foreach(SASC_PIECE IN LISTS pieces)
     set(unit "${PROJECT_BINARY_DIR}/instances/${arg_PLANT}_${SASC_PIECE}.cpp")
     # configure_file rewrites the unit only when its text changes: a reconfigure recompiles nothing.
     configure_file("${PROJECT_SOURCE_DIR}/cpp/src/instances/instance.cpp.in" "${unit}" @ONLY)
     target_sources(${target} PRIVATE "${unit}")
+    list(APPEND units "${unit}")
   endforeach()
+  if(arg_UNITS)
+    set(${arg_UNITS} ${units} PARENT_SCOPE)
+  endif()
 endfunction()

@@ -125,3 +125,23 @@ def test_no_other_unit_of_the_tree_includes_a_definitions_header(tree: Path) -> 
             continue
         offenders += [f"{target}: {Path(d.strip()).name}" for d in lines[1:] if "/sasc/impl/" in d]
     assert offenders == []
+
+
+def test_a_unity_tree_compiles_each_plant_as_one_unit_of_its_own_pieces(tmp_path: Path) -> None:
+    # The sanitizer tree's switch (SASC_UNITY_INSTANCES, on with SASC_SANITIZE): configured here with
+    # the Release tree's compiler, without the tests, and read from the generated unity sources.
+    cmake = shutil.which("cmake", path=str(Path(sys.executable).parent)) or shutil.which("cmake")
+    assert cmake, "cmake is not installed (make tools installs it into the venv)"
+    run = subprocess.run([cmake, "-S", str(ROOT), "-B", str(tmp_path), "-G", "Ninja", "-DCMAKE_BUILD_TYPE=Release",
+                          "-DSASC_BUILD_PYTHON=OFF", "-DSASC_BUILD_TESTS=OFF", "-DSASC_BUILD_BENCH=OFF",
+                          "-DSASC_UNITY_INSTANCES=ON"], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stdout + run.stderr
+    units = sorted((tmp_path / "CMakeFiles" / "sasc_core.dir" / "Unity").glob("unity_*.cxx"))
+    assert [u.name for u in units] == sorted(f"unity_{plant}_cxx.cxx" for plant in PLANTS)
+    for plant in PLANTS:
+        text = (tmp_path / "CMakeFiles" / "sasc_core.dir" / "Unity" / f"unity_{plant}_cxx.cxx").read_text()
+        included = re.findall(r'#include "([^"]+)"', text)
+        assert sorted(Path(i).name for i in included) == sorted(f"{plant}_{piece}.cpp" for piece in PIECES)
+    # and the build holds no separate unit of a piece
+    objects = re.findall(r"^build (CMakeFiles/sasc_core\.dir/\S+\.o):", (tmp_path / "build.ninja").read_text(), re.M)
+    assert not [o for o in objects if "/instances/" in o], objects
