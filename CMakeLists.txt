@@ -118,7 +118,11 @@ function(sasc_add_core name)
   if(SASC_SANITIZE OR SASC_FUZZ)
     # PUBLIC: the test sources and the fuzz harness that include the headers, and the link, get
     # the same flags.
-    set(_flags -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+    # Every UBSan check but object-size (out-of-bounds use of an object whose size the optimiser
+    # knows): ASan finds such accesses between objects, and Eigen's index assertions (on in this
+    # Debug tree) within one; the check was a quarter of a sanitized unit's build (the cart-pole's
+    # unit: 52 s of user time without it, 68-73 s with it).
+    set(_flags -fsanitize=address,undefined -fno-sanitize=object-size -fno-omit-frame-pointer -fno-sanitize-recover=all)
     target_compile_options(${name} PUBLIC ${_flags})
     target_link_options(${name} PUBLIC ${_flags})
   endif()

@@ -85,11 +85,14 @@ PIP_INSTALL = $(VENV)/bin/python -m pip install -q --no-build-isolation -C build
 
 # The package with its test and docs extras. Their requirements are installed while the core
 # compiles (the downloads and the compiler overlap: on 2 cores that was 60-100 s of the set-up),
-# then the package with everything it asks for (the tree is built by then: a no-op build).
+# then the package with everything it asks for (the tree is built by then: a no-op build). The
+# requirements are not byte-compiled at install (--no-compile): Python compiles the modules that
+# are imported when they first are; compiling all of them took 20 of the install's 45 CPU-seconds,
+# on the cores the compiler wanted.
 setup: tools
 	@start=$$(date +%s); \
 	$(VENV)/bin/python tools/requirements.py run test docs > $(VENV)/requirements.txt && \
-	{ $(VENV)/bin/python -m pip install -q -r $(VENV)/requirements.txt & fetch=$$!; \
+	{ $(VENV)/bin/python -m pip install -q --no-compile -r $(VENV)/requirements.txt & fetch=$$!; \
 	  $(PIP_INSTALL) --no-deps "."; built=$$?; wait $$fetch && [ $$built = 0 ]; } && \
 	$(PIP_INSTALL) ".[test,docs]"; rc=$$?; \
 	echo "make setup: pip install (the build of sasc._core in $(BUILD) included) took $$(( $$(date +%s) - start )) s"; \
