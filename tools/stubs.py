@@ -49,6 +49,9 @@ def _postprocess(text: str, sasc_dir: Path) -> str:
     for path in sorted({str(sasc_dir), str(sasc_dir.parent), str(ROOT)}, key=len, reverse=True):
         text = text.replace(path, "<path>")
     text = re.sub(r"\b0x[0-9a-fA-F]{6,}\b", "0x...", text)
+    # The classes' attribute lookup (cpp/bindings/initialised.hpp refuses objects made without
+    # __init__) is object.__getattribute__ for every initialised object: not part of the API.
+    text = re.sub(r'\n    def __getattribute__\(self, name\):\n        """\n        Return getattr\(self, name\)\.\n        """', "", text)
     lines = [line.rstrip() for line in text.replace("\r\n", "\n").split("\n")]
     return header + "\n".join(lines).rstrip("\n") + "\n"
 

@@ -34,6 +34,7 @@
 #include "gil.hpp"
 #include "sasc/dynamic_model.hpp"
 #include "sasc/validate.hpp"
+#include "initialised.hpp"
 
 namespace sasc::bind {
 
@@ -480,7 +481,7 @@ void bind_dynamic_model(py::module_& m) {
     }
   });
 
-  py::class_<DynamicModel>(m, "DynamicModel", R"doc(
+  py::class_<DynamicModel>(m, "DynamicModel", uninitialised_refused(), R"doc(
 A model whose sizes are chosen at run time: nx states, nu controls, ny outputs.
 
 Built by DynamicModel.linear(A, B, C) (x(k+1) = A x(k) + B u(k), y = C x(k)) or, from Python
@@ -532,9 +533,9 @@ functions, by PythonModel. x is (nx,), u is (nu,) (a scalar when nu = 1).
             return to_numpy(d.output_jacobian(read_vec(x, "x", d.nx())), false);
           },
           py::arg("x"), "C = dh/dx (ny, nx): the model's, or central differences of h.")
-      .def("__repr__", [](const DynamicModel& d) { return model_repr("DynamicModel", d); });
+      .def("__repr__", [](const py::object& self) { return model_repr("DynamicModel", initialised_value<DynamicModel>(self)); });
 
-  py::class_<PythonModel, DynamicModel>(m, "PythonModel", R"doc(
+  py::class_<PythonModel, DynamicModel>(m, "PythonModel", uninitialised_refused(), R"doc(
 A model defined by Python functions, for every solver.
 
     f(x, u) -> x_next (nx,)        jacobians(x, u) -> (A (nx, nx), B (nx, nu)), optional
@@ -551,7 +552,7 @@ naming the function and the point).
       .def(py::init(&make_python_model), py::arg("f"), py::arg("h"), py::arg("nx"), py::arg("nu"), py::arg("ny"),
            py::kw_only(), py::arg("jacobians") = py::none(), py::arg("output_jacobian") = py::none(),
            py::arg("equilibrium") = py::none(), py::arg("name") = "python")
-      .def("__repr__", [](const PythonModel& d) { return model_repr("PythonModel", d); });
+      .def("__repr__", [](const py::object& self) { return model_repr("PythonModel", initialised_value<PythonModel>(self)); });
 
   m.def(
       "_exercise_model",

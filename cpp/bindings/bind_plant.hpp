@@ -20,6 +20,7 @@
 #include "sasc/mpc.hpp"
 #include "sasc/sasc.hpp"
 #include "sasc/validate.hpp"
+#include "initialised.hpp"
 
 namespace sasc::bind {
 
@@ -91,7 +92,7 @@ void bind_plant(py::module_& m, const std::string& suffix) {
   const auto nx_of = [](const Solver& s) { return s.problem().model.nx(); };
   const auto nu_of = [](const Solver& s) { return s.problem().model.nu(); };
 
-  py::class_<Solver>(m, ("SascSolver" + suffix).c_str(),
+  py::class_<Solver>(m, ("SascSolver" + suffix).c_str(), uninitialised_refused(),
                      ("The SASC iteration of paper section 3.4 for the " + suffix + " model (use sasc.solve).").c_str())
       .def(
           "solve",
@@ -181,7 +182,7 @@ void bind_plant(py::module_& m, const std::string& suffix) {
       "The problem's arrays (checked here, with the model's sizes), a SascSettings (checked by validate) and the "
       "bounds (None: none; a number, or (nu,) / (nx,) arrays with +-inf for no bound).");
 
-  py::class_<Ilqr>(m, ("IlqrSolver" + suffix).c_str(),
+  py::class_<Ilqr>(m, ("IlqrSolver" + suffix).c_str(), uninitialised_refused(),
                    ("iLQR (Gauss-Newton DDP) on the noise-free problem for the " + suffix + " model.").c_str())
       .def(
           "solve",
@@ -458,7 +459,7 @@ void bind_plant(py::module_& m, const std::string& suffix) {
 
   using Mpc = MpcController<Model>;
   using Shared = SharedController<Mpc>;
-  py::class_<Shared>(m, ("MpcController" + suffix).c_str(),
+  py::class_<Shared>(m, ("MpcController" + suffix).c_str(), uninitialised_refused(),
                      ("Receding-horizon controller for the " + suffix +
                       " model (one step at a time). Its calls are serialised by a lock: several threads may "
                       "share it without harm, but they share its warm start and counters too.")

@@ -20,6 +20,7 @@
 #include "sasc/settings.hpp"
 #include "sasc/step_rule.hpp"
 #include "sasc/validate.hpp"
+#include "initialised.hpp"
 
 namespace py = pybind11;
 
@@ -59,7 +60,7 @@ Int narrow(const py::object& obj, const IntRange& range) {
 template <class T>
 class Struct {
  public:
-  Struct(py::module_& m, const char* name, const char* doc) : cls_(m, name, doc), name_(name) {
+  Struct(py::module_& m, const char* name, const char* doc) : cls_(m, name, uninitialised_refused(), doc), name_(name) {
     cls_.def(py::init<>(), "The defaults.");
   }
 

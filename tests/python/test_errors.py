@@ -470,3 +470,59 @@ def test_ekf_names_no_internal_argument(paper):
     np.testing.assert_array_equal(est.x_bar, ref.x_bar)
     np.testing.assert_array_equal(est.x_bar[1:], sasc.CartPole().step(est.x_hat[:-1], np.zeros(paper.N)))
     assert est.mse == ref.mse
+
+
+_UNINITIALISED_SCAN = r'''
+import inspect, pickle, sys
+import sasc._core as core
+
+checked = 0
+for name in sorted(dir(core)):
+    cls = getattr(core, name)
+    if not inspect.isclass(cls) or issubclass(cls, BaseException):
+        continue
+    try:
+        obj = cls.__new__(cls)
+    except TypeError:
+        continue  # refused outright: nothing to check
+    # the slots first: a method called through one used to give the object a raw value
+    for slot in (repr, str, pickle.dumps):
+        try:
+            slot(obj)
+        except TypeError as e:
+            assert "__new__ without __init__" in str(e) or slot is str, (name, slot, str(e))
+    for attr in sorted(a for a in dir(cls) if not a.startswith("__")):
+        try:
+            value = getattr(obj, attr)
+        except TypeError as e:
+            assert "__new__ without __init__" in str(e), (name, attr, str(e))
+        else:
+            # only what the class itself holds may be read (enum members, static methods, ...)
+            assert attr in vars(cls) and not isinstance(vars(cls)[attr], property), (name, attr, value)
+            if callable(value) and not isinstance(vars(cls)[attr], (staticmethod, classmethod)):
+                raise AssertionError(f"{name}.{attr} is callable on an uninitialised object")
+    checked += 1
+print(checked)
+'''
+
+
+def test_objects_made_by_new_without_init_refuse_every_use():
+    # T.__new__(T) makes an object pybind11 gives no C++ value; its methods would run with a null
+    # `this` (IlqrSolverCartPole.solve crashed the interpreter). In a subprocess: a crash fails
+    # the test instead of the worker.
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-c", _UNINITIALISED_SCAN], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert int(run.stdout) >= 15  # every bound class of the module: solvers, models, settings
+
+
+def test_a_constructed_object_and_an_unpickled_one_still_work():
+    import pickle
+
+    model = sasc.CartPole(M=2.0)
+    again = pickle.loads(pickle.dumps(model))  # made by __new__, constructed by __setstate__
+    assert repr(again) == repr(model)
+    x = np.array([0.1, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(again.step(x, 1.0), model.step(x, 1.0))

@@ -3,6 +3,8 @@
 closed-form finite-horizon LQR, which solves its noise-free problem exactly).
 """
 
+import re
+
 import numpy as np
 import pytest
 
@@ -162,3 +164,72 @@ def test_the_newton_step_uses_the_input_coupling():
     np.testing.assert_allclose(newton.u, u, atol=1e-8)
     assert newton.cost == pytest.approx(J, rel=1e-10) and grad.cost == pytest.approx(J, rel=1e-7)
     assert newton.iterations < grad.iterations
+
+
+def test_wrong_jacobians_are_refused_with_both_numbers():
+    # B three times too large: without the check SASC stopped "converged" at 28 times the optimal cost.
+    def wrong_b(x, u):
+        A, B = numpy_cartpole.jacobians(x, u)
+        return A, 3.0 * B
+
+    with pytest.raises(ValueError, match=r"jacobians: B = df/du is not the derivative of the model at x = \[0\. 0\. 0\. 0\.\]"
+                                         r", u = \[0\.\]: entry \(1, 0\) is \S+ where central differences give \S+") as e:
+        sasc.Model.from_python(numpy_cartpole.step, numpy_cartpole.output, nx=4, nu=1, ny=2, jacobians=wrong_b,
+                               equilibrium=(np.zeros(4), np.zeros(1)))
+    found = re.search(r"entry \(1, 0\) is (\S+) where central differences give (\S+) ", str(e.value))
+    assert found, str(e.value)
+    given, reference = float(found.group(1)), float(found.group(2))
+    assert given == pytest.approx(3.0 * reference, rel=1e-6)
+    model = sasc.Model.from_python(numpy_cartpole.step, numpy_cartpole.output, nx=4, nu=1, ny=2, jacobians=wrong_b,
+                                   equilibrium=(np.zeros(4), np.zeros(1)), check_jacobians=False)
+    assert model.jacobians(np.zeros(4), np.zeros(1))[1][1, 0] == given  # asked for: taken as given
+    with pytest.raises(ValueError, match="B = df/du"):
+        sasc.Model.check_jacobians(model)
+
+
+def test_a_wrong_term_that_vanishes_at_the_equilibrium_is_found_around_it():
+    # d(x_next[0])/dx[1] wrong only away from the origin: 0 there, so the equilibrium alone would pass it.
+    def f(x, u):
+        return np.array([x[0] + 0.1 * x[1] + 0.05 * x[1] ** 2, 0.9 * x[1] + 0.1 * u[0]])
+
+    def jacobians(x, u):
+        return np.array([[1.0, 0.1], [0.0, 0.9]]), np.array([[0.0], [0.1]])  # misses 0.1 * x[1]
+
+    with pytest.raises(ValueError, match=r"jacobians: A = df/dx .* entry \(0, 1\)"):
+        sasc.Model.from_python(f, lambda x: x[:1], nx=2, nu=1, ny=1, jacobians=jacobians)
+    right = lambda x, u: (np.array([[1.0, 0.1 + 0.1 * x[1]], [0.0, 0.9]]), np.array([[0.0], [0.1]]))  # noqa: E731
+    model = sasc.Model.from_python(f, lambda x: x[:1], nx=2, nu=1, ny=1, jacobians=right)
+    assert sasc.Model.check_jacobians(model) < 1e-8
+
+
+def test_a_wrong_output_jacobian_is_refused():
+    with pytest.raises(ValueError, match=r"output_jacobian: C = dh/dx .* entry \(1, 2\) is 2\.0"):
+        sasc.Model.from_python(numpy_cartpole.step, numpy_cartpole.output, nx=4, nu=1, ny=2,
+                               output_jacobian=lambda x: numpy_cartpole.C * np.array([[1.0], [2.0]]))
+
+
+def test_the_check_agrees_with_right_jacobians_of_every_kind_of_model():
+    given = numpy_cartpole.make_model()
+    assert sasc.Model.check_jacobians(given) < 1e-8
+    # the built-in models' analytic Jacobians, against differences of their own steps
+    assert sasc.Model.check_jacobians(sasc.CartPole()) < 1e-8
+    assert sasc.Model.check_jacobians(sasc.CartPole(), [(np.array([2.0, -1.0, 0.5, 3.0]), 7.0)]) < 1e-8
+    assert sasc.Model.check_jacobians(sasc.DoublePendulumCart()) < 1e-8
+    assert sasc.Model.check_jacobians(sasc.LinearModel(np.eye(3), np.ones((3, 2)))) < 1e-8
+    with pytest.raises(ValueError, match="tolerance must be finite and > 0"):
+        sasc.Model.check_jacobians(given, tolerance=0.0)
+
+
+def test_points_where_the_model_is_not_defined_are_skipped():
+    # f is defined for x[0] > -0.05 only: the offset point on that side is left out, the others checked.
+    def f(x, u):
+        if x[0] <= -0.05:
+            raise ValueError("outside the domain")
+        return np.array([x[0] + 0.1 * np.sqrt(x[0] + 1.0) + 0.1 * u[0]])
+
+    def jacobians(x, u):
+        return np.array([[1.0 + 0.05 / np.sqrt(x[0] + 1.0)]]), np.array([[0.1]])
+
+    model = sasc.Model.from_python(f, lambda x: x, nx=1, nu=1, ny=1, jacobians=jacobians,
+                                   equilibrium=None)
+    assert sasc.Model.check_jacobians(model) < 1e-8

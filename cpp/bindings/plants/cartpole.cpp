@@ -8,6 +8,7 @@
 #include "../convert.hpp"
 #include "../model_methods.hpp"
 #include "sasc/cartpole.hpp"
+#include "../initialised.hpp"
 
 namespace sasc::bind {
 
@@ -65,7 +66,7 @@ py::array_t<double> map_states(const StateBatch& b, const char* what, Fn&& fn) {
 }  // namespace
 
 void bind_cartpole(py::module_& m) {
-  py::class_<CartPole> cartpole(m, "CartPole", R"doc(
+  py::class_<CartPole> cartpole(m, "CartPole", uninitialised_refused(), R"doc(
 Inverted pendulum on a cart, paper eqs. (1)-(20).
 
 State x = (theta, theta_dot, x_cart, x_cart_dot) [rad, rad/s, m, m/s], control u = force [N],
@@ -140,8 +141,8 @@ with integrator="rk4", one classical Runge-Kutta step of eq. (13).
       .def_property_readonly_static(
           "C", [](const py::object&) { return to_array(Eigen::MatrixXd(CartPole::output_jacobian())); },
           "Output Jacobian C = dh/dx (2, 4), eq. (30).")
-      .def("__repr__", [](const CartPole& c) {
-        const auto& p = c.params();
+      .def("__repr__", [](const py::object& self) {
+        const auto& p = initialised_value<CartPole>(self).params();
         return "CartPole(M=" + py::repr(py::float_(p.M)).cast<std::string>() + ", m=" +
                py::repr(py::float_(p.m)).cast<std::string>() + ", l=" + py::repr(py::float_(p.l)).cast<std::string>() +
                ", g=" + py::repr(py::float_(p.g)).cast<std::string>() + ", tau=" +

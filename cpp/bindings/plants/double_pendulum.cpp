@@ -2,11 +2,12 @@
 #include "../bind_plant.hpp"
 #include "../model_methods.hpp"
 #include "sasc/double_pendulum.hpp"
+#include "../initialised.hpp"
 
 namespace sasc::bind {
 
 void bind_double_pendulum(py::module_& m) {
-  py::class_<DoublePendulumCart> cls(m, "DoublePendulumCart", R"doc(
+  py::class_<DoublePendulumCart> cls(m, "DoublePendulumCart", uninitialised_refused(), R"doc(
 Double inverted pendulum on a cart: point masses m1, m2 at the ends of massless rods l1, l2, the
 first hinged on a cart of mass M driven by the force u [N]; angles from the upright, each absolute.
 
@@ -39,8 +40,8 @@ theta1, theta2). The discrete map is one Euler step of the Lagrangian dynamics, 
             return c.energy(read_vector<DoublePendulumCart::State>(x, "x", c.nx()));
           },
           py::arg("x"), "Total energy T + V [J].")
-      .def("__repr__", [](const DoublePendulumCart& c) {
-        const auto& p = c.params();
+      .def("__repr__", [](const py::object& self) {
+        const auto& p = initialised_value<DoublePendulumCart>(self).params();
         const auto f = [](double v) { return py::repr(py::float_(v)).cast<std::string>(); };
         return "DoublePendulumCart(M=" + f(p.M) + ", m1=" + f(p.m1) + ", m2=" + f(p.m2) + ", l1=" + f(p.l1) +
                ", l2=" + f(p.l2) + ", g=" + f(p.g) + ", tau=" + f(p.tau) + ", integrator='" +
