@@ -137,7 +137,8 @@ cpp-test:
 	$(VENV)/bin/ctest --test-dir $(BUILD) --output-on-failure && \
 	echo "make cpp-test: ctest took $$(( $$(date +%s) - start )) s"
 
-# pytest on $(JOBS) worker processes (pytest-xdist): 69 s against 140 s on one, on 2 cores.
+# pytest on $(JOBS) worker processes (pytest-xdist): about half the time of one on 2 cores
+# (docs/performance.md).
 py-test:
 	@start=$$(date +%s); SASC_BUILD_DIR=$(BUILD) $(VENV)/bin/python -m pytest -n $(JOBS); rc=$$?; \
 	  echo "make py-test: pytest took $$(( $$(date +%s) - start )) s"; exit $$rc
