@@ -96,8 +96,8 @@ class Model:
         check_jacobians : bool
             When `jacobians` or `output_jacobian` is given, compare them with central differences
             of f and h first (`Model.check_jacobians` at its default points) and raise ValueError,
-            with both numbers, where they differ: a wrong Jacobian otherwise goes unnoticed, the
-            solvers then stop "converged" far from the optimum.
+            with both numbers, where they differ: a wrong Jacobian otherwise goes unnoticed (the
+            solvers can stop "converged" far from the optimum).
 
         Every function gets fresh float64 arrays and must return arrays (or nested lists) of the
         stated shapes with finite real entries; otherwise the solver stops with a ValueError that

@@ -507,9 +507,10 @@ print(checked)
 
 
 def test_objects_made_by_new_without_init_refuse_every_use():
-    # T.__new__(T) makes an object pybind11 gives no C++ value; its methods would run with a null
-    # `this` (IlqrSolverCartPole.solve crashed the interpreter). In a subprocess: a crash fails
-    # the test instead of the worker.
+    # T.__new__(T) makes an object pybind11 gives no C++ value; on its first call pybind11 allocated
+    # one it never constructed and the method read that raw memory (IlqrSolverCartPole.solve crashed
+    # the interpreter, DynamicModel's repr raised MemoryError). In a subprocess: a crash fails the
+    # test instead of the worker.
     import subprocess
     import sys
 
