@@ -143,7 +143,7 @@ class Model:
         x_eq = np.atleast_1d(np.asarray(getattr(model, "x_eq", np.zeros(model.nx)), dtype=float))
         u_eq = np.atleast_1d(np.asarray(getattr(model, "u_eq", np.zeros(getattr(model, "nu", 1))), dtype=float))
         scalar_u = not hasattr(model, "x_eq")  # the built-in plants take u as a number
-        nu = u_eq.size
+        n, nu = x_eq.size, u_eq.size
 
         def control(u: np.ndarray) -> Any:
             return float(u[0]) if scalar_u and nu == 1 else u
@@ -156,28 +156,24 @@ class Model:
             for direction in (1.0, -1.0):
                 p = z + direction * JACOBIAN_CHECK_OFFSET * (1.0 + np.abs(z)) * signs
                 try:
-                    finite = bool(np.all(np.isfinite(model.step(p[:x_eq.size], control(p[x_eq.size:])))))
+                    finite = bool(np.all(np.isfinite(model.step(p[:n], control(p[n:])))))
                 except Exception:  # the model is not defined there: that point is not checked
                     finite = False
                 if finite:
-                    chosen.append((p[:x_eq.size], p[x_eq.size:]))
+                    chosen.append((p[:n], p[n:]))
         else:
             for x, u in points:
                 chosen.append((np.atleast_1d(np.asarray(x, dtype=float)), np.atleast_1d(np.asarray(u, dtype=float))))
         worst = 0.0
-        n = x_eq.size
         for x, u in chosen:
             where = f"at x = {np.array2string(x, precision=6)}, u = {np.array2string(u, precision=6)}"
             z = np.concatenate([x, u])
             J = _differences(lambda w: model.step(w[:n], control(w[n:])), z)
             A, B = model.jacobians(x, control(u))
             worst = max(worst, _compare(A, J[:, :n], "jacobians: A = df/dx", where, tolerance),
-                        _compare(np.asarray(B, dtype=float).reshape(n, -1), J[:, n:], "jacobians: B = df/du", where,
-                                 tolerance))
-            C = model.output_jacobian(x)
-            Jc = _differences(lambda w: model.output(w), x)
-            worst = max(worst, _compare(np.asarray(C, dtype=float).reshape(Jc.shape), Jc, "output_jacobian: C = dh/dx",
-                                        f"at x = {np.array2string(x, precision=6)}", tolerance))
+                        _compare(B, J[:, n:], "jacobians: B = df/du", where, tolerance),
+                        _compare(model.output_jacobian(x), _differences(model.output, x), "output_jacobian: C = dh/dx",
+                                 f"at x = {np.array2string(x, precision=6)}", tolerance))
         return worst
 
 
