@@ -249,10 +249,32 @@ std::string index_str(py::ssize_t flat, Eigen::Index cols) {
   return "(" + std::to_string(flat / cols) + ", " + std::to_string(flat % cols) + ")";
 }
 
+/// The first non-finite value one of the functions returned in this thread since the last
+/// clear_non_finite(), as a message: "f(x, u) returned a non-finite value at index 2 (nan) for
+/// x = (...), u = (...)"; empty if none. Such a value is handed to the solver as it is, as a
+/// compiled model's overflow would be (the solvers report it: SASC and iLQR as "diverged", a
+/// simulation as a non-finite episode); the bound methods, which hand results to the user, refuse
+/// a non-finite one with this message (refuse_non_finite).
+thread_local std::string first_non_finite;
+
+void clear_non_finite() { first_non_finite.clear(); }
+
+/// Throws ModelError when `value` (what the method `method` computed) is not finite: the message
+/// of the function's non-finite result that caused it, or, for a model whose functions are not
+/// Python's (DynamicModel.linear), what overflowed and where.
+template <class Mat>
+void refuse_non_finite(const Mat& value, const char* what, const State& x, const Control* u) {
+  if (value.allFinite()) return;
+  if (!first_non_finite.empty()) throw ModelError(first_non_finite);
+  throw ModelError(std::string(what) + " is not finite in double precision for x = " + vec_str(x) +
+                   (u ? ", u = " + vec_str(*u) : std::string()) + ": the input is too large for the model");
+}
+
 /// Reads r, returned by call.fn (part: "A" or "B" of a pair, or null), into `out`: a vector of
 /// `rows` entries (cols < 0) or a column-major (rows, cols) matrix. Accepts a numpy array or
 /// anything numpy makes one of, of ints or floats, of exactly that shape (a scalar for a vector
-/// of one entry); throws ModelError naming the function otherwise, or when an entry is not finite.
+/// of one entry); throws ModelError naming the function otherwise. A non-finite entry is read as
+/// it is, and reported in first_non_finite.
 void read_result(py::handle r, const Call& call, const char* part, Eigen::Index rows, Eigen::Index cols, double* out) {
   const std::string expected = shape_of(rows, cols);
   const std::string what = part ? std::string(part) + " " : "an array ";
@@ -302,9 +324,9 @@ void read_result(py::handle r, const Call& call, const char* part, Eigen::Index 
   for (Eigen::Index i = 0; i < rows; ++i)
     for (Eigen::Index j = 0; j < nc; ++j) {
       const double v = *reinterpret_cast<const double*>(base + i * s0 + j * s1);
-      if (!std::isfinite(v))
-        call.fail("returned a non-finite value" + in + " at index " + index_str(i * nc + j, cols) + " (" + num_str(v) +
-                  ") for " + call.point());
+      if (!std::isfinite(v) && first_non_finite.empty())
+        first_non_finite = std::string(call.fn) + " returned a non-finite value" + in + " at index " +
+                           index_str(i * nc + j, cols) + " (" + num_str(v) + ") for " + call.point();
       out[i + j * rows] = v;
     }
 }
@@ -433,7 +455,13 @@ PythonModel make_python_model(const py::object& f_obj, const py::object& h_obj, 
         read_result(r, call, nullptr, n_y, n_x, C.data());
       });
     };
-  return PythonModel(DynamicModel(nx, nu, ny, std::move(fns), cb->model, std::move(eq)));
+  clear_non_finite();
+  try {
+    return PythonModel(DynamicModel(nx, nu, ny, std::move(fns), cb->model, std::move(eq)));
+  } catch (const ModelError&) {
+    if (first_non_finite.empty()) throw;
+    throw ModelError("equilibrium: (x_eq, u_eq) is not an equilibrium: " + first_non_finite);
+  }
 }
 
 /// A matrix of any shape (r, c), finite (the factory checks the sizes).
@@ -510,27 +538,48 @@ functions, by PythonModel. x is (nx,), u is (nu,) (a scalar when nu = 1).
       .def(
           "step",
           [](const DynamicModel& d, const py::object& x, const py::object& u) {
-            return to_numpy(d.step(read_vec(x, "x", d.nx()), read_vec(u, "u", d.nu())), true);
+            const State xs = read_vec(x, "x", d.nx());
+            const Control us = read_vec(u, "u", d.nu());
+            clear_non_finite();
+            State next = d.step(xs, us);
+            refuse_non_finite(next, "x, u: f(x, u)", xs, &us);
+            return to_numpy(std::move(next), true);
           },
           py::arg("x"), py::arg("u"), "x(k+1) = f(x, u): x (nx,), u (nu,) -> (nx,).")
       .def(
           "jacobians",
           [](const DynamicModel& d, const py::object& x, const py::object& u) {
+            const State xs = read_vec(x, "x", d.nx());
+            const Control us = read_vec(u, "u", d.nu());
             State next;
             DynamicModel::MatXX A;
             DynamicModel::MatXU B;
-            d.step_jacobians(read_vec(x, "x", d.nx()), read_vec(u, "u", d.nu()), next, A, B);
+            clear_non_finite();
+            d.step_jacobians(xs, us, next, A, B);
+            refuse_non_finite(A, "x, u: the Jacobian A = df/dx", xs, &us);
+            refuse_non_finite(B, "x, u: the Jacobian B = df/du", xs, &us);
             return py::make_tuple(to_numpy(std::move(A), false), to_numpy(std::move(B), false));
           },
           py::arg("x"), py::arg("u"),
           "(A, B) = (df/dx (nx, nx), df/du (nx, nu)): the model's, or central differences of f.")
       .def(
-          "output", [](const DynamicModel& d, const py::object& x) { return to_numpy(d.output(read_vec(x, "x", d.nx())), true); },
+          "output",
+          [](const DynamicModel& d, const py::object& x) {
+            const State xs = read_vec(x, "x", d.nx());
+            clear_non_finite();
+            Output y = d.output(xs);
+            refuse_non_finite(y, "x: h(x)", xs, nullptr);
+            return to_numpy(std::move(y), true);
+          },
           py::arg("x"), "y = h(x): x (nx,) -> (ny,).")
       .def(
           "output_jacobian",
           [](const DynamicModel& d, const py::object& x) {
-            return to_numpy(d.output_jacobian(read_vec(x, "x", d.nx())), false);
+            const State xs = read_vec(x, "x", d.nx());
+            clear_non_finite();
+            DynamicModel::MatYX C = d.output_jacobian(xs);
+            refuse_non_finite(C, "x: the Jacobian C = dh/dx", xs, nullptr);
+            return to_numpy(std::move(C), false);
           },
           py::arg("x"), "C = dh/dx (ny, nx): the model's, or central differences of h.")
       .def("__repr__", [](const py::object& self) { return model_repr("DynamicModel", initialised_value<DynamicModel>(self)); });
@@ -545,9 +594,11 @@ x and u arrive as new float64 arrays (nx,), (nu,). A Jacobian not given is compu
 differences (step cbrt(eps) * max(1, |z_i|) per entry: 2 (nx + nu) calls of f, 2 nx of h).
 equilibrium = (x_eq, u_eq), checked to satisfy f(x_eq, u_eq) = x_eq (to 1e-8 (1 + |x_eq|)); without
 it x_eq and u_eq are zeros, unchecked. The solvers call the functions with the GIL taken back for
-each call. A result of the wrong shape or type, or not finite, raises ValueError naming the
-function; an exception raised by a function comes back as itself (with a note, from Python 3.11,
-naming the function and the point).
+each call. A result of the wrong shape or type raises ValueError naming the function. A
+non-finite result reaches the solver as it is, as a compiled model's overflow would (SASC and iLQR
+report it as "diverged"); the methods step, jacobians, output and output_jacobian raise ValueError
+for it, naming the function, the entry and the point. An exception raised by a function comes back
+as itself (with a note, from Python 3.11, naming the function and the point).
 )doc")
       .def(py::init(&make_python_model), py::arg("f"), py::arg("h"), py::arg("nx"), py::arg("nu"), py::arg("ny"),
            py::kw_only(), py::arg("jacobians") = py::none(), py::arg("output_jacobian") = py::none(),

@@ -52,6 +52,8 @@ DynamicModel::DynamicModel(long long nx, long long nu, long long ny, Functions f
   x_eq_ = std::move(x_eq);
   u_eq_ = std::move(u_eq);
   const State next = step(x_eq_, u_eq_);
+  if (!next.allFinite())
+    throw ModelError("equilibrium: f(x_eq, u_eq) is not finite, so (x_eq, u_eq) is not an equilibrium");
   const double gap = (next - x_eq_).lpNorm<Eigen::Infinity>();
   const double tol = kEquilibriumTolerance * (1.0 + x_eq_.lpNorm<Eigen::Infinity>());
   if (!(gap <= tol))

@@ -1082,9 +1082,11 @@ class PythonModel(DynamicModel):
     differences (step cbrt(eps) * max(1, |z_i|) per entry: 2 (nx + nu) calls of f, 2 nx of h).
     equilibrium = (x_eq, u_eq), checked to satisfy f(x_eq, u_eq) = x_eq (to 1e-8 (1 + |x_eq|)); without
     it x_eq and u_eq are zeros, unchecked. The solvers call the functions with the GIL taken back for
-    each call. A result of the wrong shape or type, or not finite, raises ValueError naming the
-    function; an exception raised by a function comes back as itself (with a note, from Python 3.11,
-    naming the function and the point).
+    each call. A result of the wrong shape or type raises ValueError naming the function. A
+    non-finite result reaches the solver as it is, as a compiled model's overflow would (SASC and iLQR
+    report it as "diverged"); the methods step, jacobians, output and output_jacobian raise ValueError
+    for it, naming the function, the entry and the point. An exception raised by a function comes back
+    as itself (with a note, from Python 3.11, naming the function and the point).
     """
     def __init__(self, f: typing.Any, h: typing.Any, nx: typing.Any, nu: typing.Any, ny: typing.Any, *, jacobians: typing.Any = None, output_jacobian: typing.Any = None, equilibrium: typing.Any = None, name: typing.Any = 'python') -> None:
         ...

@@ -100,8 +100,11 @@ class Model:
             solvers can stop "converged" far from the optimum).
 
         Every function gets fresh float64 arrays and must return arrays (or nested lists) of the
-        stated shapes with finite real entries; otherwise the solver stops with a ValueError that
-        names the function, the shape it returned and the input. An exception the function raises
+        stated shapes with real entries; otherwise the solver stops with a ValueError that names
+        the function, the shape it returned and the input. A non-finite entry (an overflow) reaches
+        the solver as a compiled model's would: SASC and iLQR stop with status "diverged", a
+        simulation counts a non-finite episode; the model's own methods (`step`, `jacobians`,
+        `output`, `output_jacobian`) raise ValueError for it. An exception the function raises
         comes back as itself, with a note naming the function and the input (KeyboardInterrupt
         stays a KeyboardInterrupt).
         """

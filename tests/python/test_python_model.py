@@ -163,6 +163,10 @@ def test_the_equilibrium_is_checked():
     with pytest.raises(ValueError, match=re.escape(
             "equilibrium: (x_eq, u_eq) is not an equilibrium: |f(x_eq, u_eq) - x_eq|_inf = 0.")):
         model_of(equilibrium=(np.zeros(4), [1.0]))
+    with pytest.raises(ValueError, match=re.escape(  # f's own message, though f's non-finite values are not errors
+            "equilibrium: (x_eq, u_eq) is not an equilibrium: f(x, u) returned a non-finite value at index 2 (nan) "
+            "for x = (0, 0, 0, 0), u = (0,)")):
+        model_of(nan_at(2), equilibrium=(np.zeros(4), 0.0))
     with pytest.raises(ValueError, match=re.escape("equilibrium: x_eq must have shape (4,), got (3,)")):
         model_of(equilibrium=(np.zeros(3), [0.0]))
     with pytest.raises(ValueError, match=re.escape("equilibrium: u_eq must have shape (1,), got (2,)")):
@@ -232,15 +236,6 @@ RESULT_ERRORS = [
      "jacobians(x, u) must return A of shape (4, 4), got shape (3, 3)"),
     ({"output_jacobian": lambda x: np.zeros((4, 2))}, "output_jacobian",
      "output_jacobian(x) must return an array of shape (2, 4), got shape (4, 2)"),
-    # not finite: the function, the index, the value and the point
-    ({"f": nan_at(2)}, "step", f"f(x, u) returned a non-finite value at index 2 (nan) for {POINT}"),
-    ({"f": nan_at(0, -np.inf)}, "jacobians", "f(x, u) returned a non-finite value at index 0 (-inf) for x = ("),
-    ({"h": lambda x: [x[0], np.inf]}, "output",
-     "h(x) returned a non-finite value at index 1 (inf) for x = (0.1, 0.2, 0.3, 0.4)"),
-    ({"jacobians": a_with((1, 0))}, "jacobians",
-     f"jacobians(x, u) returned a non-finite value in A at index (1, 0) (nan) for {POINT}"),
-    ({"output_jacobian": lambda x: [[1, 0, 0, 0], [0, 0, np.nan, 0]]}, "output_jacobian",
-     "output_jacobian(x) returned a non-finite value at index (1, 2) (nan) for x = (0.1, 0.2, 0.3, 0.4)"),
     # not real numbers
     ({"f": lambda x, u: x + 1j}, "step", "f(x, u) must return real numbers, got an array of dtype complex128"),
     ({"f": lambda x, u: x > 0}, "step", "f(x, u) must return real numbers, got an array of dtype bool"),
@@ -264,12 +259,73 @@ RESULT_ERRORS = [
 ]
 
 
+# Not finite: the function, the index, the value and the point. The model's own methods refuse such a
+# result; a solver gets it as it is, as it gets a compiled model's overflow (issue 22, item 19).
+NON_FINITE_RESULTS = [
+    # (model arguments, what is called, the message of the method, the entries of the results that are not
+    # finite: (which result, index))
+    ({"f": nan_at(2)}, "step", f"f(x, u) returned a non-finite value at index 2 (nan) for {POINT}", [(0, 2)]),
+    ({"f": nan_at(0, -np.inf)}, "jacobians", "f(x, u) returned a non-finite value at index 0 (-inf) for x = (",
+     [(0, (0, slice(None))), (1, (0, slice(None)))]),  # central differences: row 0 of A and of B
+    ({"h": lambda x: [x[0], np.inf]}, "output",
+     "h(x) returned a non-finite value at index 1 (inf) for x = (0.1, 0.2, 0.3, 0.4)", [(0, 1)]),
+    ({"jacobians": a_with((1, 0))}, "jacobians",
+     f"jacobians(x, u) returned a non-finite value in A at index (1, 0) (nan) for {POINT}", [(0, (1, 0))]),
+    ({"output_jacobian": lambda x: [[1, 0, 0, 0], [0, 0, np.nan, 0]]}, "output_jacobian",
+     "output_jacobian(x) returned a non-finite value at index (1, 2) (nan) for x = (0.1, 0.2, 0.3, 0.4)", [(0, (1, 2))]),
+]
+
+
+@pytest.mark.parametrize("kwargs, what, message, entries", NON_FINITE_RESULTS)
+def test_the_methods_refuse_a_non_finite_result_naming_the_function(kwargs, what, message, entries):
+    with pytest.raises(ValueError, match="^" + re.escape(message)):
+        direct(model_of(**kwargs), what)
+
+
+@pytest.mark.parametrize("kwargs, what, message, entries", NON_FINITE_RESULTS)
+@pytest.mark.parametrize("call", [released, in_cpp_thread], ids=["gil_released", "cpp_thread"])
+def test_a_solver_gets_a_non_finite_result_as_it_is(call, kwargs, what, message, entries):
+    result = call(model_of(**kwargs), what)
+    arrays = result if isinstance(result, tuple) else (result,)
+    bad = [np.zeros(a.shape, bool) for a in arrays]
+    for which, index in entries:
+        bad[which][index] = True
+    for a, b in zip(arrays, bad):
+        np.testing.assert_array_equal(np.isfinite(a), ~b)  # just those entries, the others finite
+
+
 @pytest.mark.parametrize("kwargs, what, message", RESULT_ERRORS)
 @PATHS
 def test_bad_results_are_value_errors_naming_the_function(call, kwargs, what, message):
     model = model_of(**kwargs)
     with pytest.raises(ValueError, match="^" + re.escape(message)):
         call(model, what)
+
+
+def test_an_overflowing_rollout_is_a_divergence_as_with_a_compiled_model():
+    # issue 22, item 19: f's overflow stopped the solvers with "f(x, u) returned a non-finite value"
+    # (SASC: h(x) at x = nan) where the same model compiled (LinearModel) gives status "diverged".
+    A = 1.2 * np.array([[1.0, 0.1], [0.0, 1.0]])
+    B = np.array([[0.0], [0.1]])
+
+    def f(x, u):
+        with np.errstate(over="ignore", invalid="ignore"):  # the rollout overflows on purpose
+            return A @ x + B @ u
+
+    python = sasc.Model.from_python(f, lambda x: x[:1], nx=2, nu=1, ny=1, jacobians=lambda x, u: (A, B))
+    compiled = sasc.LinearModel(A, B, np.array([[1.0, 0.0]]))
+    N = 4000  # 1.2^N overflows near N = 3900
+    outcomes = []
+    for model in (python, compiled):
+        problem = sasc.Problem(model=model, x0=np.array([1.0, 0.0]), N=N, Q=np.eye(2), S=np.eye(2))
+        il = sasc.ilqr(problem, np.zeros(N))
+        sa = sasc.solve(problem, 0)
+        zero = sasc.Policy("zero", np.zeros(N), np.zeros((N, 2)), np.zeros((N, 2)))
+        episodes = sasc.monte_carlo(problem, zero, 2, 0, threads=2)
+        outcomes.append((il.status, il.message, sa.status, sa.message, tuple(episodes.finite)))
+    assert outcomes[0][0] == outcomes[0][2] == "diverged" and outcomes[0][4] == (False, False)
+    assert "overflow" in outcomes[0][1] and "exploded" in outcomes[0][3]
+    assert outcomes[0] == outcomes[1]
 
 
 def test_central_differences_report_the_perturbed_point():

@@ -26,8 +26,11 @@ namespace sasc {
 inline constexpr long long kMaxModelSize = 1000;
 
 /// Thrown when a model's function fails in a way that is a fact about the model (it returned a
-/// result of the wrong size, or, from Python, of the wrong shape or type, or not finite). The
-/// message names the function ("f(x, u) must return ..."); pybind11 turns it into ValueError.
+/// result of the wrong size, or, from Python, of the wrong shape or type). The message names the
+/// function ("f(x, u) must return ..."); pybind11 turns it into ValueError. A non-finite result
+/// is no such failure: the solvers get it as they get a compiled model's overflow, and report it
+/// (SASC and iLQR as "diverged"); Python's bound methods (step, jacobians, output,
+/// output_jacobian) refuse it with a ModelError that names the function, the entry and the point.
 class ModelError : public std::invalid_argument {
  public:
   using std::invalid_argument::invalid_argument;
