@@ -77,6 +77,7 @@ set(SASC_CORE_SOURCES
   cpp/src/step_rule.cpp
   cpp/src/anderson.cpp
   cpp/src/settings.cpp
+  cpp/src/memory.cpp
   cpp/src/monte_carlo.cpp
   cpp/src/dynamic_model.cpp
 )

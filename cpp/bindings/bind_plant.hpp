@@ -471,7 +471,17 @@ void bind_plant(py::module_& m, const std::string& suffix) {
           "step",
           [](Shared& c, int k, const py::object& xhat) {
             const State x = read_vector<State>(xhat, "xhat", c.nx());
-            return to_array(Eigen::VectorXd(c.locked([&](Mpc& mpc) { return Control(mpc(k, x)); })));
+            InterruptCheck check = python_interrupt();  // made with the GIL, run without it
+            bool interrupted = false;
+            const Control u = c.locked([&](Mpc& mpc) {
+              mpc.set_interrupt(std::move(check));
+              Control out = mpc(k, x);
+              interrupted = mpc.last_status() == SascStatus::kInterrupted;
+              mpc.set_interrupt(nullptr);
+              return out;
+            });
+            if (interrupted) raise_interrupt();
+            return to_array(Eigen::VectorXd(u));
           },
           py::arg("k"), py::arg("xhat"), "The control (nu,) to apply at step k for the estimate xhat (nx,).")
       .def_property_readonly("solves", [](Shared& c) { return c.locked([](Mpc& mpc) { return mpc.counters().solves; }); })

@@ -1,15 +1,12 @@
 #include "sasc/monte_carlo.hpp"
 
-#include <sys/resource.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
-#include <cmath>
 #include <condition_variable>
 #include <exception>
-#include <fstream>
 #include <limits>
 #include <mutex>
 #include <stdexcept>
@@ -25,29 +22,6 @@ std::uint64_t episode_seed(std::uint64_t seed, long episode) noexcept {
   // Rng's constructor runs splitmix64 over this, so neighbouring episodes get unrelated streams.
   return seed ^ (0xD1B54A32D192ED03ULL * (static_cast<std::uint64_t>(episode) + 1));
 }
-
-namespace detail {
-
-std::string megabytes(double bytes) { return std::to_string(static_cast<long long>(std::ceil(bytes / 1e6))) + " MB"; }
-
-double available_memory_bytes() {
-  double avail = std::numeric_limits<double>::infinity();
-  std::ifstream meminfo("/proc/meminfo");
-  std::string key;
-  double kb = 0;
-  while (meminfo >> key >> kb) {
-    if (key == "MemAvailable:") {
-      avail = kb * 1024.0;
-      break;
-    }
-    meminfo.ignore(std::numeric_limits<std::streamsize>::max(), '\n');
-  }
-  rlimit lim{};
-  if (getrlimit(RLIMIT_AS, &lim) == 0 && lim.rlim_cur != RLIM_INFINITY) avail = std::min(avail, double(lim.rlim_cur));
-  return avail;
-}
-
-}  // namespace detail
 
 double monte_carlo_memory_bytes(int N, long episodes, int threads, int nx, int nu, bool state_bounds) noexcept {
   const double per_episode = (state_bounds ? 3 : 2) * sizeof(double) + 2 * sizeof(std::uint8_t);

@@ -6,14 +6,17 @@
 // the few left are the status message written once at the end.
 
 #include <gtest/gtest.h>
+#include <malloc.h>
 
 #include <atomic>
 #include <cerrno>
 #include <cstddef>
 #include <cstdlib>
 #include <functional>
+#include <memory>
 #include <string>
 
+#include "sasc/dynamic_model.hpp"
 #include "sasc/ilqr.hpp"
 #include "sasc/monte_carlo.hpp"
 #include "sasc/mpc.hpp"
@@ -205,6 +208,79 @@ TEST(NoAllocation, MonteCarloMpcEpisodesDoNotAllocate) {
   const long n_few = allocations_during([&] { run_monte_carlo(p, controller, few); });
   const long n_many = allocations_during([&] { run_monte_carlo(p, controller, many); });
   EXPECT_EQ(n_few, n_many);
+}
+
+}  // namespace
+}  // namespace sasc
+
+// --- the memory estimates (memory.hpp) against what the constructors allocate ------------------
+
+namespace sasc {
+namespace {
+
+/// Bytes in use on the heap: glibc's arenas and its mmap'd blocks (the large buffers).
+double heap_in_use() {
+  const struct mallinfo2 m = mallinfo2();
+  return double(m.uordblks) + double(m.hblkhd);
+}
+
+/// A run-time-sized model whose (nx, nx) matrices per time step dominate, as a user's large model's do.
+SascProblem<DynamicModel> large_problem(bool bounded) {
+  const int nx = 40, nu = 2, ny = 3, N = 120;
+  Eigen::MatrixXd A = 0.95 * Eigen::MatrixXd::Identity(nx, nx), B = Eigen::MatrixXd::Zero(nx, nu);
+  for (int i = 0; i < nx; ++i) B(i, i % nu) = 0.1;
+  const Eigen::MatrixXd C = Eigen::MatrixXd::Identity(ny, nx);
+  SascProblem<DynamicModel> p{DynamicModel::linear(A, B, C, "large")};
+  p.x0bar = Eigen::VectorXd::Constant(nx, 0.1);
+  p.N = N;
+  p.Q = Eigen::MatrixXd::Identity(nx, nx);
+  p.R = 0.1 * Eigen::MatrixXd::Identity(nu, nu);
+  p.S = Eigen::MatrixXd::Identity(nx, nx);
+  p.noise.G = Eigen::MatrixXd::Identity(nx, nx);
+  p.noise.Q_w = 1e-5 * Eigen::MatrixXd::Identity(nx, nx);
+  p.noise.M0 = 0.2 * Eigen::MatrixXd::Identity(nx, nx);
+  p.noise.R_eta = 1e-5 * Eigen::MatrixXd::Identity(ny, ny);
+  if (bounded) {
+    p.bounds.u_min = Eigen::VectorXd::Constant(nu, -1.0);
+    p.bounds.u_max = Eigen::VectorXd::Constant(nu, 1.0);
+  }
+  return p;
+}
+
+/// What the estimate says against what constructing the object put on the heap, within 5%: an
+/// estimate that misses a per-step buffer (or counts one that is not there) is off by more (one
+/// (nx, nx) matrix per step is 40% of the SASC solver's, 50% of iLQR's, here).
+template <class Make>
+void expect_estimate(double estimate, Make&& make, const char* what) {
+  const double before = heap_in_use();
+  auto object = make();
+  const double held = heap_in_use() - before;
+  g_escape = &object;
+  EXPECT_GT(held, 1e6) << what;  // the per-step matrices: a few MB
+  EXPECT_NEAR(estimate / held, 1.0, 0.05) << what << ": estimate " << estimate << " B, held " << held << " B";
+}
+
+TEST(MemoryEstimate, SolversHoldWhatTheirEstimatesSay) {
+  for (const bool bounded : {false, true}) {
+    const SascProblem<DynamicModel> p = large_problem(bounded);
+    const SascSettings sasc_settings;
+    expect_estimate(SascSolver<DynamicModel>::memory_bytes(p, sasc_settings),
+                    [&] { return std::make_unique<SascSolver<DynamicModel>>(p, sasc_settings); },
+                    bounded ? "SascSolver, bounded" : "SascSolver");
+    const IlqrSettings ilqr_settings;
+    expect_estimate(IlqrSolver<DynamicModel>::memory_bytes(p, ilqr_settings),
+                    [&] { return std::make_unique<IlqrSolver<DynamicModel>>(p, ilqr_settings); },
+                    bounded ? "IlqrSolver, bounded" : "IlqrSolver");
+    for (const MpcSolver solver : {MpcSolver::kSasc, MpcSolver::kDdp}) {
+      MpcSettings mpc_settings;
+      mpc_settings.horizon = 100;
+      mpc_settings.solver = solver;
+      mpc_settings.ddp.second_order = false;  // iLQR: a run-time model has no second derivatives
+      const MpcController<DynamicModel> controller(p, mpc_settings);
+      expect_estimate(controller.memory_bytes(), [&] { return std::make_unique<MpcController<DynamicModel>>(controller); },
+                      "a copy of an MpcController");
+    }
+  }
 }
 
 }  // namespace

@@ -43,6 +43,37 @@ def test_ctrl_c_interrupts_a_long_solve(call):
     assert seconds < 2.0
 
 
+# Issue 22, item 11: one inner solve of a long horizon ran to its end before Ctrl-C was seen
+# (monte_carlo at horizon 20000: 34 s; one call of a controller at horizon 3e5: 31 s). The inner
+# solves below would each run for minutes (eps that cannot be met, max_iter = 1e6).
+MPC_SCRIPT = """
+import sys, numpy as np, sasc
+p = sasc.Problem.paper()
+policy = sasc.mpc(p, horizon=20000, solver="{solver}", max_iter=1000000, eps=1e-300)
+{setup}
+print("ready", flush=True)
+try:
+    {call}
+except KeyboardInterrupt:
+    print("KeyboardInterrupt", flush=True)
+    sys.exit(0)
+print("finished", flush=True)
+"""
+
+
+@pytest.mark.parametrize("solver", ["sasc", "ddp"])
+@pytest.mark.parametrize("setup, call", [
+    ("", "sasc.monte_carlo(p, policy, episodes=2, rng=0, threads=1)"),
+    ("controller = policy.controller(p)", "controller(p.x0)"),
+], ids=["monte_carlo", "controller_call"])
+def test_ctrl_c_stops_a_long_inner_solve_of_a_receding_horizon_controller(solver, setup, call):
+    code, seconds, out, err = interrupt([sys.executable, "-c", MPC_SCRIPT.format(solver=solver, setup=setup, call=call)],
+                                        delay=1.0)
+    assert code == 0, err
+    assert out.strip() == "KeyboardInterrupt"
+    assert seconds < 2.0
+
+
 def test_cli_ctrl_c_exits_130_and_leaves_files_alone(tmp_path):
     config = tmp_path / "long.toml"
     eval(LONG, {"sasc": sasc}).to_toml(config)

@@ -5,6 +5,7 @@ statistics of huge costs, and what "expected cost" means when some episodes blow
 from __future__ import annotations
 
 import math
+import re
 import signal
 import subprocess
 import sys
@@ -157,7 +158,53 @@ def test_a_run_that_would_not_fit_in_memory_is_refused_before_it_starts():
             print(exc)
     """, limit_as=1_500_000_000)
     assert run.returncode == 0, run.stderr
-    assert "episodes, N: a run of 100000000 episodes" in run.stdout and "MB available" in run.stdout
+    assert "episodes, N, threads: a run of 100000000 episodes" in run.stdout and "MB available" in run.stdout
+
+
+def _megabytes_needed(message: str) -> int:
+    return int(re.search(r"needs about (\d+) MB, more than the \d+ MB available", message).group(1))
+
+
+@pytest.mark.parametrize("call, what", [
+    ("sasc.solve(big, rng=0)", "a SASC solver"),
+    ("sasc.ilqr(big, np.zeros(20000))", "an iLQR solver"),
+])
+def test_a_solver_for_a_large_run_time_model_that_would_not_fit_is_refused_up_front(call, what):
+    # Issue 22, item 12: nx = 300 and N = 2e4 were accepted, and the solver set out to allocate its
+    # (nx, nx) matrices per time step: two per step (two passes' Jacobians A(k); iLQR: A(k) and its
+    # trial's), 2 * 20000 * 300**2 * 8 bytes = 28800 MB, the floor the estimate must reach.
+    run = _python(f"""
+        import numpy as np, sasc
+        nx = 300
+        model = sasc.LinearModel(0.9 * np.eye(nx), np.ones((nx, 1)), np.eye(nx)[:2])
+        big = sasc.Problem(model=model, x0=np.zeros(nx), N=20000, Q=np.eye(nx), S=np.eye(nx))
+        try:
+            {call}
+        except ValueError as exc:
+            print(exc)
+    """, limit_as=4_000_000_000, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.startswith(f"N, model: {what} of N = 20000 steps for the 300-state linear model needs about ")
+    assert 28800 <= _megabytes_needed(run.stdout) <= 1.1 * 28800, run.stdout
+
+
+def test_a_run_counts_a_copy_of_an_mpc_controller_per_thread():
+    # Issue 22, item 12: a controller of horizon 1e6 copied by 16 threads needed 9-22 GB and was accepted.
+    run = _python("""
+        import sasc
+        p = sasc.Problem.paper()
+        controller = sasc.mpc(p, horizon=200_000)
+        try:
+            sasc.monte_carlo(p, controller, episodes=16 * 64, rng=0, threads=16, progress=False)
+        except ValueError as exc:
+            print(exc)
+    """, limit_as=2_500_000_000, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.startswith("episodes, N, threads: a run of 1024 episodes of N = 100 steps on 16 threads (with a "
+                                 "copy of the policy per thread, "), run.stdout
+    each = int(re.search(r"per thread, (\d+) MB each", run.stdout).group(1))
+    # A copy holds two SASC passes of 200000 steps: at least their (4, 4) Jacobians, 2 * 200000 * 128 bytes.
+    assert 51 <= each <= 1000 and _megabytes_needed(run.stdout) >= 16 * (each - 1)  # each rounded up
 
 
 def test_the_core_memory_needed_grows_with_episodes_by_18_bytes_not_with_chunks():

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "sasc/memory.hpp"
 #include "sasc/model.hpp"
 #include "sasc/settings.hpp"
 #include "sasc/step_rule.hpp"
@@ -24,6 +25,8 @@ class Estimator {
   /// std::invalid_argument naming the parameter.
   Estimator(const Model& model, const MatXX& M0, const MatYY& R_eta, int N, StepRule rule, const AdamParams& adam = {});
 
+  /// The bytes an estimator of horizon N holds beyond its fixed-size members: the Adam moments.
+  static double memory_bytes(int N, int nx) noexcept { return trajectory_bytes<State>(2 * (N + 1.0), nx); }
   /// The horizon N: step() takes time indices k = 0..N.
   int horizon() const noexcept { return static_cast<int>(m_.size()) - 1; }
 

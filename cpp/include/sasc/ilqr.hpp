@@ -36,6 +36,7 @@
 #include <string>
 #include <vector>
 
+#include "sasc/memory.hpp"
 #include "sasc/model.hpp"
 #include "sasc/problem.hpp"
 #include "sasc/settings.hpp"
@@ -54,8 +55,13 @@ class IlqrSolver {
   SASC_MODEL_TYPES(Model);
   /// Uses the model, x0bar, N, Q, R and S of `problem` (the noise fields are not used). Throws
   /// std::invalid_argument naming the parameter (1 <= N <= kMaxHorizon, Q, S PSD, R positive
-  /// definite, settings; second_order needs a model with second derivatives).
+  /// definite, settings; second_order needs a model with second derivatives), and, before
+  /// allocating them, buffers that would not fit in the memory available (memory.hpp), naming N.
   explicit IlqrSolver(const SascProblem<Model>& problem, const IlqrSettings& settings = {});
+
+  /// The bytes a solver for `problem` and `settings` holds: 2 (nx, nx) matrices per time step
+  /// and vectors.
+  static double memory_bytes(const SascProblem<Model>& problem, const IlqrSettings& settings) noexcept;
 
   /// Starts from u_init (N nu entries, time-major, finite) or, when null, from the rollout of the
   /// equilibrium LQR policy u = u_eq - K (x - x_eq) (std::invalid_argument if that Riccati
@@ -82,6 +88,9 @@ class IlqrSolver {
   /// Moves the initial state x0bar without allocating (a receding-horizon controller re-solves
   /// from each new estimate). Throws std::invalid_argument (x0: shape, finite, within the state bounds).
   void set_initial_state(const State& x0bar);
+
+  /// Replaces settings.interrupt, checked before each iteration and line-search retry.
+  void set_interrupt(InterruptCheck check) { settings_.interrupt = std::move(check); }
 
   const SascProblem<Model>& problem() const noexcept { return problem_; }
   /// The largest violation of the control bounds by u() and of the state bounds by x(); 0 within them.

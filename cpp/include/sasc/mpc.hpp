@@ -48,6 +48,16 @@ class MpcController {
   /// naming the field (validate(MpcSettings), the problem's checks, the DARE not converging).
   MpcController(const SascProblem<Model>& problem, const MpcSettings& settings);
 
+  /// The check the inner solver runs before each of its iterations (none by default): when it
+  /// returns true the solve stops, and the call returns the fallback law's control with
+  /// last_status() kInterrupted (not counted as a fallback). The Monte Carlo runner passes its
+  /// stop flag to each thread's copy, the bindings Python's signal check for a direct call: one
+  /// inner solve of a long horizon is many seconds (issue 22, item 11: 31 s at H = 3e5).
+  void set_interrupt(InterruptCheck check) {
+    if (sasc_) sasc_->set_interrupt(std::move(check));
+    else ddp_->set_interrupt(std::move(check));
+  }
+
   /// Forgets the warm start (the next call solves cold); called at the start of every episode.
   void reset() noexcept { have_warm_ = false; }
 
@@ -57,6 +67,16 @@ class MpcController {
   /// For the Monte Carlo runner: throws std::invalid_argument unless the controller's model has
   /// nx states and nu controls (any episode length N is fine).
   void validate(int N, int nx, int nu) const;
+
+  /// The bytes one controller holds (its inner solver's buffers and the warm start): what each
+  /// copy costs, e.g. one per Monte Carlo worker thread (the runner counts them up front).
+  double memory_bytes() const noexcept {
+    const double solver = sasc_ ? SascSolver<Model>::memory_bytes(inner_, settings_.sasc)
+                                : IlqrSolver<Model>::memory_bytes(inner_, settings_.ddp);
+    const int nx = inner_.model.nx();
+    return double(sizeof(*this)) + solver + object_bytes<Eigen::VectorXd>(warm_.size()) +
+           5 * object_bytes<MatXX>(nx, nx);  // the inner problem's Q, S and noise (counted)
+  }
 
   /// Solves, inner iterations, fallbacks and time in operator(), since construction.
   const PolicyCounters& counters() const noexcept { return counters_; }

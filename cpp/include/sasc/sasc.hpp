@@ -73,6 +73,7 @@
 #include "sasc/ekf.hpp"
 #include "sasc/estimator.hpp"
 #include "sasc/lqr.hpp"
+#include "sasc/memory.hpp"
 #include "sasc/model.hpp"
 #include "sasc/noise.hpp"
 #include "sasc/problem.hpp"
@@ -120,7 +121,10 @@ struct SascPass {
   Trajectory<MatXX> penalty_curvature;
   /// J of eq. (33) for this pass; +inf for the initial iterate, for which no pass was run.
   double cost = std::numeric_limits<double>::infinity();
-  void resize(int N, int nx, int nu, int ny);
+  /// Sizes every buffer; penalty_curvature only with `curvature` (finite bounds and the Newton rule).
+  void resize(int N, int nx, int nu, int ny, bool curvature);
+  /// The bytes resize() allocates.
+  static double memory_bytes(int N, int nx, int nu, int ny, bool curvature) noexcept;
   /// The initial iterate without allocating: x_hat = x0bar, v = u = v0, cost +inf, everything else zero.
   void reset(const State& x0bar, const Eigen::VectorXd& v0);
 };
@@ -134,6 +138,12 @@ class SascSolver {
   /// throws std::invalid_argument naming the parameter. Solves the DARE at the model's
   /// equilibrium for K and P.
   SascSolver(const SascProblem<Model>& problem, const SascSettings& settings);
+
+  /// The bytes a solver for `problem` and `settings` holds (its buffers: two passes of about
+  /// 2 (nx, nx) matrices per time step with bounds and the Newton rule, 1 without, and vectors).
+  /// The constructor refuses, before allocating them, buffers that would not fit in the memory
+  /// available (memory.hpp), naming N.
+  static double memory_bytes(const SascProblem<Model>& problem, const SascSettings& settings) noexcept;
 
   /// Runs the iteration from v = v_init (N nu entries, time-major, finite; a warm start) or, when
   /// null, v = u_eq (zero for the built-in models), and xhat(k) = x0bar (kPrior keeps xhat(0)
@@ -155,6 +165,10 @@ class SascSolver {
   /// that re-solves from each new estimate. Throws std::invalid_argument (x0: shape, finite, within
   /// the state bounds).
   void set_initial_mean(const State& x0bar);
+
+  /// Replaces settings.interrupt, checked before each iteration (a receding-horizon controller
+  /// passes its caller's check on: its inner solves are the long computation).
+  void set_interrupt(InterruptCheck check) { settings_.interrupt = std::move(check); }
 
   /// Noise-free cost J(v) and its costate gradient dJ/dv for a given control parameter sequence
   /// (N nu entries), with the estimator at its fixed point (xhat = x); for checking the sweep
@@ -225,6 +239,8 @@ class SascSolver {
   void update_multipliers(const SascPass<Model>& pass) noexcept;
   bool anderson_active() const noexcept;
   static double measured_mse(const SascPass<Model>& pass) noexcept;
+  /// The Newton step's curvature along the trajectory (SascPass::penalty_curvature) is needed.
+  static bool needs_curvature(const SascProblem<Model>& problem, const SascSettings& settings) noexcept;
   /// Empty when every entry is finite and within `limit`, otherwise what went wrong.
   std::string check(const SascPass<Model>& pass, double limit) const;
   /// Redraws the noise (or clears it) and forms G_w_.

@@ -13,9 +13,13 @@
 namespace sasc {
 
 namespace detail {
-/// Validates before the Adam buffers are sized from it.
-inline int checked_horizon(int N) {
+/// Validates N, and that the Adam buffers fit in memory, before they are sized from it.
+template <class Model>
+int checked_horizon(int N, const Model& model) {
   require_horizon("N", N);
+  require_memory("N, model", "an estimator of N = " + std::to_string(N) + " steps for the " + std::to_string(model.nx()) +
+                                 "-state " + model.name() + " model",
+                 Estimator<Model>::memory_bytes(N, model.nx()), "shorten the horizon");
   return N;
 }
 
@@ -38,7 +42,7 @@ Estimator<Model>::Estimator(const Model& model, const MatXX& M0, const MatYY& R_
       linear_(model.linear_output()),
       rule_(rule),
       adam_(adam),
-      m_(detail::checked_horizon(N) + 1, State::Zero(model.nx())),
+      m_(detail::checked_horizon(N, model) + 1, State::Zero(model.nx())),
       s_(N + 1, State::Zero(model.nx())) {
   const int nx = model.nx(), ny = model.ny();
   require_covariance("M0", M0, nx, true);
@@ -132,6 +136,10 @@ EstimateRun<Model> run_estimator(const Model& model, Estimator<Model>& estimator
   require_positive("eps", eps);
   require_iterations("max_iter", max_iter);
   require_shape("x0", x0bar, model.nx(), 1);
+  require_memory("N, model", "an estimation run of N = " + std::to_string(N) + " steps for the " +
+                                 std::to_string(model.nx()) + "-state " + model.name() + " model",
+                 trajectory_bytes<State>(4 * (N + 1.0), model.nx()) + double(max_iter) * sizeof(double),
+                 "shorten the horizon");
   EstimateRun<Model> run;
   run.x_hat.assign(N + 1, x0bar);
   run.x_bar.assign(N + 1, x0bar);

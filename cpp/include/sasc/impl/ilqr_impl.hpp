@@ -16,6 +16,17 @@
 namespace sasc {
 
 template <class Model>
+double IlqrSolver<Model>::memory_bytes(const SascProblem<Model>& problem, const IlqrSettings& settings) noexcept {
+  const int N = problem.N, nx = problem.model.nx(), nu = problem.model.nu();
+  return trajectory_bytes<State>(4 * (N + 1.0), nx) +                                           // x, x_new; multipliers
+         trajectory_bytes<MatXX>(2.0 * N, nx, nx) + trajectory_bytes<MatXU>(2.0 * N, nx, nu) +  // A, B and the trial's
+         trajectory_bytes<MatUX>(3.0 * N, nu, nx) +                                             // Kfb, Kfb_new, K
+         (settings.second_order ? 2.0 * N * sizeof(CurvatureOf<Model>) : 0.0) +                 // DDP: H, H_new
+         3 * object_bytes<Eigen::VectorXd>(Eigen::Index(N) * nu) + (settings.max_iter + 1.0) * sizeof(double) +
+         7 * object_bytes<MatXX>(nx, nx);  // the problem's and the cost's (counted)
+}
+
+template <class Model>
 IlqrSolver<Model>::IlqrSolver(const SascProblem<Model>& problem, const IlqrSettings& settings)
     : problem_(problem), settings_(settings), objective_(problem.cost()) {
   validate_problem(problem_);
@@ -27,6 +38,11 @@ IlqrSolver<Model>::IlqrSolver(const SascProblem<Model>& problem, const IlqrSetti
     throw std::invalid_argument("second_order: the second-order (DDP) pass needs the model's second derivatives, which the " +
                                 model.name() + " model does not provide here" +
                                 (model.name() == "cartpole" ? std::string(" (they need integrator 'euler')") : std::string()));
+  require_memory("N, model", "an iLQR solver of N = " + std::to_string(problem_.N) + " steps for the " +
+                                 std::to_string(nx) + "-state " + model.name() + " model",
+                 memory_bytes(problem_, settings_),
+                 "shorten the horizon (the solver holds about " + megabytes(memory_bytes(problem_, settings_) / problem_.N) +
+                     " per time step)");
   // The LQR start needs finite Jacobians at the equilibrium; without them iLQR needs u_init (a
   // model's own error, e.g. a Python model's, propagates).
   State next = sized<State>(nx);

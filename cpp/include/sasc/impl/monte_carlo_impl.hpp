@@ -17,15 +17,13 @@
 #include <type_traits>
 #include <utility>
 
+#include "sasc/memory.hpp"
 #include "sasc/monte_carlo.hpp"
 #include "sasc/validate.hpp"
 
 namespace sasc {
 
 namespace detail {
-
-std::string megabytes(double bytes);
-double available_memory_bytes();
 
 
 constexpr long kChunk = 64;  ///< episodes per reduction chunk: sums are added chunk by chunk, in order
@@ -208,6 +206,31 @@ PolicyCounters counters_of(const Policy& policy) {
   }
 }
 
+/// The bytes a copy of the policy holds, for one that says (MpcController::memory_bytes); 0 otherwise.
+template <class P, class = void>
+struct HasMemoryBytes : std::false_type {};
+template <class P>
+struct HasMemoryBytes<P, std::void_t<decltype(std::declval<const P&>().memory_bytes())>> : std::true_type {};
+template <class Policy>
+double policy_copy_bytes(const Policy& policy) noexcept {
+  if constexpr (HasMemoryBytes<Policy>::value) {
+    return policy.memory_bytes();
+  } else {
+    return 0.0;
+  }
+}
+
+/// Points a policy's own interrupt check (MpcController::set_interrupt) at the run's stop flag, so
+/// that a long inner solve stops with the run; nothing for a policy without one.
+template <class P, class = void>
+struct HasInterrupt : std::false_type {};
+template <class P>
+struct HasInterrupt<P, std::void_t<decltype(std::declval<P&>().set_interrupt(InterruptCheck()))>> : std::true_type {};
+template <class Policy>
+void stop_with(Policy& policy, const std::atomic<bool>& stop) {
+  if constexpr (HasInterrupt<Policy>::value) policy.set_interrupt([&stop] { return stop.load(std::memory_order_relaxed); });
+}
+
 template <class P, class = void>
 struct IsStateless : std::false_type {};
 template <class P>
@@ -323,15 +346,22 @@ MonteCarloResult<Model> run_monte_carlo(const SascProblem<Model>& problem, const
   const long n = settings.episodes;
   const long chunks = (n + detail::kChunk - 1) / detail::kChunk;
   const int threads = static_cast<int>(std::min<long>(settings.threads, chunks));
-  // The caller keeps a copy of the per-episode results too: count them twice.
+  // The caller keeps a copy of the per-episode results too: count them twice. A policy with state
+  // (an MpcController) is copied once per thread; the estimator's buffers are sized by N.
+  const double copies = detail::IsStateless<Policy>::value ? 0.0 : threads * detail::policy_copy_bytes(policy);
   const double need = monte_carlo_memory_bytes(N, n, threads, nx, nu, state_bounds) +
-                      n * ((state_bounds ? 3 : 2) * sizeof(double) + 2);
-  const double avail = detail::available_memory_bytes();
-  if (need > avail)
-    throw std::invalid_argument("episodes, N: a run of " + std::to_string(n) + " episodes of N = " + std::to_string(N) +
-                                " steps on " + std::to_string(threads) + " threads needs about " + detail::megabytes(need) +
-                                ", more than the " + detail::megabytes(avail) + " available; run fewer episodes per call "
-                                "(36 bytes each) or fewer threads (about 200 bytes per time step each)");
+                      n * ((state_bounds ? 3 : 2) * sizeof(double) + 2) + copies +
+                      Estimator<Model>::memory_bytes(N, nx);
+  require_memory("episodes, N, threads",
+                 "a run of " + std::to_string(n) + " episodes of N = " + std::to_string(N) + " steps on " +
+                     std::to_string(threads) + " threads" +
+                     (copies > 0 ? " (with a copy of the policy per thread, " + megabytes(copies / threads) + " each)"
+                                 : std::string()),
+                 need,
+                 "run fewer episodes per call (36 bytes each) or fewer threads (about " +
+                     megabytes(monte_carlo_memory_bytes(N, 0, 2, nx, nu, state_bounds) -
+                               monte_carlo_memory_bytes(N, 0, 1, nx, nu, state_bounds) + copies / threads) +
+                     " each)");
   const NoiseModel<Model> noise(problem.noise, nx, model.ny());
   const Estimator<Model> sa(model, problem.noise.M0, problem.noise.R_eta, N, StepRule::kNewton);
   const MatXX Qp = problem.noise.G * problem.noise.Q_w * problem.noise.G.transpose();
@@ -361,6 +391,7 @@ MonteCarloResult<Model> run_monte_carlo(const SascProblem<Model>& problem, const
       Ekf<Model> ekf = ekf_prototype;
       detail::ThreadPolicy<Policy> thread_policy(policy);  // a policy may keep state (a warm start, counters)
       auto& own = thread_policy.own;
+      if constexpr (!detail::IsStateless<Policy>::value) detail::stop_with(own, stop);
       const PolicyCounters before = detail::counters_of(own);
       struct AddCounters {  // on every way out, so that an early return still counts what it ran
         const Policy& own;

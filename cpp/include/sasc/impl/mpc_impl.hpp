@@ -91,6 +91,14 @@ typename Model::Control MpcController<Model>::operator()(int /*k: the horizon re
       solution = &ddp_->u();
     }
     ++counters_.solves;
+    if (last_status_ == SascStatus::kInterrupted) {
+      // The caller is stopping: a finite control, no warm start, nothing counted as a fallback.
+      have_warm_ = false;
+      last_fallback_ = true;
+      u = fallback(x0);
+      if (control_bounds_) u = inner_.bounds.clamp(u);
+      return u;
+    }
     failed = last_status_ == SascStatus::kDiverged || !u.allFinite();
     if (failed) {
       u = fallback(x0);

@@ -16,7 +16,7 @@
 namespace sasc {
 
 template <class Model>
-void SascPass<Model>::resize(int N, int nx, int nu, int ny) {
+void SascPass<Model>::resize(int N, int nx, int nu, int ny, bool curvature) {
   x_true.assign(N + 1, State::Zero(nx));
   x_hat.assign(N + 1, State::Zero(nx));
   x_bar.assign(N + 1, State::Zero(nx));
@@ -32,8 +32,17 @@ void SascPass<Model>::resize(int N, int nx, int nu, int ny) {
   at_bound = Eigen::Matrix<signed char, Eigen::Dynamic, 1>::Zero(Eigen::Index(N) * nu);
   penalty_grad.assign(N + 1, State::Zero(nx));
   control_penalty_grad = Eigen::VectorXd::Zero(Eigen::Index(N) * nu);
-  penalty_curvature.assign(N + 1, MatXX::Zero(nx, nx));
+  penalty_curvature.assign(curvature ? N + 1 : 0, MatXX::Zero(nx, nx));
   cost = std::numeric_limits<double>::infinity();
+}
+
+template <class Model>
+double SascPass<Model>::memory_bytes(int N, int nx, int nu, int ny, bool curvature) noexcept {
+  const double steps = N + 1.0, n = double(N) * nu;
+  return trajectory_bytes<State>(6 * steps, nx) + trajectory_bytes<Output>(2 * steps, ny) +  // x_true .. penalty_grad; y, y_hat
+         trajectory_bytes<MatXX>(N, nx, nx) + trajectory_bytes<MatXU>(N, nx, nu) +          // A, B
+         4 * object_bytes<Eigen::VectorXd>(Eigen::Index(n)) + n +                         // v, u, grad, control_penalty_grad; at_bound
+         (curvature ? trajectory_bytes<MatXX>(steps, nx, nx) : 0.0);                       // penalty_curvature
 }
 
 template <class Model>
@@ -57,8 +66,14 @@ void SascPass<Model>::reset(const State& x0bar, const Eigen::VectorXd& v0) {
 
 namespace detail {
 template <class Model>
-const SascProblem<Model>& checked_problem(const SascProblem<Model>& problem) {
+const SascProblem<Model>& checked_problem(const SascProblem<Model>& problem, const SascSettings& settings) {
   validate_problem(problem);
+  validate(settings);
+  require_memory("N, model", "a SASC solver of N = " + std::to_string(problem.N) + " steps for the " +
+                                 std::to_string(problem.model.nx()) + "-state " + problem.model.name() + " model",
+                 SascSolver<Model>::memory_bytes(problem, settings),
+                 "shorten the horizon (the solver holds about " +
+                     megabytes(SascSolver<Model>::memory_bytes(problem, settings) / problem.N) + " per time step)");
   return problem;
 }
 /// G Q_w G' (symmetrised as the Python layer's `ekf` does); zero when the EKF is not used, so that
@@ -76,8 +91,27 @@ typename Model::MatXX ekf_process_noise(const SascProblem<Model>& problem, State
 }  // namespace detail
 
 template <class Model>
+bool SascSolver<Model>::needs_curvature(const SascProblem<Model>& problem, const SascSettings& settings) noexcept {
+  return settings.step_rule == StepRule::kNewton &&
+         (problem.bounds.has_control_bounds() || problem.bounds.has_state_bounds());
+}
+
+template <class Model>
+double SascSolver<Model>::memory_bytes(const SascProblem<Model>& problem, const SascSettings& settings) noexcept {
+  const int N = problem.N, nx = problem.model.nx(), nu = problem.model.nu(), ny = problem.model.ny();
+  const double steps = N + 1.0, n = double(N) * nu;
+  const double m = std::max(settings.anderson_depth, 1);
+  return 2 * SascPass<Model>::memory_bytes(N, nx, nu, ny, needs_curvature(problem, settings)) +
+         Estimator<Model>::memory_bytes(N, nx) +
+         trajectory_bytes<State>(N + steps + 2 * steps, nx) + trajectory_bytes<Output>(steps, ny) +  // w, G_w; multipliers; eta
+         (7 + 2 * m) * object_bytes<Eigen::VectorXd>(Eigen::Index(n)) +  // v0, v, step, Adam, control multipliers; Anderson
+         double(settings.max_iter) * sizeof(IterationRecord) +
+         22 * object_bytes<MatXX>(nx, nx);  // the problem's, the noise model's, the estimators' and the LQR's (counted)
+}
+
+template <class Model>
 SascSolver<Model>::SascSolver(const SascProblem<Model>& problem, const SascSettings& settings)
-    : problem_(detail::checked_problem(problem)),
+    : problem_(detail::checked_problem(problem, settings)),
       settings_(settings),
       noise_(problem.noise, problem.model.nx(), problem.model.ny()),
       estimator_(problem.model, problem.noise.M0, problem.noise.R_eta, problem.N, settings.estimator_rule,
@@ -99,8 +133,9 @@ SascSolver<Model>::SascSolver(const SascProblem<Model>& problem, const SascSetti
   const Eigen::Index n = Eigen::Index(N) * nu;
   draw_.resize(N, nx, ny);
   G_w_.assign(N, State::Zero(nx));
-  passes_[0].resize(N, nx, nu, ny);
-  passes_[1].resize(N, nx, nu, ny);
+  const bool curvature = needs_curvature(problem_, settings_);
+  passes_[0].resize(N, nx, nu, ny, curvature);
+  passes_[1].resize(N, nx, nu, ny, curvature);
   v0_ = model.u_eq().replicate(N, 1);
   v_ = v0_;
   step_ = Eigen::VectorXd::Zero(n);
