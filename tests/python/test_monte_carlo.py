@@ -147,6 +147,36 @@ def test_ctrl_c_stops_a_long_monte_carlo_run_quickly():
     assert seconds < 2.0  # generous for a loaded machine; measured about 0.05-0.1 s
 
 
+def test_ctrl_c_returns_while_a_python_models_function_blocks_in_a_worker():
+    # Issue 22, item 11: a model's function that blocks (here until the main thread lets it go)
+    # held the run for ever: its worker was joined before KeyboardInterrupt could be raised.
+    script = textwrap.dedent("""
+        import sys, threading, numpy as np, sasc
+        release = threading.Event()
+        calls = [0]
+        def f(x, u):
+            calls[0] += 1
+            if calls[0] == 500:
+                print("ready", flush=True)
+                release.wait()
+            return 0.9 * x + np.array([0.0, 0.1]) * u[0]
+        model = sasc.Model.from_python(f, lambda x: x[:1], nx=2, nu=1, ny=1)
+        p = sasc.Problem(model=model, x0=np.array([1.0, 0.0]), N=50, Q=np.eye(2), S=np.eye(2))
+        zero = sasc.Policy("zero", np.zeros(50), np.zeros((50, 2)), np.zeros((50, 2)))
+        try:
+            sasc.monte_carlo(p, zero, 1000, 0, threads=2, progress=False)
+        except KeyboardInterrupt:
+            print("KeyboardInterrupt", flush=True)
+            release.set()
+            sys.exit(0)
+        print("finished", flush=True)
+    """)
+    code, seconds, out, err = signal_when_ready([sys.executable, "-c", script], delay=0.3)
+    assert code == 0, err
+    assert out.strip() == "KeyboardInterrupt"
+    assert seconds < 2.0  # the run waits 0.5 s for its workers, then leaves the blocked one behind
+
+
 def test_a_run_that_would_not_fit_in_memory_is_refused_before_it_starts():
     run = _python(f"""
         import sasc
@@ -201,10 +231,10 @@ def test_a_run_counts_a_copy_of_an_mpc_controller_per_thread():
     """, limit_as=2_500_000_000, timeout=120)
     assert run.returncode == 0, run.stderr
     assert run.stdout.startswith("episodes, N, threads: a run of 1024 episodes of N = 100 steps on 16 threads (with a "
-                                 "copy of the policy per thread, "), run.stdout
-    each = int(re.search(r"per thread, (\d+) MB each", run.stdout).group(1))
+                                 "copy of the policy per thread and one for the run, "), run.stdout
+    each = int(re.search(r"one for the run, (\d+) MB each", run.stdout).group(1))
     # A copy holds two SASC passes of 200000 steps: at least their (4, 4) Jacobians, 2 * 200000 * 128 bytes.
-    assert 51 <= each <= 1000 and _megabytes_needed(run.stdout) >= 16 * (each - 1)  # each rounded up
+    assert 51 <= each <= 1000 and _megabytes_needed(run.stdout) >= 17 * (each - 1)  # each rounded up
 
 
 def test_the_core_memory_needed_grows_with_episodes_by_18_bytes_not_with_chunks():

@@ -9,6 +9,7 @@
 #include <condition_variable>
 #include <exception>
 #include <limits>
+#include <memory>
 #include <mutex>
 #include <stdexcept>
 #include <string>
@@ -139,33 +140,32 @@ class OrderedSums {
 
 /// Worker threads that are stopped and joined on every way out (return, exception), so that no
 /// joinable std::thread is ever destroyed (which would call std::terminate).
-template <class Sums>
+template <class Run>
 class WorkerPool {
  public:
-  WorkerPool(std::atomic<bool>& stop, Sums& sums) : stop_(stop), sums_(sums) {}
+  explicit WorkerPool(std::shared_ptr<Run> run) : run_(std::move(run)) {}
   ~WorkerPool() {
-    stop_.store(true);
-    sums_.wake();
+    run_->stop.store(true);
+    run_->sums.wake();
     join();
   }
-  /// Starts `count` threads running `work`; if one cannot be started, stops and joins the others and
-  /// throws std::runtime_error naming the thread count.
-  template <class Work>
-  void start(int count, Work&& work) {
+  /// Starts `count` threads running run->work(), each holding a reference to the run; if one
+  /// cannot be started, stops and joins the others and throws std::runtime_error naming the count.
+  void start(int count) {
     threads_.reserve(count);
     for (int t = 0; t < count; ++t) {
       try {
-        threads_.emplace_back([this, &work] {
-          work();
+        threads_.emplace_back([run = run_] {
+          run->work();
           {
-            std::lock_guard<std::mutex> lock(mutex_);
-            ++finished_;
+            std::lock_guard<std::mutex> lock(run->finished_mutex);
+            ++run->finished;
           }
-          finished_cv_.notify_all();
+          run->finished_cv.notify_all();
         });
       } catch (const std::system_error& e) {
-        stop_.store(true);
-        sums_.wake();
+        run_->stop.store(true);
+        run_->sums.wake();
         join();
         throw std::runtime_error("threads: could not start worker thread " + std::to_string(t + 1) + " of " +
                                  std::to_string(count) + " (" + e.what() + "); ask for fewer threads");
@@ -174,8 +174,19 @@ class WorkerPool {
   }
   /// Waits up to `timeout` for all threads to finish; true when they have.
   bool wait_for(std::chrono::milliseconds timeout) {
-    std::unique_lock<std::mutex> lock(mutex_);
-    return finished_cv_.wait_for(lock, timeout, [&] { return finished_ == threads_.size(); });
+    std::unique_lock<std::mutex> lock(run_->finished_mutex);
+    return run_->finished_cv.wait_for(lock, timeout, [&] { return run_->finished == threads_.size(); });
+  }
+  /// Stops the workers and waits up to `grace` for them. One still running then is inside a model's
+  /// function that does not return (a Python callback that blocks): it is left to end on its own,
+  /// which it does when the function returns (it sees the stop flag and drops its reference to the
+  /// run); at the interpreter's exit such a thread parks (gil.hpp).
+  void stop_or_abandon(std::chrono::milliseconds grace) {
+    run_->stop.store(true);
+    run_->sums.wake();
+    if (wait_for(grace)) return;
+    for (std::thread& th : threads_)
+      if (th.joinable()) th.detach();
   }
   void join() {
     for (std::thread& th : threads_)
@@ -183,13 +194,13 @@ class WorkerPool {
   }
 
  private:
-  std::atomic<bool>& stop_;
-  Sums& sums_;
+  std::shared_ptr<Run> run_;
   std::vector<std::thread> threads_;
-  std::mutex mutex_;
-  std::condition_variable finished_cv_;
-  std::size_t finished_ = 0;
 };
+
+/// How long an interrupted run waits for its workers before it leaves those still inside a
+/// model's function behind.
+constexpr auto kAbandonAfter = std::chrono::milliseconds(500);
 
 template <class P, class = void>
 struct HasCounters : std::false_type {};
@@ -326,66 +337,74 @@ struct Runner {
   }
 };
 
-}  // namespace detail
-
+/// One Monte Carlo run's state: copies of the problem, the settings (without the calling thread's
+/// callbacks) and the policy's prototype, the shared read-only parts (noise model, estimator, EKF
+/// prototype, cost), the results and the reduction, the counters and the first error. Each worker
+/// holds a reference (WorkerPool), so that the run outlives a worker the caller left behind.
 template <class Model, class Policy>
-MonteCarloResult<Model> run_monte_carlo(const SascProblem<Model>& problem, const Policy& policy,
-                                        const MonteCarloSettings& settings) {
+struct Run {
   SASC_MODEL_TYPES(Model);
-  const Model& model = problem.model;
-  const int N = problem.N, nx = model.nx(), nu = model.nu();
-  require_horizon("N", N);
-  validate(settings);
-  if (problem.S_from_dare)
-    throw std::invalid_argument("S: the Monte Carlo runner needs the terminal weight itself (S_from_dare is not supported)");
-  validate_problem(problem);
-  Bounds<Model> bounds = problem.bounds;
-  bounds.resize(nx, nu);  // a run-time model's empty bounds: none
-  const bool clamp_u = bounds.has_control_bounds(), state_bounds = bounds.has_state_bounds();
-  policy.validate(N, nx, nu);
-  const long n = settings.episodes;
-  const long chunks = (n + detail::kChunk - 1) / detail::kChunk;
-  const int threads = static_cast<int>(std::min<long>(settings.threads, chunks));
-  // The caller keeps a copy of the per-episode results too: count them twice. A policy with state
-  // (an MpcController) is copied once per thread; the estimator's buffers are sized by N.
-  const double copies = detail::IsStateless<Policy>::value ? 0.0 : threads * detail::policy_copy_bytes(policy);
-  const double need = monte_carlo_memory_bytes(N, n, threads, nx, nu, state_bounds) +
-                      n * ((state_bounds ? 3 : 2) * sizeof(double) + 2) + copies +
-                      Estimator<Model>::memory_bytes(N, nx);
-  require_memory("episodes, N, threads",
-                 "a run of " + std::to_string(n) + " episodes of N = " + std::to_string(N) + " steps on " +
-                     std::to_string(threads) + " threads" +
-                     (copies > 0 ? " (with a copy of the policy per thread, " + megabytes(copies / threads) + " each)"
-                                 : std::string()),
-                 need,
-                 "run fewer episodes per call (36 bytes each) or fewer threads (about " +
-                     megabytes(monte_carlo_memory_bytes(N, 0, 2, nx, nu, state_bounds) -
-                               monte_carlo_memory_bytes(N, 0, 1, nx, nu, state_bounds) + copies / threads) +
-                     " each)");
-  const NoiseModel<Model> noise(problem.noise, nx, model.ny());
-  const Estimator<Model> sa(model, problem.noise.M0, problem.noise.R_eta, N, StepRule::kNewton);
-  const MatXX Qp = problem.noise.G * problem.noise.Q_w * problem.noise.G.transpose();
-  const Ekf<Model> ekf_prototype(model, problem.noise.M0, 0.5 * (Qp + Qp.transpose()), problem.noise.R_eta);
-  const QuadraticCost<Model> cost_fn = problem.cost();
-
+  SascProblem<Model> problem;
+  MonteCarloSettings settings;
+  Policy policy;
+  NoiseModel<Model> noise;
+  Estimator<Model> sa;
+  Ekf<Model> ekf_prototype;
+  QuadraticCost<Model> cost_fn;
+  Runner<Model> runner;
+  int N, nx, nu, threads;
+  long n, chunks;
+  bool state_bounds;
   MonteCarloResult<Model> out;
-  out.cost = Eigen::VectorXd::Zero(n);
-  out.est_rmse = Eigen::VectorXd::Zero(n);
-  out.fell.assign(n, 0);
-  out.finite.assign(n, 0);
-  if (state_bounds) out.state_violation = Eigen::VectorXd::Zero(n);
-  detail::OrderedSums<Model> sums(N, nx, nu, 2L * threads);
-  SascProblem<Model> bounded = problem;  // the runner reads the resized bounds
-  bounded.bounds = bounds;
-  const detail::Runner<Model> runner{model, bounded, cost_fn, settings, noise, sa, clamp_u};
+  OrderedSums<Model> sums;
   std::atomic<long> next_chunk{0}, episodes_done{0};
   std::atomic<bool> stop{false};
   std::mutex error_mutex;
   std::exception_ptr error;
   std::mutex counters_mutex;
   PolicyCounters counters;  // integer sums: exact in any order
+  std::mutex finished_mutex;  // WorkerPool's: the workers that have returned
+  std::condition_variable finished_cv;
+  std::size_t finished = 0;
 
-  const auto work = [&]() {
+  Run(const SascProblem<Model>& p, const Policy& prototype, const MonteCarloSettings& s, int thread_count, bool clamp_u,
+      bool bounded_states)
+      : problem(p),
+        settings(without_callbacks(s)),
+        policy(prototype),
+        noise(p.noise, p.model.nx(), p.model.ny()),
+        sa(p.model, p.noise.M0, p.noise.R_eta, p.N, StepRule::kNewton),
+        ekf_prototype(p.model, p.noise.M0, process_noise(p), p.noise.R_eta),
+        cost_fn(p.cost()),
+        runner{problem.model, problem, cost_fn, settings, noise, sa, clamp_u},
+        N(p.N),
+        nx(p.model.nx()),
+        nu(p.model.nu()),
+        threads(thread_count),
+        n(s.episodes),
+        chunks((s.episodes + kChunk - 1) / kChunk),
+        state_bounds(bounded_states),
+        sums(p.N, p.model.nx(), p.model.nu(), 2L * thread_count) {
+    out.cost = Eigen::VectorXd::Zero(n);
+    out.est_rmse = Eigen::VectorXd::Zero(n);
+    out.fell.assign(n, 0);
+    out.finite.assign(n, 0);
+    if (state_bounds) out.state_violation = Eigen::VectorXd::Zero(n);
+  }
+
+  static MonteCarloSettings without_callbacks(MonteCarloSettings s) {
+    s.interrupt = nullptr;  // the calling thread's (they may hold Python objects)
+    s.progress = nullptr;
+    return s;
+  }
+  static MatXX process_noise(const SascProblem<Model>& p) {
+    const MatXX Qp = p.noise.G * p.noise.Q_w * p.noise.G.transpose();
+    return 0.5 * (Qp + Qp.transpose());
+  }
+
+  /// A worker: takes chunks of episodes until none is left or the run stops.
+  void work() {
+    const Bounds<Model>& bounds = problem.bounds;
     try {
       detail::Workspace<Model> ws(N, nx, nu);
       Ekf<Model> ekf = ekf_prototype;
@@ -439,35 +458,81 @@ MonteCarloResult<Model> run_monte_carlo(const SascProblem<Model>& problem, const
       stop.store(true);
       sums.wake();
     }
-  };
+  }
+};
 
+}  // namespace detail
+
+template <class Model, class Policy>
+MonteCarloResult<Model> run_monte_carlo(const SascProblem<Model>& problem, const Policy& policy,
+                                        const MonteCarloSettings& settings) {
+  SASC_MODEL_TYPES(Model);
+  const Model& model = problem.model;
+  const int N = problem.N, nx = model.nx(), nu = model.nu();
+  require_horizon("N", N);
+  validate(settings);
+  if (problem.S_from_dare)
+    throw std::invalid_argument("S: the Monte Carlo runner needs the terminal weight itself (S_from_dare is not supported)");
+  validate_problem(problem);
+  Bounds<Model> bounds = problem.bounds;
+  bounds.resize(nx, nu);  // a run-time model's empty bounds: none
+  const bool clamp_u = bounds.has_control_bounds(), state_bounds = bounds.has_state_bounds();
+  policy.validate(N, nx, nu);
+  const long n = settings.episodes;
+  const long chunks = (n + detail::kChunk - 1) / detail::kChunk;
+  const int threads = static_cast<int>(std::min<long>(settings.threads, chunks));
+  // The caller keeps a copy of the per-episode results too: count them twice. A policy with state
+  // (an MpcController) is copied once per thread and once for the run; the estimator's buffers are
+  // sized by N.
+  const double copies = detail::IsStateless<Policy>::value ? 0.0 : (threads + 1) * detail::policy_copy_bytes(policy);
+  const double need = monte_carlo_memory_bytes(N, n, threads, nx, nu, state_bounds) +
+                      n * ((state_bounds ? 3 : 2) * sizeof(double) + 2) + copies +
+                      Estimator<Model>::memory_bytes(N, nx);
+  require_memory("episodes, N, threads",
+                 "a run of " + std::to_string(n) + " episodes of N = " + std::to_string(N) + " steps on " +
+                     std::to_string(threads) + " threads" +
+                     (copies > 0 ? " (with a copy of the policy per thread and one for the run, " +
+                                       megabytes(copies / (threads + 1)) + " each)"
+                                 : std::string()),
+                 need,
+                 "run fewer episodes per call (36 bytes each) or fewer threads (about " +
+                     megabytes(monte_carlo_memory_bytes(N, 0, 2, nx, nu, state_bounds) -
+                               monte_carlo_memory_bytes(N, 0, 1, nx, nu, state_bounds) + copies / (threads + 1)) +
+                     " each)");
+  SascProblem<Model> bounded = problem;  // the runner reads the resized bounds
+  bounded.bounds = bounds;
+  // Everything the workers touch, owned by them and by this thread (detail::Run): an interrupted
+  // run can return while a worker is still inside a model's function that blocks.
+  auto run = std::make_shared<detail::Run<Model, Policy>>(bounded, policy, settings, threads, clamp_u, state_bounds);
   if (threads == 1 && !settings.interrupt && !settings.progress) {
-    work();
+    run->work();
   } else {
     // The calling thread watches: Ctrl-C (through `interrupt`) and progress, about every 50 ms.
-    detail::WorkerPool<detail::OrderedSums<Model>> pool(stop, sums);
-    pool.start(threads, work);
+    detail::WorkerPool<detail::Run<Model, Policy>> pool(run);
+    pool.start(threads);
     if (settings.progress) settings.progress(0);
     bool finished = false;
     do {
       finished = pool.wait_for(detail::kPollInterval);
       if (!finished && settings.interrupt && settings.interrupt()) {
-        out.interrupted = true;
-        break;
+        pool.stop_or_abandon(detail::kAbandonAfter);
+        MonteCarloResult<Model> interrupted;
+        interrupted.interrupted = true;
+        return interrupted;
       }
-      if (settings.progress) settings.progress(episodes_done.load());
+      if (settings.progress) settings.progress(run->episodes_done.load());
     } while (!finished);
-  }  // the pool stops and joins its threads here, on every way out
-  if (error) std::rethrow_exception(error);
-  if (out.interrupted) return out;
+  }  // the pool stops and joins its threads here, on every other way out
+  if (run->error) std::rethrow_exception(run->error);
 
-  auto& total = sums.total();
+  MonteCarloResult<Model> out = std::move(run->out);
+  auto& total = run->sums.total();
   out.sum_x = std::move(total.x);
   out.ssd_x = std::move(total.x2);
   out.sum_u = std::move(total.u);
   out.ssd_u = std::move(total.u2);
   out.finite_count = total.finite;
-  out.policy = counters;
+  out.policy = run->counters;
   return out;
 }
 
