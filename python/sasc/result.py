@@ -604,10 +604,12 @@ def _check_est_rmse(path: str, arrays: dict[str, np.ndarray], fields: dict[str, 
     """The file's est_rmse, checked against its x_hat and x_true (and est_rmse_total against it); a
     file saved before est_rmse existed gets them from those arrays. +inf only without an iterate."""
     inf_allowed = no_iterate and fields["status"] == "diverged"
-    err = np.sqrt(np.mean((arrays["x_hat"] - arrays["x_true"]) ** 2, axis=0))
+    with np.errstate(over="ignore", invalid="ignore"):  # a damaged file's huge entries: +inf, refused below
+        err = np.sqrt(np.mean((arrays["x_hat"] - arrays["x_true"]) ** 2, axis=0))
+        err_total = float(np.sqrt(np.mean(err**2)))
     if "est_rmse" not in arrays:
         rmse = np.full(arrays["x_hat"].shape[1], math.inf) if inf_allowed else err
-        fields["est_rmse_total"] = math.inf if inf_allowed else float(np.sqrt(np.mean(rmse**2)))
+        fields["est_rmse_total"] = math.inf if inf_allowed else err_total
         return rmse
     rmse = arrays["est_rmse"]
     if rmse.dtype != np.float64:
@@ -627,6 +629,8 @@ def _check_est_rmse(path: str, arrays: dict[str, np.ndarray], fields: dict[str, 
     if not np.allclose(rmse, err, rtol=_EST_RMSE_RTOL, atol=0.0):
         raise ValueError(f"{path}: est_rmse {rmse.tolist()} is not the RMS of x_hat - x_true in the file "
                          f"({err.tolist()})")
-    if not math.isclose(total, float(np.sqrt(np.mean(rmse**2))), rel_tol=_EST_RMSE_RTOL, abs_tol=0.0):
+    with np.errstate(over="ignore"):
+        rms = float(np.sqrt(np.mean(rmse**2)))
+    if not math.isclose(total, rms, rel_tol=_EST_RMSE_RTOL, abs_tol=0.0):
         raise ValueError(f"{path}: est_rmse_total {total} is not sqrt(mean(est_rmse**2))")
     return rmse

@@ -178,9 +178,16 @@ def estimate(problem: Problem, y: np.ndarray, u: np.ndarray) -> Estimate:
                          N=problem.N, settings=problem.settings.to_core())
     y_hat = out["y_hat"]  # h(x_hat), the model's output map
     # out["y"] is y as the core read it (finite, (N+1, ny), |y| <= 1e10): y is not converted twice.
-    return Estimate(x_hat=out["x_hat"], x_bar=out["x_bar"], y_hat=y_hat, mse=float(np.mean((out["y"] - y_hat) ** 2)),
+    return Estimate(x_hat=out["x_hat"], x_bar=out["x_bar"], y_hat=y_hat, mse=_mse(out["y"], y_hat),
                     dx=np.asarray(out["dx"]), iterations=out["iterations"], status=out["status"],
                     message=out["message"])
+
+
+def _mse(y: np.ndarray, y_hat: np.ndarray) -> float:
+    """mean((y - y_hat)^2); +inf, without a RuntimeWarning, when the squares overflow (a model's
+    h(x_hat) near the top of double precision)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return float(np.mean((y - y_hat) ** 2))
 
 
 def _process_noise(problem: Problem) -> np.ndarray:
@@ -217,7 +224,7 @@ def ekf(problem: Problem, y: np.ndarray, u: np.ndarray, *, model: Any = None) ->
                         message="the EKF estimate or prior became non-finite or exceeded 1e10; the arrays returned "
                                 "are zeros")
     y_hat = out["y_hat"]  # h(x_hat), the model's output map
-    return Estimate(x_hat=x_hat, x_bar=x_bar, y_hat=y_hat, mse=float(np.mean((y_arr - y_hat) ** 2)),
+    return Estimate(x_hat=x_hat, x_bar=x_bar, y_hat=y_hat, mse=_mse(y_arr, y_hat),
                     dx=np.zeros(0), iterations=1, status="converged", message="one filter pass")
 
 

@@ -463,3 +463,17 @@ def io_bytes_of(a):
     buf = _io.BytesIO()
     np.save(buf, a)
     return buf.getvalue()
+
+
+@pytest.mark.parametrize("key", ["x_hat", "x_true", "est_rmse"])
+def test_a_huge_entry_is_refused_without_a_runtime_warning(tmp_path, saved, key):
+    # Issue 22, item 20: an entry of 1e300 (a flipped exponent bit) made Result.load's est_rmse check
+    # overflow and emit a RuntimeWarning (an error under this suite's filterwarnings).
+    _, path = saved
+    arrays = dict(np.load(path, allow_pickle=False))
+    arrays[key] = arrays[key].copy()
+    arrays[key].flat[3] = 1e300
+    bad = tmp_path / "huge.npz"
+    np.savez(bad, **arrays)
+    with pytest.raises(ValueError, match="est_rmse"):
+        sasc.Result.load(bad)

@@ -328,6 +328,19 @@ def test_an_overflowing_rollout_is_a_divergence_as_with_a_compiled_model():
     assert outcomes[0] == outcomes[1]
 
 
+def test_an_output_near_the_top_of_double_precision_gives_no_runtime_warning():
+    # Issue 22, item 20: estimate's MSE squared h(x_hat) = 1e300 and leaked "overflow encountered in
+    # square" from solvers.py (an error under this suite's filterwarnings); now +inf, the run diverged.
+    A = np.array([[1.0, 0.05], [-0.05, 0.98]])
+    B = np.array([[0.0], [0.05]])
+    model = sasc.Model.from_python(lambda x, u: A @ x + B @ u, lambda x: np.array([x[0] + (1e300 if x[1] > 0.5 else 0.0)]),
+                                   nx=2, nu=1, ny=1, jacobians=lambda x, u: (A, B),
+                                   output_jacobian=lambda x: np.array([[1.0, 0.0]]), check_jacobians=False)
+    problem = sasc.Problem(model=model, x0=np.array([0.0, 1.0]), N=20, Q=np.eye(2), S=np.eye(2))
+    est = sasc.estimate(problem, np.zeros((21, 1)), np.zeros(20))
+    assert est.status == "diverged" and est.mse == np.inf and "exploded" in est.message
+
+
 def test_central_differences_report_the_perturbed_point():
     model = model_of(nan_at(3))
     x0 = 0.1 + np.cbrt(np.finfo(float).eps)  # the first evaluation: x(0) + h(0), h = cbrt(eps) max(1, |x(0)|)
