@@ -26,7 +26,6 @@ namespace sasc {
 
 namespace detail {
 
-
 constexpr long kChunk = 64;  ///< episodes per reduction chunk: sums are added chunk by chunk, in order
 constexpr int kStopCheckSteps = 1024;  ///< an episode looks at the stop flag every this many steps
 constexpr auto kPollInterval = std::chrono::milliseconds(50);
@@ -139,7 +138,9 @@ class OrderedSums {
 };
 
 /// Worker threads that are stopped and joined on every way out (return, exception), so that no
-/// joinable std::thread is ever destroyed (which would call std::terminate).
+/// joinable std::thread is ever destroyed (which would call std::terminate); only an interrupted
+/// run detaches, after a grace period, the workers still inside a model's function
+/// (stop_or_abandon). Each thread holds the run (Run), so a detached one never outlives its state.
 template <class Run>
 class WorkerPool {
  public:
