@@ -3,6 +3,7 @@
 #include <memory>
 #include <sstream>
 
+#include "sasc/stop.hpp"
 #include "sasc/validate.hpp"
 
 namespace sasc {
@@ -113,12 +114,14 @@ void DynamicModel::require_sizes(const State& x, const Control* u) const {
 
 void DynamicModel::eval_f(const State& x, const Control& u, State& next) const {
   next.resize(nx_);
+  throw_if_run_stopped();
   fns_.f(x, u, next);
   require_result("f(x, u)", "x_next", next, nx_, 1);
 }
 
 void DynamicModel::eval_h(const State& x, Output& y) const {
   y.resize(ny_);
+  throw_if_run_stopped();
   fns_.h(x, y);
   require_result("h(x)", "y", y, ny_, 1);
 }
@@ -135,6 +138,7 @@ void DynamicModel::step_jacobians(const State& x, const Control& u, State& next,
   A.resize(nx_, nx_);
   B.resize(nx_, nu_);
   if (fns_.jacobians) {
+    throw_if_run_stopped();
     fns_.jacobians(x, u, A, B);
     require_result("jacobians(x, u)", "A", A, nx_, nx_);
     require_result("jacobians(x, u)", "B", B, nx_, nu_);
@@ -162,6 +166,7 @@ DynamicModel::MatYX DynamicModel::output_jacobian(const State& x) const {
   require_sizes(x, nullptr);
   MatYX C(ny_, nx_);
   if (fns_.output_jacobian) {
+    throw_if_run_stopped();
     fns_.output_jacobian(x, C);
     require_result("output_jacobian(x)", "C", C, ny_, nx_);
   } else {

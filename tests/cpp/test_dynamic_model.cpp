@@ -4,11 +4,13 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <random>
 
 #include "sasc/cartpole.hpp"
 #include "sasc/dynamic_model.hpp"
 #include "sasc/model.hpp"
+#include "sasc/stop.hpp"
 #include "test_util.hpp"
 
 namespace sasc {
@@ -278,6 +280,33 @@ TEST(DynamicModel, ExceptionsOfTheFunctionsPropagate) {
   EXPECT_THROW(model.step(Vec::Zero(4), Vec::Zero(1)), std::runtime_error);
   EXPECT_THROW(model.step_jacobians(Vec::Zero(4), Vec::Zero(1), next, A, B), std::runtime_error);
   EXPECT_THROW(DynamicModel(4, 1, 2, fns, "cp", std::pair<Vec, Vec>{Vec::Zero(4), Vec::Zero(1)}), std::runtime_error);
+}
+
+/// A run's stop flag (stop.hpp): the model's functions are not called once it is set, in the
+/// thread of the scope only; outside it, or with the flag clear, they are.
+TEST(DynamicModel, TheFunctionsAreNotCalledOnceTheThreadsRunStopped) {
+  int calls = 0;
+  DynamicModel::Functions fns;
+  fns.f = [&calls](const Vec& x, const Vec&, Vec& next) { ++calls; next = x; };
+  fns.h = [&calls](const Vec& x, Vec& y) { ++calls; y = x.head(1); };
+  const DynamicModel model(2, 1, 1, std::move(fns), "counted");
+  const Vec x = Vec::Ones(2), u = Vec::Zero(1);
+  std::atomic<bool> stop{false};
+  {
+    const RunStopScope scope(&stop);
+    model.step(x, u);
+    model.output(x);
+    EXPECT_EQ(calls, 2);
+    stop.store(true);
+    EXPECT_THROW(model.step(x, u), RunStopped);
+    EXPECT_THROW(model.output(x), RunStopped);
+    Vec next;
+    Mat A, B;
+    EXPECT_THROW(model.step_jacobians(x, u, next, A, B), RunStopped);  // central differences of f
+    EXPECT_EQ(calls, 2);
+  }
+  model.step(x, u);  // no scope: no run to stop
+  EXPECT_EQ(calls, 3);
 }
 
 }  // namespace

@@ -151,7 +151,7 @@ def test_ctrl_c_returns_while_a_python_models_function_blocks_in_a_worker():
     # Issue 22, item 11: a model's function that blocks (here until the main thread lets it go)
     # held the run for ever: its worker was joined before KeyboardInterrupt could be raised.
     script = textwrap.dedent("""
-        import sys, threading, numpy as np, sasc
+        import sys, threading, time, numpy as np, sasc
         release = threading.Event()
         calls = [0]
         def f(x, u):
@@ -166,15 +166,17 @@ def test_ctrl_c_returns_while_a_python_models_function_blocks_in_a_worker():
         try:
             sasc.monte_carlo(p, zero, 1000, 0, threads=2, progress=False)
         except KeyboardInterrupt:
-            print("KeyboardInterrupt", flush=True)
-            release.set()
+            before = calls[0]
+            release.set()  # the blocked call returns; the stopped run makes no other
+            time.sleep(0.5)
+            print("KeyboardInterrupt", calls[0] - before, flush=True)
             sys.exit(0)
         print("finished", flush=True)
     """)
     code, seconds, out, err = signal_when_ready([sys.executable, "-c", script], delay=0.3)
     assert code == 0, err
-    assert out.strip() == "KeyboardInterrupt"
-    assert seconds < 2.0  # the run waits 0.5 s for its workers, then leaves the blocked one behind
+    assert out.strip() == "KeyboardInterrupt 0"  # f not called again after the interrupt
+    assert seconds < 2.5  # the run waits 0.5 s for its workers, then leaves the blocked one behind; then 0.5 s here
 
 
 def test_a_run_that_would_not_fit_in_memory_is_refused_before_it_starts():

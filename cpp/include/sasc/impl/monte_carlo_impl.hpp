@@ -20,6 +20,7 @@
 
 #include "sasc/memory.hpp"
 #include "sasc/monte_carlo.hpp"
+#include "sasc/stop.hpp"
 #include "sasc/validate.hpp"
 
 namespace sasc {
@@ -406,6 +407,7 @@ struct Run {
   /// A worker: takes chunks of episodes until none is left or the run stops.
   void work() {
     const Bounds<Model>& bounds = problem.bounds;
+    const RunStopScope stop_scope(&stop);  // a run-time model's functions are not called once the run stops
     try {
       detail::Workspace<Model> ws(N, nx, nu);
       Ekf<Model> ekf = ekf_prototype;
@@ -451,6 +453,8 @@ struct Run {
       }
     } catch (abi::__forced_unwind&) {
       throw;  // a thread ended by the runtime (CPython 3.11 at exit, waiting for the GIL) must unwind
+    } catch (const RunStopped&) {
+      // The run was stopped (an interrupt, or another worker's error, which is the one reported).
     } catch (...) {
       {
         std::lock_guard<std::mutex> lock(error_mutex);
