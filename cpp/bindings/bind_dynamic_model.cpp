@@ -259,9 +259,9 @@ thread_local std::string first_non_finite;
 
 void clear_non_finite() { first_non_finite.clear(); }
 
-/// Throws ModelError when `value` (what the method `method` computed) is not finite: the message
-/// of the function's non-finite result that caused it, or, for a model whose functions are not
-/// Python's (DynamicModel.linear), what overflowed and where.
+/// Throws ModelError when `value` (`what`, computed by a bound method at x, u) is not finite: the
+/// message of the function's non-finite result that caused it, or, for a model whose functions
+/// are not Python's (DynamicModel.linear), what overflowed and where.
 template <class Mat>
 void refuse_non_finite(const Mat& value, const char* what, const State& x, const Control* u) {
   if (value.allFinite()) return;

@@ -260,8 +260,9 @@ def monte_carlo(problem: Problem, policy: Any, episodes: int = _DEFAULTS.episode
     episodes : int
         1 <= episodes <= MAX_EPISODES (1e8). The core keeps 18 bytes per episode and Python another
         18, plus about 80 bytes per time step for each of 2 * threads + 1 partial sums and 40 per
-        thread, and a copy of an `MpcController` per thread: a run that would not fit in the memory
-        available is refused (ValueError) before anything is allocated. `sasc.monte_carlo.MAX_EPISODES`.
+        thread, and a copy of an `MpcController` per thread and one for the run: a run that would not
+        fit in the memory available is refused (ValueError) before anything is allocated.
+        `sasc.monte_carlo.MAX_EPISODES`.
     rng : int, numpy.random.Generator or None
         None: fresh entropy from the OS (SPEC 7); an int: that seed; a Generator: one draw from
         it. Episode i draws from a stream seeded by (seed, i): the result does not depend on
