@@ -474,10 +474,13 @@ void bind_plant(py::module_& m, const std::string& suffix) {
             InterruptCheck check = python_interrupt();  // made with the GIL, run without it
             bool interrupted = false;
             const Control u = c.locked([&](Mpc& mpc) {
+              struct Installed {  // this call's check, removed on every way out (a model's exception too)
+                Mpc& mpc;
+                ~Installed() { mpc.set_interrupt(nullptr); }
+              } installed{mpc};
               mpc.set_interrupt(std::move(check));
               Control out = mpc(k, x);
               interrupted = mpc.last_status() == SascStatus::kInterrupted;
-              mpc.set_interrupt(nullptr);
               return out;
             });
             if (interrupted) raise_interrupt();
